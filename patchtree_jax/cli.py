@@ -1,0 +1,115 @@
+"""The ``patchtree`` command line.
+
+Each sub-command lives in ``patchtree_jax.commands.<name>`` and exposes
+``register(subparsers) -> argparse.ArgumentParser`` and ``run(args) -> dict``.
+This module only parses, dispatches, prints (human text or one JSON object with
+``--json``) and turns every ``PatchTreeError`` into one line on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import math
+import sys
+import traceback
+from typing import Any
+
+import numpy as np
+
+from patchtree_jax.errors import PatchTreeError
+
+COMMANDS = ("inspect", "tree", "plan", "shake", "batch")
+
+
+def add_common_flags(parser: argparse.ArgumentParser) -> None:
+    """Flags every command takes: --json, --quiet, --debug."""
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--quiet", action="store_true", help="no progress output on stderr")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Convert numpy scalars/arrays and tuples recursively into JSON types (NaN/inf become null)."""
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, np.bool_ | bool):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating | float):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    return obj
+
+
+def _print_human(result: dict[str, Any], indent: str = "") -> None:
+    for key, value in result.items():
+        if isinstance(value, dict):
+            print(f"{indent}{key}:")
+            _print_human(value, indent + "  ")
+        elif isinstance(value, list) and value and isinstance(value[0], dict):
+            print(f"{indent}{key}:")
+            for i, item in enumerate(value):
+                print(f"{indent}  [{i}]")
+                _print_human(item, indent + "    ")
+        else:
+            if isinstance(value, float):
+                value = f"{value:.6g}"
+            print(f"{indent}{key}: {value}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="patchtree",
+        description="Patch-tree grasp planning on triangle meshes (Jia, Xue, Tang), batched in JAX.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for name in COMMANDS:
+        module_name = f"patchtree_jax.commands.{name}"
+        if importlib.util.find_spec(module_name) is None:
+            continue
+        module = importlib.import_module(module_name)
+        command_parser = module.register(sub)
+        add_common_flags(command_parser)
+        command_parser.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args._run(args)
+    except PatchTreeError as error:
+        if args.debug:
+            traceback.print_exc()
+        print(f"patchtree {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"patchtree {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # an internal failure: still one line unless --debug
+        if args.debug:
+            traceback.print_exc()
+        print(
+            f"patchtree {args.command}: internal error: {type(error).__name__}: {error} (rerun with --debug)",
+            file=sys.stderr,
+        )
+        return 1
+    if args.json:
+        print(json.dumps(to_jsonable(result)))
+    else:
+        _print_human(to_jsonable(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

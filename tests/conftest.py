@@ -1,0 +1,36 @@
+"""Shared fixtures: paths to bundled assets and to the real meshes in ../shared/meshes."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+REPO = Path(__file__).resolve().parents[1]
+ASSETS = REPO / "assets"
+SHARED_MESHES = REPO.parent / "shared" / "meshes"
+
+
+def shared_mesh_paths() -> list[Path]:
+    """The real meshes of ../shared/meshes (empty when the folder is absent)."""
+    if not SHARED_MESHES.is_dir():
+        return []
+    return sorted(p for p in SHARED_MESHES.iterdir() if p.suffix.lower() in {".obj", ".stl", ".ply", ".off"})
+
+
+@pytest.fixture
+def shared_meshes() -> list[Path]:
+    paths = shared_mesh_paths()
+    if not paths:
+        pytest.skip("../shared/meshes is absent (real-mesh tests run only beside the shared folder)")
+    return paths
+
+
+@pytest.fixture
+def assets_dir() -> Path:
+    return ASSETS
