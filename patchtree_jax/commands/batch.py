@@ -1,0 +1,75 @@
+"""``patchtree batch FOLDER --out results.jsonl``: plan (and optionally shake) every mesh in a folder."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from patchtree_jax.batch import BatchOptions, run_batch, summary_dict
+from patchtree_jax.errors import ParameterError
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "batch",
+        help="plan every mesh in a folder, one JSON line per object (resumable)",
+        description=(
+            "Plan (and with --shake, shake-test) every mesh file in FOLDER. One JSON line per object is "
+            "appended to --out as it finishes; rerunning skips objects already there. Failures are "
+            "recorded per object and do not stop the run."
+        ),
+    )
+    parser.add_argument("folder", help="folder of mesh files (.obj .stl .ply .off .glb .gltf)")
+    parser.add_argument("--out", required=True, help="results file (JSON lines), appended to")
+    parser.add_argument("--fingers", type=int, default=3, help="number of fingers m (3 to 5)")
+    parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient")
+    parser.add_argument("--hand", choices=("none", "shadow"), default="none", help="kinematic feasibility check")
+    parser.add_argument("--cone", default="exact", help="'exact' or the number of cone edges k")
+    parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
+    parser.add_argument("--shake", action="store_true", help="also run the (quick) shake test per object")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None, help="local worker processes (1: in-process)")
+    parser.add_argument("--devices", type=int, default=None, help="JAX devices to shard kernel batches over")
+    parser.add_argument("--recursive", action="store_true", help="search FOLDER recursively")
+    parser.add_argument("--retry-failed", action="store_true", help="rerun objects recorded as failed")
+    parser.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        default=None,
+        help="fan objects out over a Ray cluster ('auto', 'ray://host:port', or 'local' to start one)",
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    cone: str | int = args.cone
+    if cone != "exact":
+        try:
+            cone = int(cone)
+        except ValueError as error:
+            raise ParameterError(f"--cone must be 'exact' or an integer, not {args.cone!r}") from error
+    if args.fingers < 2:
+        raise ParameterError(f"--fingers must be at least 2, not {args.fingers}")
+    if args.mu < 0:
+        raise ParameterError(f"--mu must be non-negative, not {args.mu}")
+    options = BatchOptions(
+        fingers=args.fingers,
+        mu=args.mu,
+        hand=args.hand,
+        cone=cone,
+        shake=args.shake,
+        scale=args.scale,
+        seed=args.seed,
+        devices=args.devices,
+    )
+    summary = run_batch(
+        args.folder,
+        args.out,
+        options,
+        workers=args.workers,
+        ray_address=args.ray,
+        recursive=args.recursive,
+        retry_failed=args.retry_failed,
+        progress=not (args.quiet or args.json),
+    )
+    return summary_dict(summary)
