@@ -1,0 +1,121 @@
+"""Batched search for finger placements: chunked frontier expansion, the same set as the stack search.
+
+Every element ``(i, <N_1..N_m>)`` of the paper's stack is expanded independently of the
+others (Section V-C), so the set of emitted leaf tuples does not depend on the order in
+which elements are processed. Here whole arrays of elements are expanded at once: find
+each element's node to expand (cyclically from ``i``), gather its children from the CSR
+child arrays, apply the ``<`` / ``<=`` rule against ``N_{k-1}``, run the quick test on all
+new tuples in one vectorised call, keep the survivors. Arrays are processed depth-first in
+chunks so that memory stays bounded however many tuples survive; leaf tuples are yielded
+chunk by chunk to the evaluator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+
+
+def nondecreasing_tuples(a: int, m: int) -> np.ndarray:
+    """All ``[C(a+m-1, m), m]`` index tuples ``0 <= i_1 <= .. <= i_m < a`` in lexicographic order."""
+    if a <= 0 or m <= 0:
+        return np.zeros((0, max(m, 0)), dtype=np.int64)
+    rows = np.arange(a, dtype=np.int64)[:, None]
+    for _ in range(m - 1):
+        last = rows[:, -1]
+        counts = a - last
+        rep = np.repeat(np.arange(rows.shape[0]), counts)
+        offs = np.arange(rep.size) - np.repeat(np.cumsum(counts) - counts, counts)
+        rows = np.concatenate([rows[rep], (last[rep] + offs)[:, None]], axis=1)
+    return rows
+
+
+class FrontierSearch:
+    """Vectorised expansion of the paper's search elements over a patch tree.
+
+    Args:
+        tree: a PatchTree (``child_ptr``, ``child_idx``, ``rank``, ``is_leaf``).
+        fingers: m.
+        rejects: quick test ``[B, m]`` -> ``[B]`` bool (True: reject).
+        chunk: largest number of elements expanded in one vectorised step.
+    """
+
+    def __init__(
+        self, tree, fingers: int, rejects: Callable[[np.ndarray], np.ndarray], *, chunk: int = 65536
+    ):
+        self.m = int(fingers)
+        self.child_ptr = np.asarray(tree.child_ptr, dtype=np.int64)
+        self.child_idx = np.asarray(tree.child_idx, dtype=np.int64)
+        self.rank = np.asarray(tree.rank, dtype=np.int64)
+        self.is_leaf = np.asarray(tree.is_leaf, dtype=bool)
+        self.rejects = rejects
+        self.chunk = int(chunk)
+        self.n_elements = 0  # tuples that were subjected to the quick test
+        self.n_expanded = 0
+
+    def root_elements(self) -> tuple[np.ndarray, np.ndarray]:
+        """Valid m-tuples of the root's children that pass the quick test: (pointer [F], tuples [F, m])."""
+        top = self.child_idx[self.child_ptr[0] : self.child_ptr[1]]
+        tuples = top[nondecreasing_tuples(top.size, self.m)]
+        self.n_elements += tuples.shape[0]
+        keep = ~np.asarray(self.rejects(tuples), dtype=bool) if tuples.size else np.zeros(0, bool)
+        tuples = tuples[keep]
+        return np.zeros(tuples.shape[0], dtype=np.int64), tuples
+
+    def expand(self, pointer: np.ndarray, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step for every element: returns (emitted leaf tuples, new pointers, new tuples)."""
+        m = self.m
+        f = tuples.shape[0]
+        order = (pointer[:, None] + np.arange(m)[None, :]) % m  # positions in cyclic order from i
+        internal = ~self.is_leaf[np.take_along_axis(tuples, order, axis=1)]
+        has = internal.any(axis=1)
+        emitted = tuples[~has]
+        if not has.any():
+            return emitted, np.zeros(0, np.int64), np.zeros((0, m), np.int64)
+        rows = np.flatnonzero(has)
+        k = order[rows, np.argmax(internal[rows], axis=1)]
+        tup = tuples[rows]
+        node = tup[np.arange(rows.size), k]
+        start = self.child_ptr[node]
+        count = self.child_ptr[node + 1] - start
+        rep = np.repeat(np.arange(rows.size), count)
+        kid = self.child_idx[start[rep] + np.arange(rep.size) - np.repeat(np.cumsum(count) - count, count)]
+        krep = k[rep]
+        prev = tup[rep, np.maximum(krep - 1, 0)]
+        prev_rank = self.rank[prev]
+        kid_rank = self.rank[kid]
+        ok = (krep == 0) | np.where(self.is_leaf[prev], kid_rank > prev_rank, kid_rank >= prev_rank)
+        rep, kid, krep = rep[ok], kid[ok], krep[ok]
+        new = tup[rep].copy()
+        new[np.arange(rep.size), krep] = kid
+        self.n_expanded += f
+        self.n_elements += new.shape[0]
+        keep = ~np.asarray(self.rejects(new), dtype=bool) if new.size else np.zeros(0, bool)
+        return emitted, (krep[keep] + 1) % m, new[keep]
+
+    def leaf_tuples(self) -> Iterator[np.ndarray]:
+        """Yield ``[s, m]`` int64 arrays of surviving leaf tuples (distinct leaves, increasing postorder)."""
+        pending = [self.root_elements()]
+        while pending:
+            pointer, tuples = pending.pop()
+            if tuples.shape[0] > self.chunk:
+                for s in range(tuples.shape[0] - self.chunk, -self.chunk, -self.chunk):
+                    lo = max(s, 0)
+                    pending.append((pointer[lo : s + self.chunk], tuples[lo : s + self.chunk]))
+                continue
+            emitted, pointer, tuples = self.expand(pointer, tuples)
+            if emitted.shape[0]:
+                yield emitted
+            if tuples.shape[0]:
+                pending.append((pointer, tuples))
+
+
+def frontier_search(
+    tree, fingers: int, rejects: Callable[[np.ndarray], np.ndarray], *, chunk: int = 65536
+) -> np.ndarray:
+    """All surviving leaf m-tuples ``[S, m]`` (order unspecified; the set equals :func:`stack_search`'s)."""
+    parts = list(FrontierSearch(tree, fingers, rejects, chunk=chunk).leaf_tuples())
+    if not parts:
+        return np.zeros((0, int(fingers)), dtype=np.int64)
+    return np.concatenate(parts, axis=0)

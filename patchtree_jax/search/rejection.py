@@ -1,0 +1,265 @@
+"""Quick rejection of a finger placement (paper Section V-B, footnote 9), vectorised over many tuples.
+
+A tuple of patches fails the quick test when its test vectors (the vertices of the
+spherical triangles ``T_N``, of the principal torque rectangles ``B_N``, or of the
+solid's facets hit by a monotone patch's normals) lie on or to one side of some
+plane through the origin, i.e. when some ``a != 0`` has ``a . v >= 0`` for every
+test vector ``v``. Footnote 9: this happens iff the vectors lie in a plane (or a
+line) or two of them, ``v_i``, ``v_j``, have a cross product whose dot products with
+all the other vectors share one sign or vanish. (Proof sketch: the cone of such
+``a`` is polyhedral; if the vectors span R^3 it is pointed and, when not {0}, has an
+extreme ray where two independent constraints ``a . v_i = a . v_j = 0`` are active,
+so ``a`` is parallel to ``v_i x v_j``.)
+
+The paper's test ignores friction, so it can reject a tuple that achieves force
+closure with friction (a cube grasped on two opposite faces and a third face has all
+three normals in a half-space). :func:`cone_cap_rejects` is a conservative variant:
+it rejects only when every friction cone (half-angle ``atan mu``) around every test
+direction lies in one closed half-space, i.e. some unit ``a`` has
+``a . v >= sin(atan mu)`` for all unit test directions ``v``. Then all contact forces
+lie in that half-space and no grasp in the tuple can be force closure.
+"""
+
+from __future__ import annotations
+
+import itertools
+from functools import lru_cache
+
+import numpy as np
+
+#: Relative tolerance on the sign of ``(v_i x v_j) . v_k`` for unit vectors ("on the plane").
+SIGN_TOLERANCE = 1e-9
+#: Two unit vectors whose cross product is shorter than this are treated as parallel.
+PARALLEL_TOLERANCE = 1e-9
+#: Elements of the [B, P, K] work array per chunk (bounds the memory of one call).
+_CHUNK_ELEMENTS = 3_000_000
+
+
+@lru_cache(maxsize=64)
+def _pairs(k: int) -> tuple[np.ndarray, np.ndarray]:
+    if k < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    i, j = np.triu_indices(k, 1)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+@lru_cache(maxsize=64)
+def _triples(k: int) -> np.ndarray:
+    if k < 3:
+        return np.zeros((0, 3), np.int64)
+    return np.array(list(itertools.combinations(range(k), 3)), dtype=np.int64)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis, written out (elementwise, so bitwise the same in any batch)."""
+    return np.stack(
+        (
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ),
+        axis=-1,
+    )
+
+
+def _unit_and_mask(vectors: np.ndarray, mask: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Normalise ``[B, K, 3]`` vectors; vanishing (or NaN, or masked-out) vectors are dropped."""
+    v = np.asarray(vectors, dtype=np.float64)
+    if v.ndim != 3 or v.shape[-1] != 3:
+        raise ValueError(f"test vectors must have shape [B, K, 3], got {v.shape}")
+    norm = np.sqrt(np.einsum("bkc,bkc->bk", v, v))
+    finite = np.isfinite(norm)
+    scale = np.max(np.where(finite, norm, 0.0), axis=1, keepdims=True)
+    ok = finite & (norm > 1e-12 * np.maximum(scale, 1e-300)) & (norm > 0)
+    if mask is not None:
+        ok &= np.asarray(mask, dtype=bool)
+    unit = np.where(ok[..., None], v / np.where(ok, norm, 1.0)[..., None], 0.0)
+    return unit, ok
+
+
+def half_space_rejects(
+    vectors: np.ndarray, mask: np.ndarray | None = None, *, tol: float = SIGN_TOLERANCE
+) -> np.ndarray:
+    """Paper's quick test: do the test vectors of each tuple lie on or to one side of a plane through 0?
+
+    Args:
+        vectors: ``[B, K, 3]`` test vectors of B tuples (any length; only directions matter;
+            a zero vector lies on every plane and is ignored).
+        mask: optional ``[B, K]`` bool, False marks padding.
+        tol: a dot product ``(v_i x v_j)/|v_i x v_j| . v_k`` within ``tol`` of 0 counts as on the plane.
+
+    Returns:
+        ``[B]`` bool, True where the tuple is rejected (the vectors do NOT positively span R^3).
+    """
+    unit, ok = _unit_and_mask(vectors, mask)
+    b, k, _ = unit.shape
+    out = np.ones(b, dtype=bool)  # no usable pair -> all vectors on a line (or none): rejected
+    pi, pj = _pairs(k)
+    if b == 0 or pi.size == 0:
+        return out
+    step = max(1, _CHUNK_ELEMENTS // max(1, pi.size * k))
+    for s in range(0, b, step):
+        u = unit[s : s + step]
+        m = ok[s : s + step]
+        c = _cross(u[:, pi], u[:, pj])  # [b, P, 3]
+        cn = np.sqrt(c[..., 0] * c[..., 0] + c[..., 1] * c[..., 1] + c[..., 2] * c[..., 2])
+        pair_ok = m[:, pi] & m[:, pj] & (cn > PARALLEL_TOLERANCE)
+        c = c / np.where(pair_ok, cn, 1.0)[..., None]
+        d = (
+            c[:, :, None, 0] * u[:, None, :, 0]
+            + c[:, :, None, 1] * u[:, None, :, 1]
+            + c[:, :, None, 2] * u[:, None, :, 2]
+        )  # [b, P, K]; masked vectors are zero rows, hence neutral
+        one_side = np.all(d >= -tol, axis=2) | np.all(d <= tol, axis=2)
+        any_pair = np.any(pair_ok, axis=1)
+        out[s : s + step] = np.any(one_side & pair_ok, axis=1) | ~any_pair
+    return out
+
+
+def cone_cap_rejects(
+    vectors: np.ndarray, mask: np.ndarray | None = None, *, mu: float, tol: float = SIGN_TOLERANCE
+) -> np.ndarray:
+    """Friction-aware conservative test: do all friction cones around the test directions fit a half-space?
+
+    Rejects a tuple iff some unit ``a`` has ``a . v >= sin(atan mu)`` for every unit test direction
+    ``v`` (the directions fit a spherical cap of angular radius ``pi/2 - atan mu``). The smallest
+    enclosing cap is centred on a direction, the midpoint of two, or the circumcentre of three of
+    them, so those candidates are checked exhaustively. With ``mu = 0`` this is the paper's test
+    without its "on the plane" boundary case.
+
+    Args:
+        vectors: ``[B, K, 3]`` directions (normalised here).
+        mask: optional ``[B, K]`` bool padding mask.
+        mu: friction coefficient (>= 0).
+
+    Returns:
+        ``[B]`` bool, True where every force in the tuple's cones lies in one closed half-space.
+    """
+    if mu < 0:
+        raise ValueError("mu must be >= 0")
+    margin = float(np.sin(np.arctan(mu)))
+    unit, ok = _unit_and_mask(vectors, mask)
+    b, k, _ = unit.shape
+    out = np.zeros(b, dtype=bool)
+    if b == 0:
+        return out
+    pi, pj = _pairs(k)
+    tri = _triples(k)
+    n_cand = k + pi.size + tri.shape[0]
+    step = max(1, _CHUNK_ELEMENTS // max(1, n_cand * k))
+    for s in range(0, b, step):
+        u = unit[s : s + step]
+        m = ok[s : s + step]
+        cands = [u]
+        cand_ok = [m]
+        if pi.size:
+            mid = u[:, pi] + u[:, pj]
+            mn = np.linalg.norm(mid, axis=-1)
+            pok = m[:, pi] & m[:, pj] & (mn > 1e-9)
+            cands.append(mid / np.where(pok, mn, 1.0)[..., None])
+            cand_ok.append(pok)
+        if tri.size:
+            a0, a1, a2 = u[:, tri[:, 0]], u[:, tri[:, 1]], u[:, tri[:, 2]]
+            nrm = _cross(a1 - a0, a2 - a0)
+            nn = np.linalg.norm(nrm, axis=-1)
+            tok = m[:, tri[:, 0]] & m[:, tri[:, 1]] & m[:, tri[:, 2]] & (nn > 1e-12)
+            nrm = nrm / np.where(tok, nn, 1.0)[..., None]
+            sign = np.where(np.einsum("bpc,bpc->bp", nrm, a0) < 0, -1.0, 1.0)
+            cands.append(nrm * sign[..., None])
+            cand_ok.append(tok)
+        cand = np.concatenate(cands, axis=1)  # [b, C, 3]
+        cok = np.concatenate(cand_ok, axis=1)
+        d = np.einsum("bpc,bkc->bpk", cand, u)
+        d = np.where(m[:, None, :], d, np.inf)
+        fits = np.min(d, axis=2) >= margin - tol
+        out[s : s + step] = np.any(fits & cok, axis=1) & np.any(m, axis=1)
+    return out
+
+
+class QuickRejection:
+    """The quick test of Section V-B over a patch tree's stored shapes, for many m-tuples of nodes.
+
+    Per node it gathers the test vectors once: a monotone (stage-1) node's facet vertices
+    (``mono_dirs``, de-duplicated), a normal-stage node's triangle ``T_N``, a torque-stage node's
+    rectangle ``B_N`` and the triangle of its nearest normal-stage ancestor (the tree stores that
+    in ``triangle``). A tuple of only torque-stage nodes is tested on the rectangles; any other
+    tuple (normal-only, or mixed) on the triangles / facet vertices (the paper's mixed rule).
+
+    Args:
+        tree: a PatchTree (or any object with its arrays ``stage``, ``triangle``, ``rect``,
+            ``mono_dirs_ptr``, ``mono_dirs``).
+        mode: ``"paper"`` (default: footnote 9, friction ignored), ``"friction"`` (the conservative
+            cone-cap variant on the normal-side vectors only, never the torque rectangles) or
+            ``"none"`` (nothing is rejected; brute force through the tree).
+        mu: friction coefficient used by ``mode="friction"``.
+    """
+
+    MODES = ("paper", "friction", "none")
+
+    def __init__(self, tree, *, mode: str = "paper", mu: float = 0.5):
+        if mode not in self.MODES:
+            raise ValueError(f"unknown rejection mode {mode!r}; choose one of {self.MODES}")
+        self.mode = mode
+        self.mu = float(mu)
+        self.stage = np.asarray(tree.stage, dtype=np.int8)
+        n = self.stage.shape[0]
+        self.triangle = np.asarray(tree.triangle, dtype=np.float64).reshape(n, 3, 3)
+        self.rect = np.asarray(tree.rect, dtype=np.float64).reshape(n, 4, 3)
+        ptr = np.asarray(tree.mono_dirs_ptr, dtype=np.int64)
+        dirs = np.asarray(tree.mono_dirs, dtype=np.float64).reshape(-1, 3)
+        per_node: list[np.ndarray] = []
+        kmax = 3
+        for node in np.flatnonzero(self.stage == 1):
+            d = dirs[ptr[node] : ptr[node + 1]]
+            d = np.unique(np.round(d, 12), axis=0) if d.size else d
+            per_node.append(d)
+            kmax = max(kmax, d.shape[0])
+        vec = np.zeros((n, kmax, 3))
+        vmask = np.zeros((n, kmax), dtype=bool)
+        tri_nodes = self.stage >= 2
+        vec[tri_nodes, :3] = self.triangle[tri_nodes]
+        vmask[tri_nodes, :3] = True
+        for node, d in zip(np.flatnonzero(self.stage == 1), per_node, strict=True):
+            vec[node, : d.shape[0]] = d
+            vmask[node, : d.shape[0]] = True
+        self.normal_vectors = vec  # [N, Kmax, 3]
+        self.normal_mask = vmask  # [N, Kmax]
+        self.n_tested = 0
+
+    def _normal_side(self, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b, m = tuples.shape
+        if np.all(self.stage[tuples] >= 2):
+            return self.triangle[tuples].reshape(b, 3 * m, 3), np.ones((b, 3 * m), dtype=bool)
+        kmax = int(self.normal_mask[tuples].sum(axis=2).max())
+        v = self.normal_vectors[tuples][:, :, :kmax].reshape(b, m * kmax, 3)
+        mk = self.normal_mask[tuples][:, :, :kmax].reshape(b, m * kmax)
+        return v, mk
+
+    def rejects(self, tuples: np.ndarray) -> np.ndarray:
+        """``tuples [B, m]`` node ids -> ``[B]`` bool, True where the tuple fails the quick test."""
+        tuples = np.asarray(tuples, dtype=np.int64)
+        b, m = tuples.shape
+        self.n_tested += b
+        out = np.zeros(b, dtype=bool)
+        if b == 0 or self.mode == "none":
+            return out
+        st = self.stage[tuples]
+        if np.any(st <= 0):
+            raise ValueError("the root (stage 0) cannot be part of a finger placement")
+        if self.mode == "friction":
+            v, mk = self._normal_side(tuples)
+            return cone_cap_rejects(v, mk, mu=self.mu)
+        torque_only = np.all(st == 3, axis=1)
+        if torque_only.any():
+            sel = tuples[torque_only]
+            out[torque_only] = half_space_rejects(self.rect[sel].reshape(sel.shape[0], 4 * m, 3))
+        rest = ~torque_only
+        if rest.any():
+            sel = tuples[rest]
+            has_mono = np.any(self.stage[sel] == 1, axis=1)
+            idx_rest = np.flatnonzero(rest)
+            for group in (~has_mono, has_mono):
+                if group.any():
+                    v, mk = self._normal_side(sel[group])
+                    out[idx_rest[group]] = half_space_rejects(v, mk)
+        return out
