@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from patchtree_jax.errors import MeshError
+
 
 @dataclass(frozen=True, eq=False)
 class ObjectMesh:
@@ -19,7 +21,7 @@ class ObjectMesh:
     Attributes (n vertices, f faces; float64 unless said):
         vertices: ``[n, 3]`` metres, origin at the centre of mass.
         faces: ``[f, 3]`` int64 vertex indices, counter-clockwise seen from outside.
-        vertex_normals: ``[n, 3]`` unit outward normals (Meyer et al. 2002 area-weighted).
+        vertex_normals: ``[n, 3]`` unit outward normals (angle-weighted mean of the face normals).
         gaussian_curvature: ``[n]`` 1/m², angle defect over mixed Voronoi area.
         mean_curvature: ``[n]`` 1/m, signed; the paper's convention: negative where convex
             (outward normals, kappa1, kappa2 <= 0 on a convex surface).
@@ -35,6 +37,9 @@ class ObjectMesh:
         scale: the factor applied to the file's coordinates.
         is_watertight: whether the (repaired) surface is closed.
         boundary_vertex: ``[n]`` bool, vertex lies on an open boundary.
+
+    Curvature at boundary vertices is filled from interior neighbours (see
+    :mod:`patchtree_jax.mesh.curvature`).
     """
 
     vertices: np.ndarray
@@ -61,3 +66,98 @@ class ObjectMesh:
     @property
     def n_faces(self) -> int:
         return int(self.faces.shape[0])
+
+    @property
+    def euler(self) -> int:
+        """Euler characteristic V - E + F of the face graph."""
+        from patchtree_jax.mesh.mass import edge_use_counts
+
+        edges, _ = edge_use_counts(self.faces, self.n_vertices)
+        return int(self.n_vertices - len(edges) + self.n_faces)
+
+    @classmethod
+    def from_arrays(
+        cls,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        *,
+        density: float = 1000.0,
+        repairs: list[str] | None = None,
+        source: str | None = None,
+        scale: float = 1.0,
+    ) -> ObjectMesh:
+        """An ObjectMesh from arrays taken as they are: no repair, refinement or reordering.
+
+        The only change is the move to the centre-of-mass frame (``vertices - com``).
+
+        Args:
+            vertices: ``[n, 3]`` m.
+            faces: ``[f, 3]`` int vertex indices, counter-clockwise seen from outside.
+            density: kg/m³ for the mass properties (trimesh; an open surface uses the closed
+                approximation named in ``repairs``).
+            repairs, source, scale: provenance, stored as given (``load_mesh`` fills them).
+
+        Raises:
+            MeshError: empty, wrongly shaped, non-finite, out-of-range indices, no volume.
+        """
+        from patchtree_jax.mesh.curvature import vertex_curvature
+        from patchtree_jax.mesh.mass import is_closed, mass_properties
+
+        v, f = validate_arrays(vertices, faces, source)
+        props = mass_properties(v, f, density=density, path=source)
+        notes = list(repairs or [])
+        if props.note:
+            notes.append(props.note)
+        centred = v - props.com
+        curv = vertex_curvature(centred, f)
+        return cls(
+            vertices=centred,
+            faces=f,
+            vertex_normals=curv.vertex_normals,
+            gaussian_curvature=curv.gaussian_curvature,
+            mean_curvature=curv.mean_curvature,
+            principal_curvatures=curv.principal_curvatures,
+            vertex_area=curv.vertex_area,
+            mass=props.mass,
+            com=np.asarray(props.com, dtype=np.float64),
+            inertia=np.asarray(props.inertia, dtype=np.float64),
+            rho=props.rho,
+            repairs=notes,
+            source=source,
+            scale=float(scale),
+            is_watertight=is_closed(f, len(v)),
+            boundary_vertex=curv.boundary_vertex,
+        )
+
+
+def validate_arrays(
+    vertices: np.ndarray, faces: np.ndarray, path: str | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Check and convert mesh arrays: ``[n, 3]`` finite float64 and ``[f, 3]`` int64 in range.
+
+    Raises:
+        MeshError: naming ``path`` and the problem.
+    """
+    try:
+        v = np.asarray(vertices, dtype=np.float64)
+        f = np.asarray(faces)
+    except (TypeError, ValueError) as error:
+        raise MeshError(f"vertices/faces are not numeric arrays ({error})", path) from None
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise MeshError(f"vertices must have shape [n, 3], got {list(v.shape)}", path)
+    if len(v) == 0:
+        raise MeshError("the mesh has no vertices (empty)", path)
+    if f.size == 0:
+        raise MeshError("the mesh has no faces (empty)", path)
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise MeshError(f"faces must have shape [f, 3] (triangles), got {list(f.shape)}", path)
+    if not np.issubdtype(f.dtype, np.integer):
+        if not np.all(np.isfinite(f)) or not np.all(f == np.round(f)):
+            raise MeshError("face indices are not integers", path)
+    f = f.astype(np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError(f"face indices out of range [0, {len(v)})", path)
+    bad = ~np.isfinite(v).all(axis=1)
+    if bad.any():
+        raise MeshError(f"{int(bad.sum())} vertices have NaN or infinite coordinates", path)
+    return v, f

@@ -1,0 +1,251 @@
+"""``load_mesh``: read a mesh file (anything trimesh reads), repair it, fix its units, refine it.
+
+Order of operations, each change reported as one line in ``ObjectMesh.repairs``:
+
+1. read (OBJ, STL, PLY, OFF, GLB/GLTF, ...); a scene or several geometries become one mesh;
+   a missing material file is ignored (geometry only);
+2. units: ``scale`` if given; otherwise a largest extent over 2 m means the file is not in
+   metres: 2–20 units are read as centimetres (x 0.01), 20 and more as millimetres
+   (x 0.001); reported in ``repairs`` and logged as a warning on stderr (pass ``scale`` to
+   override). Extents between 0.5 and 2 m are kept but reported as unusually large;
+3. repairs (``repair=True``): merge duplicate vertices (texture seams), drop degenerate and
+   duplicate faces, keep the bodies that make the object (report the dropped ones), make the
+   winding consistent and outward, fill small holes (perimeter up to half the largest
+   extent, e.g. where a handle meets a wall; an open cup's rim stays open), unite
+   overlapping closed bodies (manifold3d);
+4. refinement (``refine="auto"``: meshes under 3000 vertices are Loop-subdivided, with sharp
+   creases kept, until they have at least 3000); ``refine`` may also be a vertex count (int),
+   a maximum edge length in metres (float), or ``None``/``False`` for none;
+5. ``ObjectMesh.from_arrays``: centre-of-mass frame, mass properties, curvature.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from patchtree_jax.errors import MeshError
+from patchtree_jax.mesh import repair as rp
+from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
+from patchtree_jax.mesh.refine import refine_mesh
+
+HOLE_PERIMETER = 0.5
+"""Holes with a perimeter up to this fraction of the largest extent are filled."""
+
+log = logging.getLogger("patchtree_jax.mesh")
+
+AUTO_REFINE_BELOW = 3000
+"""``refine="auto"`` subdivides meshes with fewer vertices than this (until they have as many)."""
+
+MAX_METRES = 2.0
+"""A largest extent above this (in file units) means the file is not in metres."""
+
+LARGE_METRES = 0.5
+"""Objects larger than this (m) are reported as unusually large for a hand-held object."""
+
+
+def _missing_materials(path: Path) -> list[str]:
+    if path.suffix.lower() != ".obj":
+        return []
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(1 << 20).decode("utf-8", errors="replace")
+    except OSError:
+        return []
+    names = re.findall(r"^\s*mtllib\s+(.+?)\s*$", head, flags=re.MULTILINE)
+    return [name for name in names if not (path.parent / name).is_file()]
+
+
+def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Read a mesh file into raw arrays (vertices ``[n,3]`` as stored, faces ``[f,3]``).
+
+    Raises:
+        MeshError: missing, unreadable, not a triangle mesh, or empty.
+    """
+    p = Path(path)
+    name = str(path)
+    if not p.exists():
+        raise MeshError("file not found", name)
+    if not p.is_file():
+        raise MeshError("not a file", name)
+    if p.stat().st_size == 0:
+        raise MeshError("the file is empty (0 bytes)", name)
+    notes: list[str] = []
+    trimesh_log = logging.getLogger("trimesh")
+    level = trimesh_log.level
+    trimesh_log.setLevel(logging.CRITICAL)
+    try:
+        loaded = trimesh.load(name, process=False)
+    except Exception as error:  # trimesh raises many types on bad files
+        raise MeshError(f"cannot read the file as a mesh ({type(error).__name__}: {error})", name) from None
+    finally:
+        trimesh_log.setLevel(level)
+    for missing in _missing_materials(p):
+        notes.append(f"material file {missing} not found: ignored (geometry only)")
+    if isinstance(loaded, trimesh.Scene):
+        geometries = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+        if not geometries:
+            raise MeshError("the file holds no triangle mesh (empty scene or points/lines only)", name)
+        if len(geometries) > 1:
+            notes.append(f"scene with {len(geometries)} meshes merged into one")
+        mesh = trimesh.util.concatenate(geometries)
+    elif isinstance(loaded, trimesh.Trimesh):
+        mesh = loaded
+    else:
+        raise MeshError(f"the file holds no triangle mesh (got {type(loaded).__name__})", name)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    faces = np.asarray(mesh.faces)
+    if len(vertices) == 0 or len(faces) == 0:
+        raise MeshError("the mesh is empty (no vertices or no faces)", name)
+    return vertices, faces, notes
+
+
+def infer_scale(extent: float) -> tuple[float, str | None]:
+    """Scale factor for a file whose largest extent is ``extent`` file units, and the note."""
+    if extent > 20.0:
+        return 1e-3, (
+            f"largest extent {extent:.4g} is over {MAX_METRES:g} m: assumed millimetres, scaled by 0.001 "
+            "(pass --scale/scale= to override)"
+        )
+    if extent > MAX_METRES:
+        return 1e-2, (
+            f"largest extent {extent:.4g} is over {MAX_METRES:g} m: assumed centimetres, scaled by 0.01 "
+            "(pass --scale/scale= to override)"
+        )
+    if extent > LARGE_METRES:
+        return 1.0, (
+            f"largest extent {extent:.3g} m is large for a hand-held object: kept in metres as stored "
+            "(pass --scale/scale= if the file is in other units)"
+        )
+    return 1.0, None
+
+
+def load_mesh(
+    path: str | os.PathLike[str],
+    *,
+    scale: float | None = None,
+    repair: bool = True,
+    density: float = 1000.0,
+    refine: str | int | float | bool | None = "auto",
+) -> ObjectMesh:
+    """Load, repair, scale and refine a mesh file into an :class:`ObjectMesh` (metres, COM frame).
+
+    Args:
+        path: any format trimesh reads.
+        scale: factor applied to the file's coordinates; None infers it (see module docstring).
+        repair: run the repairs (merge, degenerate/duplicate faces, bodies, winding, holes, union).
+        density: kg/m³.
+        refine: "auto", a minimum vertex count (int), a maximum edge length in m (float),
+            or None/False.
+
+    Raises:
+        MeshError: naming the file and the problem (missing, unreadable, empty, NaN/inf,
+            all faces degenerate, no volume, bad scale).
+    """
+    name = str(path)
+    vertices, faces, notes = read_mesh_file(path)
+    vertices, faces = validate_arrays(vertices, faces, name)
+    extent = float(np.ptp(vertices, axis=0).max())
+    if not extent > 0:
+        raise MeshError("all vertices coincide (zero extent)", name)
+    if scale is not None:
+        if not (np.isfinite(scale) and scale > 0):
+            raise MeshError(f"scale must be a positive number, got {scale}", name)
+        factor = float(scale)
+        if factor != 1.0:
+            notes.append(f"scaled by {factor:g} (as requested)")
+    else:
+        factor, note = infer_scale(extent)
+        if note:
+            notes.append(note)
+            log.warning("%s: %s", name, note)
+    vertices = vertices * factor
+    extent *= factor
+    p = vertices[faces]
+    face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    area_tol = (1e-10 * extent) ** 2
+    if not np.any(face_area > area_tol):
+        raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", name)
+    if repair:
+        if len(vertices) < 3 * len(faces):  # faces share vertices: bodies in the file mean something
+            n_file_bodies = len(np.unique(rp.face_components(faces, len(vertices))))
+            if n_file_bodies > 1:
+                notes.append(f"{n_file_bodies} bodies in the file as stored")
+        steps = [
+            lambda v, f: rp.merge_duplicate_vertices(v, f, tolerance=1e-6 * extent),
+            lambda v, f: rp.remove_degenerate_faces(v, f, area_tolerance=area_tol),
+            rp.remove_duplicate_faces,
+            rp.remove_unreferenced_vertices,
+            _count_bodies,
+            lambda v, f: rp.select_bodies(v, f)[:3],
+            rp.remove_unreferenced_vertices,
+            rp.orient_outward,
+            lambda v, f: rp.fill_small_holes(v, f, max_perimeter=HOLE_PERIMETER * extent),
+            rp.unite_bodies,
+            rp.remove_unreferenced_vertices,
+        ]
+        for step in steps:
+            vertices, faces, step_notes = step(vertices, faces)
+            notes.extend(step_notes)
+    if len(faces) == 0:
+        raise MeshError("no faces left after repair", name)
+    vertices, faces, refine_note = _refine(vertices, faces, refine, name)
+    if refine_note:
+        notes.append(refine_note)
+    return ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
+
+
+def _count_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    n = len(np.unique(rp.face_components(faces, len(vertices))))
+    return vertices, faces, ([f"{n} bodies after merging duplicate vertices"] if n > 1 else [])
+
+
+def _refine(
+    vertices: np.ndarray, faces: np.ndarray, refine: str | int | float | bool | None, name: str
+) -> tuple[np.ndarray, np.ndarray, str | None]:
+    if refine is None or refine is False:
+        return vertices, faces, None
+    min_vertices = None
+    max_edge = None
+    if refine == "auto" or refine is True:
+        if len(vertices) >= AUTO_REFINE_BELOW:
+            return vertices, faces, None
+        min_vertices = AUTO_REFINE_BELOW
+    elif isinstance(refine, bool | str):
+        raise MeshError(
+            f"refine must be 'auto', a vertex count, an edge length or None, got {refine!r}", name
+        )
+    elif isinstance(refine, int | np.integer):
+        min_vertices = int(refine)
+    elif isinstance(refine, float):
+        if not refine > 0:
+            raise MeshError(f"refine edge length must be positive, got {refine}", name)
+        max_edge = float(refine)
+    else:
+        raise MeshError(
+            f"refine must be 'auto', a vertex count, an edge length or None, got {refine!r}", name
+        )
+    before_v = len(vertices)
+    volume_before = _volume(vertices, faces)
+    v, f, steps = refine_mesh(vertices, faces, min_vertices=min_vertices, max_edge_length=max_edge)
+    if steps == 0:
+        return vertices, faces, None
+    change = (_volume(v, f) / volume_before - 1.0) * 100.0 if volume_before > 0 else float("nan")
+    return (
+        v,
+        f,
+        f"refined for curvature: {steps} Loop subdivision step(s) with creases above 40 deg kept sharp, "
+        f"{before_v} -> {len(v)} vertices (volume change {change:+.2f}%)",
+    )
+
+
+def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    from patchtree_jax.mesh.mass import cap_boundary_loops
+
+    v, f, _ = cap_boundary_loops(vertices, faces)
+    return float(trimesh.triangles.mass_properties(v[f], skip_inertia=True)["volume"])

@@ -1,0 +1,145 @@
+"""Mass properties of a (possibly open) triangle surface: mass, centre of mass, inertia, rho.
+
+The integrals are trimesh's (divergence theorem over the triangles, ``trimesh.triangles.
+mass_properties``). A closed, outward-wound surface is used as it is. An open surface bounds
+no volume, so a closed approximation is used and named in the returned note:
+
+1. every boundary loop capped by a fan of triangles to the loop's centroid (exact for a
+   surface whose holes are planar, a good approximation for small holes), if that closes it;
+2. otherwise the convex hull of the vertices.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+import trimesh
+from scipy.sparse.csgraph import connected_components
+
+from patchtree_jax.errors import MeshError
+
+
+class MassProperties(NamedTuple):
+    """Rigid-body properties of a solid of uniform density.
+
+    Attributes:
+        mass: kg.
+        com: ``[3]`` m, centre of mass in the frame of the input vertices.
+        inertia: ``[3, 3]`` kg·m² about the centre of mass, axes of the input frame.
+        rho: m, ``sqrt(trace(inertia) / 3 / mass)`` (paper Section V).
+        volume: m³.
+        note: which closed approximation was used, or None for a closed surface.
+    """
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+    rho: float
+    volume: float
+    note: str | None
+
+
+def edge_use_counts(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Undirected edges ``[e, 2]`` (sorted pairs) and how many faces use each ``[e]``."""
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1).astype(np.int64)
+    key = edges[:, 0] * n_vertices + edges[:, 1]
+    unique, counts = np.unique(key, return_counts=True)
+    return np.stack([unique // n_vertices, unique % n_vertices], axis=1), counts
+
+
+def is_closed(faces: np.ndarray, n_vertices: int) -> bool:
+    """Every edge is used by exactly two faces, once in each direction (closed, oriented)."""
+    if len(faces) == 0:
+        return False
+    _, counts = edge_use_counts(faces, n_vertices)
+    if not np.all(counts == 2):
+        return False
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    key = directed[:, 0] * n_vertices + directed[:, 1]
+    return len(np.unique(key)) == len(key)
+
+
+def cap_boundary_loops(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Close every boundary loop with a fan to its centroid, wound consistently with its faces.
+
+    Returns:
+        vertices ``[n + k, 3]``, faces ``[f + b, 3]``, and k, the number of loops capped.
+    """
+    n = len(vertices)
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    undirected = np.sort(directed, axis=1)
+    key = undirected[:, 0] * n + undirected[:, 1]
+    unique, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    boundary = directed[counts[inverse] == 1]  # half-edges without a twin
+    if len(boundary) == 0:
+        return vertices, faces, 0
+    graph = sp.coo_matrix((np.ones(len(boundary)), (boundary[:, 0], boundary[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    loop_of_edge = label[boundary[:, 0]]
+    loops, loop_index = np.unique(loop_of_edge, return_inverse=True)
+    sums = np.zeros((len(loops), 3))
+    np.add.at(sums, loop_index, vertices[boundary[:, 0]])
+    centroids = sums / np.bincount(loop_index)[:, None]
+    centre_ids = n + loop_index
+    caps = np.stack([boundary[:, 1], boundary[:, 0], centre_ids], axis=1)
+    return np.vstack([vertices, centroids]), np.vstack([faces, caps]), len(loops)
+
+
+def _trimesh_mass(triangles: np.ndarray, density: float) -> tuple[float, np.ndarray, np.ndarray, float]:
+    props = trimesh.triangles.mass_properties(triangles, density=density)
+    return (
+        float(props["mass"]),
+        np.asarray(props["center_mass"]),
+        np.asarray(props["inertia"]),
+        float(props["volume"]),
+    )
+
+
+def mass_properties(
+    vertices: np.ndarray, faces: np.ndarray, *, density: float = 1000.0, path: str | None = None
+) -> MassProperties:
+    """Mass, centre of mass, inertia about it and rho of the solid the surface bounds.
+
+    Args:
+        vertices: ``[n, 3]`` m; faces: ``[f, 3]`` counter-clockwise seen from outside.
+        density: kg/m³.
+        path: named in errors.
+
+    Raises:
+        MeshError: the surface (or its closed approximation) bounds no volume, or is wound inward.
+    """
+    if not density > 0:
+        raise MeshError(f"density must be positive, got {density}", path)
+    note = None
+    v, f = vertices, faces
+    if not is_closed(faces, len(vertices)):
+        v, f, k = cap_boundary_loops(vertices, faces)
+        if k and is_closed(f, len(v)):
+            note = (
+                f"open surface: mass properties of the surface with its {k} boundary loop(s) capped by fans"
+            )
+        else:
+            v, f = vertices, faces
+            note = None
+        if note is None or _trimesh_mass(v[f], density)[3] <= 0:
+            try:
+                hull = trimesh.convex.convex_hull(vertices)
+            except Exception as error:  # Qhull fails on flat or tiny input
+                raise MeshError(f"the mesh bounds no volume (convex hull failed: {error})", path) from None
+            v, f = np.asarray(hull.vertices), np.asarray(hull.faces)
+            note = "open surface: mass properties of the convex hull of the vertices"
+    scale = float(np.ptp(vertices, axis=0).max()) if len(vertices) else 0.0
+    mass, com, inertia, volume = _trimesh_mass(v[f], density)
+    if not np.isfinite(volume) or abs(volume) <= 1e-12 * max(scale, 1e-300) ** 3:
+        raise MeshError("the mesh bounds no volume (all faces in a plane or cancelling out)", path)
+    if volume < 0:
+        raise MeshError(
+            "faces are wound inward (negative enclosed volume); reverse them or load with repair", path
+        )
+    trace = float(np.trace(inertia))
+    if not trace > 0:
+        raise MeshError("the mesh has a non-positive moment of inertia", path)
+    rho = float(np.sqrt(trace / 3.0 / mass))
+    return MassProperties(mass, com, inertia, rho, volume, note)
