@@ -313,16 +313,16 @@ def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
         sub_f = inv.reshape(-1, 3)
         if not is_closed(sub_f, len(used)):
             return vertices, faces, [f"kept {len(bodies)} bodies as one mesh (not all closed, no union)"]
-        mesh = manifold3d.Mesh(
-            vert_properties=np.ascontiguousarray(vertices[used], dtype=np.float32),
-            tri_verts=np.ascontiguousarray(sub_f, dtype=np.uint32),
+        mesh = manifold3d.Mesh64(
+            vert_properties=np.array(vertices[used], dtype=np.float64, order="C", copy=True),
+            tri_verts=np.array(sub_f, dtype=np.uint64, order="C", copy=True),
         )
         part = manifold3d.Manifold(mesh)
         if part.status() != manifold3d.Error.NoError:
             return vertices, faces, [f"kept {len(bodies)} bodies as one mesh (manifold3d rejected one)"]
         parts.append(part)
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
-    out = union.to_mesh()
+    out = union.to_mesh64()
     uv = np.asarray(out.vert_properties, dtype=np.float64)[:, :3]
     uf = np.asarray(out.tri_verts, dtype=np.int64)
     if len(uf) == 0:
