@@ -132,7 +132,13 @@ def internal_squeeze_forces(
     # normal component of f_i is the sum of its edge weights (each edge has unit normal part)
     a_ub = -np.kron(np.eye(m), np.ones((1, n_edges)))
     result = linprog(
-        np.ones(m * n_edges), A_ub=a_ub, b_ub=-np.ones(m), A_eq=a_eq, b_eq=np.zeros(6), bounds=(0, None), method="highs"
+        np.ones(m * n_edges),
+        A_ub=a_ub,
+        b_ub=-np.ones(m),
+        A_eq=a_eq,
+        b_eq=np.zeros(6),
+        bounds=(0, None),
+        method="highs",
     )
     if result.status != 0:
         return None

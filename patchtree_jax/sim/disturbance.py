@@ -57,7 +57,9 @@ class Disturbance:
 
     @staticmethod
     def concatenate(parts: list[Disturbance]) -> Disturbance:
-        return Disturbance(**{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Disturbance)})
+        return Disturbance(
+            **{f.name: np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(Disturbance)}
+        )
 
     def take(self, index: np.ndarray) -> Disturbance:
         return Disturbance(**{f.name: getattr(self, f.name)[index] for f in fields(Disturbance)})

@@ -37,7 +37,9 @@ from patchtree_jax.sim.rollout import Trace, rollout
 from patchtree_jax.sim.scene import SimScene
 
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
-SIX_DIRECTIONS = np.array([[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], dtype=np.float64)
+SIX_DIRECTIONS = np.array(
+    [[-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0], [0, 0, -1], [0, 0, 1]], dtype=np.float64
+)
 GRAVITY = np.array([0.0, 0.0, -9.81])
 
 
@@ -176,7 +178,9 @@ def first_true(mask: np.ndarray) -> np.ndarray:
     return np.where(any_, mask.argmax(axis=-1), mask.shape[-1])
 
 
-def analyse(scene: SimScene, trace: Trace, disturbance: Disturbance, layout: BatchLayout, config: ProtocolConfig):
+def analyse(
+    scene: SimScene, trace: Trace, disturbance: Disturbance, layout: BatchLayout, config: ProtocolConfig
+):
     """Per-rollout outcomes of a (possibly partial) trace.
 
     Returns a dict of ``[B]`` arrays: ``slip_record`` (first slipped record, T if none), ``decided``,
@@ -205,7 +209,9 @@ def analyse(scene: SimScene, trace: Trace, disturbance: Disturbance, layout: Bat
     pos = np.where(valid, along, 0.0).max(axis=1, initial=0.0)
     accel_held = np.where((layout.kind == 1)[:, None], np.stack([neg, pos], axis=1), np.nan)
     slip_step = np.clip(np.searchsorted(steps, t_slip), 0, len(steps) - 1)
-    accel_at_slip = np.where((layout.kind == 1) & (slip < n_t), along[np.arange(len(slip)), slip_step], np.nan)
+    accel_at_slip = np.where(
+        (layout.kind == 1) & (slip < n_t), along[np.arange(len(slip)), slip_step], np.nan
+    )
     dropped = (disp[:, -1] > config.drop_distance) | (disp.max(axis=1) > 2 * config.drop_distance)
     six_bad = after & ((disp > config.six_distance) | (angle > np.deg2rad(config.six_angle_deg)))
     six_bad &= time[None, :] <= config.settle_time + config.six_hold
@@ -243,11 +249,11 @@ def run_protocols(
     backend: str = "auto",
     devices: int | None = None,
     progress: bool = False,
-) -> tuple[list[dict], Trace, BatchLayout]:
+) -> tuple[list[dict], Trace, BatchLayout, Disturbance]:
     """Run resisted-force, shake and six-direction tests of every grasp in one batch.
 
     Returns one result dict per grasp (``axes``, ``max_resisted_force``, ``six_direction_success``,
-    ``contact_forces``), the trace and the batch layout.
+    ``contact_forces``), the trace, the batch layout and the disturbances.
     """
     config = config or ProtocolConfig()
     if not commands:
@@ -284,7 +290,9 @@ def run_protocols(
                 "max_held_accel": [float(out["accel_held"][i, 0]), float(out["accel_held"][i, 1])],
                 "dropped": bool(out["dropped"][i]),
                 "slipped": bool(not out["held_to_end"][i]),
-                "accel_at_slip": None if np.isnan(out["accel_at_slip"][i]) else float(out["accel_at_slip"][i]),
+                "accel_at_slip": None
+                if np.isnan(out["accel_at_slip"][i])
+                else float(out["accel_at_slip"][i]),
             }
             for i in shake_idx
         ]
@@ -310,4 +318,4 @@ def run_protocols(
                 },
             }
         )
-    return results, trace, layout
+    return results, trace, layout, disturbance

@@ -122,7 +122,9 @@ def rollout(
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_records, desc=f"rollouts ({backend}, B={qpos.shape[0]})", unit="rec", file=sys.stderr)
+        bar = tqdm(
+            total=n_records, desc=f"rollouts ({backend}, B={qpos.shape[0]})", unit="rec", file=sys.stderr
+        )
     done = 0
     try:
         while done < n_records:
@@ -134,7 +136,9 @@ def rollout(
             if bar is not None:
                 bar.update(count)
             if stop is not None:
-                partial = Trace(np.concatenate(times), np.concatenate(chunks, axis=1), backend, done * record_every)
+                partial = Trace(
+                    np.concatenate(times), np.concatenate(chunks, axis=1), backend, done * record_every
+                )
                 if np.all(stop(partial)):
                     break
     finally:
@@ -181,12 +185,16 @@ class _CRunner:
         time = (step0 + np.arange(n_steps)) * model.opt.timestep  # time before each step
         xfrc = np.stack(
             [
-                applied_wrenches(self.params, np.full(batch, t), self.body_mass, self.scene.object_body).reshape(batch, -1)
+                applied_wrenches(
+                    self.params, np.full(batch, t), self.body_mass, self.scene.object_body
+                ).reshape(batch, -1)
                 for t in time
             ],
             axis=1,
         )  # [B, n, nbody*6]
-        control = np.concatenate([np.broadcast_to(self.ctrl[:, None, :], (batch, n_steps, model.nu)), xfrc], axis=2)
+        control = np.concatenate(
+            [np.broadcast_to(self.ctrl[:, None, :], (batch, n_steps, model.nu)), xfrc], axis=2
+        )
         states, sensors = self.mj_rollout.rollout(
             model, self.datas, state["state"], control, control_spec=self.spec_ctrl, nstep=n_steps
         )
@@ -234,7 +242,9 @@ class _MjxRunner:
         index = np.minimum(np.arange(padded), batch - 1)
         self.batch = batch
         dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
-        params = {k: self._shard(jnp.asarray(v[index], dtype=dtype)) for k, v in disturbance.as_dict().items()}
+        params = {
+            k: self._shard(jnp.asarray(v[index], dtype=dtype)) for k, v in disturbance.as_dict().items()
+        }
         ctrl_j = self._shard(jnp.asarray(ctrl[index], dtype=dtype))
         qpos_j = self._shard(jnp.asarray(qpos[index], dtype=dtype))
 

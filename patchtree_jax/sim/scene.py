@@ -72,7 +72,9 @@ def hand_spec() -> mujoco.MjSpec:
         with contextlib.redirect_stdout(sys.stderr):
             import mujoco.mjx
 
-        path = os.path.join(os.path.dirname(mujoco.mjx.__file__), "test_data", "shadow_hand", "right_hand.xml")
+        path = os.path.join(
+            os.path.dirname(mujoco.mjx.__file__), "test_data", "shadow_hand", "right_hand.xml"
+        )
         return mujoco.MjSpec.from_file(path)
 
 
@@ -126,10 +128,14 @@ class SimScene:
     def timestep(self) -> float:
         return float(self.model.opt.timestep)
 
-    def initial_qpos(self, hand_qpos: np.ndarray, object_pos: np.ndarray, object_quat_wxyz: np.ndarray) -> np.ndarray:
+    def initial_qpos(
+        self, hand_qpos: np.ndarray, object_pos: np.ndarray, object_quat_wxyz: np.ndarray
+    ) -> np.ndarray:
         """Full ``qpos [..., nq]`` from hand joint angles ``[..., nh]`` (rad) and the object pose (world)."""
         hand_qpos = np.asarray(hand_qpos, dtype=np.float64)
-        batch = np.broadcast_shapes(hand_qpos.shape[:-1], np.shape(object_pos)[:-1], np.shape(object_quat_wxyz)[:-1])
+        batch = np.broadcast_shapes(
+            hand_qpos.shape[:-1], np.shape(object_pos)[:-1], np.shape(object_quat_wxyz)[:-1]
+        )
         qpos = np.broadcast_to(np.asarray(self.model.qpos0, dtype=np.float64), (*batch, self.model.nq)).copy()
         qpos[..., self.hand_qpos_adr] = hand_qpos
         a = self.object_qpos_adr
@@ -183,7 +189,9 @@ def build_scene(
     if not mu > 0:
         raise SimulationError(f"friction coefficient must be positive, got {mu}")
     if not 4 <= max_hull_vertices <= MJX_MAX_HULL_VERTICES:
-        raise SimulationError(f"max_hull_vertices must be in [4, {MJX_MAX_HULL_VERTICES}], got {max_hull_vertices}")
+        raise SimulationError(
+            f"max_hull_vertices must be in [4, {MJX_MAX_HULL_VERTICES}], got {max_hull_vertices}"
+        )
     inertia = np.asarray(inertia, dtype=np.float64)
     if inertia.shape != (3, 3) or np.any(np.linalg.eigvalsh(0.5 * (inertia + inertia.T)) <= 0):
         raise SimulationError("object inertia must be a positive definite [3, 3] matrix")
@@ -258,7 +266,10 @@ def build_scene(
     )
     for i, distal in enumerate(FINGER_DISTALS):
         spec.add_sensor(
-            name=f"touch_{i}", type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{distal}_touch"
+            name=f"touch_{i}",
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"{distal}_touch",
         )
     try:
         model = spec.compile()
@@ -296,4 +307,3 @@ def build_scene(
 def build_scene_for_mesh(mesh, **kwargs) -> SimScene:
     """``build_scene`` from an ``ObjectMesh`` (vertices in its centre-of-mass frame, mass, inertia)."""
     return build_scene(mesh.vertices, mesh.faces, float(mesh.mass), np.asarray(mesh.inertia), **kwargs)
-

@@ -1,0 +1,128 @@
+"""``patchtree shake MESH``: simulate the optimal and an ordinary grasp (Section VI tests).
+
+Plans the optimal grasp with the Shadow Hand first unless ``--grasp plan.json`` (the output of
+``patchtree plan --hand shadow --json``) is given, picks an ordinary grasp (a random feasible
+force-closure grasp, seeded), and runs resisted-force, shake (y and z) and six-direction tests of
+both in one batch of rollouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from patchtree_jax.errors import ParameterError, SimulationError
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "shake", help="simulate the planned and an ordinary grasp: forces and shakes"
+    )
+    parser.add_argument("mesh", help="mesh file or bundled asset name")
+    parser.add_argument("--grasp", help="plan JSON (patchtree plan --hand shadow --json); planned if absent")
+    parser.add_argument("--fingers", type=int, default=3, help="fingers m when planning (default 3)")
+    parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
+    parser.add_argument(
+        "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
+    )
+    parser.add_argument("--devices", type=int, default=None, help="MJX: shard the batch over N devices")
+    parser.add_argument("--squeeze", type=float, default=2.0, help="total normal force / least balancing it")
+    parser.add_argument("--seed", type=int, default=0, help="seed of planning and of the ordinary grasp")
+    parser.add_argument("--no-ordinary", action="store_true", help="test the optimal grasp only")
+    parser.add_argument("--quick", action="store_true", help="small fast configuration (CI)")
+    parser.add_argument("--png", help="save polytopes and acceleration-vs-time traces to this PNG")
+    return parser
+
+
+def _hand_from_json(hand: dict) -> SimpleNamespace:
+    pose = hand.get("object_pose") or {}
+    return SimpleNamespace(
+        feasible=bool(hand.get("feasible")),
+        fingers=tuple(hand["fingers"]),
+        qpos={str(k): float(v) for k, v in hand["qpos"].items()},
+        object_pos=np.asarray(pose["pos"], dtype=np.float64),
+        object_quat_wxyz=np.asarray(pose["quat"], dtype=np.float64),
+    )
+
+
+def _optimal_from_json(path: str):
+    from patchtree_jax.sim.simulate import GraspToTest
+
+    try:
+        data = json.loads(Path(path).read_text())
+        contacts = data["contacts"]
+        hand = data.get("hand")
+        if not hand:
+            raise SimulationError(f"{path}: the plan has no hand solution (plan with --hand shadow)")
+        return GraspToTest(
+            label="optimal",
+            quality=float(data["quality_gstar"]),
+            points=np.array([c["point"] for c in contacts], dtype=np.float64),
+            normals=np.array([c["normal"] for c in contacts], dtype=np.float64),
+            hand=_hand_from_json(hand),
+        ), float(data.get("mu", 0.5))
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ParameterError(f"{path}: not a readable plan JSON ({exc})") from exc
+
+
+def run(args) -> dict:
+    from patchtree_jax.sim.protocols import ProtocolConfig
+    from patchtree_jax.sim.simulate import GraspToTest, picture_data, simulate_grasps
+
+    if args.squeeze < 1.0:
+        raise ParameterError(f"--squeeze must be >= 1, got {args.squeeze}")
+    progress = not (getattr(args, "quiet", False) or getattr(args, "json", False))
+    mu = args.mu
+    if args.grasp:
+        from patchtree_jax.mesh import load_mesh
+        from patchtree_jax.search.planner import resolve_mesh_path
+
+        mesh = load_mesh(resolve_mesh_path(args.mesh))
+        optimal, mu = _optimal_from_json(args.grasp)
+    else:
+        from patchtree_jax.search import plan
+
+        result = plan(
+            args.mesh, fingers=args.fingers, mu=mu, hand="shadow", seed=args.seed, progress=progress
+        )
+        if result.hand is None or not result.hand.feasible:
+            raise SimulationError(f"{args.mesh}: no grasp feasible for the Shadow Hand was found to simulate")
+        mesh = result.mesh
+        optimal = GraspToTest(
+            "optimal", float(result.quality_gstar), result.contact_point, result.contact_normal, result.hand
+        )
+    grasps = [optimal]
+    if not args.no_ordinary:
+        from patchtree_jax.sim.ordinary import ordinary_grasp
+
+        ordinary = ordinary_grasp(
+            mesh, fingers=len(optimal.points), mu=mu, seed=args.seed, exclude_quality_above=optimal.quality
+        )
+        grasps.append(
+            GraspToTest("ordinary", ordinary.quality, ordinary.points, ordinary.normals, ordinary.hand)
+        )
+    config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
+    sim = simulate_grasps(
+        mesh,
+        grasps,
+        mu=mu,
+        config=config,
+        squeeze=args.squeeze,
+        backend=args.backend,
+        devices=args.devices,
+        progress=progress,
+    )
+    out = dict(sim.result)
+    out["mesh"] = str(args.mesh)
+    out["quick"] = bool(args.quick)
+    if args.png:
+        from patchtree_jax.viz.sim_plots import plot_shake_report
+
+        polytopes, traces = picture_data(sim)
+        plot_shake_report(polytopes, traces, args.png)
+        out["png"] = str(args.png)
+    return out

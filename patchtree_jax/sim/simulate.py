@@ -1,0 +1,141 @@
+"""One call from grasps on a mesh to the Section VI test results (the ``patchtree shake`` pipeline)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from patchtree_jax.errors import SimulationError
+from patchtree_jax.sim.controller import GraspCommand, grasp_command
+from patchtree_jax.sim.disturbance import Disturbance
+from patchtree_jax.sim.protocols import BatchLayout, ProtocolConfig, run_protocols
+from patchtree_jax.sim.rollout import Trace, resolve_backend
+from patchtree_jax.sim.scene import SimScene, build_scene_for_mesh
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationRun:
+    """Everything one ``simulate_grasps`` call produced (for pictures and further analysis)."""
+
+    result: dict
+    trace: Trace
+    layout: BatchLayout
+    disturbance: Disturbance
+    scene: SimScene
+    config: ProtocolConfig
+
+
+@dataclass(frozen=True, eq=False)
+class GraspToTest:
+    """A grasp to simulate.
+
+    Attributes:
+        label: "optimal" or "ordinary" (free text).
+        quality: its Ferrari–Canny quality.
+        points, normals: ``[m, 3]`` object-frame contacts (m) and outward unit normals.
+        hand: a feasible ``HandSolution`` (qpos by joint name, object pose in the world, fingers).
+    """
+
+    label: str
+    quality: float
+    points: np.ndarray
+    normals: np.ndarray
+    hand: object
+
+
+def hand_qpos_vector(scene: SimScene, hand) -> np.ndarray:
+    """``[nh]`` hand joint angles in the scene's order from a ``HandSolution.qpos`` dict."""
+    qpos = hand.qpos
+    missing = [n for n in scene.hand_joint_names if n not in qpos]
+    if missing:
+        raise SimulationError(f"the hand solution lacks joints {missing}")
+    return np.array([float(qpos[n]) for n in scene.hand_joint_names])
+
+
+def command_for(scene: SimScene, grasp: GraspToTest, *, squeeze: float) -> GraspCommand:
+    if grasp.hand is None or not grasp.hand.feasible:
+        raise SimulationError(f"{grasp.label} grasp has no feasible hand solution to simulate")
+    return grasp_command(
+        scene,
+        hand_qpos_vector(scene, grasp.hand),
+        np.asarray(grasp.hand.object_pos, dtype=np.float64),
+        np.asarray(grasp.hand.object_quat_wxyz, dtype=np.float64),
+        np.asarray(grasp.points, dtype=np.float64),
+        np.asarray(grasp.normals, dtype=np.float64),
+        list(grasp.hand.fingers),
+        squeeze=squeeze,
+    )
+
+
+def simulate_grasps(
+    mesh,
+    grasps: list[GraspToTest],
+    *,
+    mu: float = 0.5,
+    config: ProtocolConfig | None = None,
+    squeeze: float = 2.0,
+    backend: str = "auto",
+    devices: int | None = None,
+    progress: bool = False,
+    scene: SimScene | None = None,
+) -> SimulationRun:
+    """Simulate every grasp (resisted force, shake along y and z, six directions) in one batch.
+
+    Returns a ``SimulationRun`` whose ``result`` is the JSON-ready dict (``backend``, ``axes``,
+    ``grasps``: label, quality, axes, max_resisted_force, six_direction_success, contact_forces).
+    """
+    config = config or ProtocolConfig()
+    backend = resolve_backend(backend)
+    scene = scene or build_scene_for_mesh(mesh, mu=mu)
+    commands = [command_for(scene, g, squeeze=squeeze) for g in grasps]
+    results, trace, layout, disturbance = run_protocols(
+        scene, commands, config, backend=backend, devices=devices, progress=progress
+    )
+    out_grasps = []
+    for grasp, res in zip(grasps, results, strict=True):
+        out_grasps.append({"label": grasp.label, "quality": float(grasp.quality), **res})
+    result = {
+        "backend": backend,
+        "axes": list(config.shake_axes),
+        "object_mass": scene.object_mass,
+        "collision_pieces": scene.n_pieces,
+        "mu": scene.mu,
+        "timestep": scene.timestep,
+        "grasps": out_grasps,
+    }
+    return SimulationRun(result, trace, layout, disturbance, scene, config)
+
+
+def picture_data(run: SimulationRun):
+    """Inputs of ``viz.sim_plots.plot_shake_report``: per grasp its force polytope and shake traces."""
+    from patchtree_jax.sim.disturbance import mount_acceleration
+    from patchtree_jax.sim.protocols import relative_motion
+
+    disp, _, _ = relative_motion(run.scene, run.trace, run.config.settle_time)
+    params = run.disturbance.as_dict()
+    time = run.trace.time
+    accel = np.stack([mount_acceleration(params, np.full(run.disturbance.batch, t)) for t in time], axis=1)
+    polytopes, traces = [], []
+    for gi, grasp in enumerate(run.result["grasps"]):
+        dirs = np.array([f["direction"] for f in grasp["max_resisted_force"]])
+        forces = np.array([f["force"] for f in grasp["max_resisted_force"]])
+        polytopes.append(
+            (f"{grasp['label']} (q={grasp['quality']:.3f}): resisted forces", dirs * forces[:, None])
+        )
+        rows = []
+        shake_rows = np.nonzero((run.layout.grasp == gi) & (run.layout.kind == 1))[0]
+        for row, axis in zip(shake_rows, grasp["axes"], strict=True):
+            along = accel[row] @ run.layout.direction[row]
+            lo, hi = axis["max_held_accel"]
+            state = "dropped" if axis["dropped"] else "held"
+            title = f"{grasp['label']}: shake along {axis['axis']} ({state}; held {lo:.2f} / {hi:.2f} m/s²)"
+            slip_at = None
+            if axis["slipped"]:
+                rec = int(
+                    np.argmax((disp[row] > run.config.slip_distance) & (time >= run.config.settle_time))
+                )
+                slip_at = float(time[rec])
+            rows.append((title, time, along, disp[row] * 1e3, slip_at))
+        traces.append(rows)
+    return polytopes, traces
