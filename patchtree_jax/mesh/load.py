@@ -148,11 +148,17 @@ def load_mesh(
             all faces degenerate, no volume, bad scale).
     """
     name = str(path)
+    unit_note = None
     vertices, faces, notes = read_mesh_file(path)
     vertices, faces = validate_arrays(vertices, faces, name)
     extent = float(np.ptp(vertices, axis=0).max())
     if not extent > 0:
         raise MeshError("all vertices coincide (zero extent)", name)
+    p = vertices[faces]
+    face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    area_tol = (1e-10 * extent) ** 2
+    if not np.any(face_area > area_tol):
+        raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", name)
     if scale is not None:
         if not (np.isfinite(scale) and scale > 0):
             raise MeshError(f"scale must be a positive number, got {scale}", name)
@@ -160,17 +166,12 @@ def load_mesh(
         if factor != 1.0:
             notes.append(f"scaled by {factor:g} (as requested)")
     else:
-        factor, note = infer_scale(extent)
-        if note:
-            notes.append(note)
-            log.warning("%s: %s", name, note)
+        factor, unit_note = infer_scale(extent)
+        if unit_note:
+            notes.append(unit_note)
     vertices = vertices * factor
     extent *= factor
-    p = vertices[faces]
-    face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    area_tol = (1e-10 * extent) ** 2
-    if not np.any(face_area > area_tol):
-        raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", name)
+    area_tol *= factor**2
     if repair:
         if len(vertices) < 3 * len(faces):  # faces share vertices: bodies in the file mean something
             n_file_bodies = len(np.unique(rp.face_components(faces, len(vertices))))
@@ -197,7 +198,10 @@ def load_mesh(
     vertices, faces, refine_note = _refine(vertices, faces, refine, name)
     if refine_note:
         notes.append(refine_note)
-    return ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
+    mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
+    if scale is None and unit_note:
+        log.warning("%s: %s", name, unit_note)
+    return mesh
 
 
 def _count_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -245,7 +249,7 @@ def _refine(
 
 
 def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
-    from patchtree_jax.mesh.mass import cap_boundary_loops
+    from patchtree_jax.mesh.mass import cap_boundary_loops, signed_volume
 
     v, f, _ = cap_boundary_loops(vertices, faces)
-    return float(trimesh.triangles.mass_properties(v[f], skip_inertia=True)["volume"])
+    return signed_volume(v, f)

@@ -87,8 +87,15 @@ def cap_boundary_loops(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndar
     return np.vstack([vertices, centroids]), np.vstack([faces, caps]), len(loops)
 
 
+def signed_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Signed enclosed volume (m³) by the divergence theorem; positive for outward winding."""
+    p = vertices[faces]
+    return float(np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])).sum() / 6.0)
+
+
 def _trimesh_mass(triangles: np.ndarray, density: float) -> tuple[float, np.ndarray, np.ndarray, float]:
-    props = trimesh.triangles.mass_properties(triangles, density=density)
+    with np.errstate(all="ignore"):
+        props = trimesh.triangles.mass_properties(triangles, density=density)
     return (
         float(props["mass"]),
         np.asarray(props["center_mass"]),
@@ -125,7 +132,8 @@ def mass_properties(
             note = None
         if note is None or _trimesh_mass(v[f], density)[3] <= 0:
             try:
-                hull = trimesh.convex.convex_hull(vertices)
+                with np.errstate(all="ignore"):
+                    hull = trimesh.convex.convex_hull(vertices)
             except Exception as error:  # Qhull fails on flat or tiny input
                 raise MeshError(f"the mesh bounds no volume (convex hull failed: {error})", path) from None
             v, f = np.asarray(hull.vertices), np.asarray(hull.faces)

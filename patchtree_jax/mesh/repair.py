@@ -11,7 +11,7 @@ import scipy.sparse as sp
 import trimesh
 from scipy.sparse.csgraph import connected_components
 
-from patchtree_jax.mesh.mass import cap_boundary_loops, edge_use_counts, is_closed
+from patchtree_jax.mesh.mass import cap_boundary_loops, edge_use_counts, is_closed, signed_volume
 
 Notes = list[str]
 
@@ -157,7 +157,7 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
         now = np.asarray(sub.faces)
         flipped_faces += int((~np.all(before == now, axis=1)).sum())
         v, f, _ = cap_boundary_loops(vertices, now)
-        volume = float(trimesh.triangles.mass_properties(v[f], skip_inertia=True)["volume"])
+        volume = signed_volume(v, f)
         if volume < 0:
             now = now[:, ::-1]
             reversed_bodies += 1
@@ -260,7 +260,7 @@ def select_bodies(
         idx = np.nonzero(labels == body)[0]
         bf = faces[idx]
         cv, cf, _ = cap_boundary_loops(vertices, bf)
-        volume = float(trimesh.triangles.mass_properties(cv[cf], skip_inertia=True)["volume"])
+        volume = signed_volume(cv, cf)
         closed = is_closed(bf, len(vertices))
         info.append((body, idx, float(face_area[idx].sum()), abs(volume), closed))
     keep = np.ones(len(bodies), dtype=bool)

@@ -113,7 +113,9 @@ def render_mesh(
             if colors.shape != (len(faces), 4):
                 raise ValueError(f"panel {k}: colours must be [f, 4] = [{len(faces)}, 4], got {colors.shape}")
             ax = fig.add_subplot(1, n_panels, k + 1, projection="3d")
-            collection = Poly3DCollection(tri, facecolors=shade(colors, normals), edgecolors="none", linewidths=0)
+            collection = Poly3DCollection(
+                tri, facecolors=shade(colors, normals), edgecolors="none", linewidths=0
+            )
             ax.add_collection3d(collection)
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
