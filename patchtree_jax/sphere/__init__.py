@@ -14,6 +14,7 @@ from patchtree_jax.sphere.triangles import (
     locate_in_split,
     solid_angle,
     split4,
+    split_planes,
     triangle_solid_angle,
 )
 
@@ -29,5 +30,6 @@ __all__ = [
     "platonic_solid",
     "solid_angle",
     "split4",
+    "split_planes",
     "triangle_solid_angle",
 ]

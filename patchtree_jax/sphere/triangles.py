@@ -88,12 +88,36 @@ def containment_score(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.min(np.einsum("...ji,...i->...j", e, p), axis=-1)
 
 
-def locate_in_split(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def split_planes(triangles: np.ndarray) -> np.ndarray:
+    """Normals ``[..., 3, 3]`` of the three inner great circles of the 4-split of ``triangles [..., 3, 3]``.
+
+    Row k (k = 0, 1, 2) is the plane through the two midpoints next to corner k, oriented so that
+    ``p · row_k > 0`` on the side of corner child k (see :func:`split4`).
+    """
+    t = np.asarray(triangles, dtype=np.float64)
+    a, b, c = t[..., 0, :], t[..., 1, :], t[..., 2, :]
+    m_ab, m_bc, m_ca = _normalize(a + b), _normalize(b + c), _normalize(c + a)
+    return np.stack([np.cross(m_ab, m_ca), np.cross(m_bc, m_ab), np.cross(m_ca, m_bc)], axis=-2)
+
+
+def locate_in_split(
+    points: np.ndarray, triangles: np.ndarray | None = None, *, planes: np.ndarray | None = None
+) -> np.ndarray:
     """Child id ``[n]`` (0..3, :func:`split4`) of the 4-split of ``triangles [n, 3, 3]`` holding each point.
 
-    Points ``[n, 3]`` that lie (numerically) outside their parent triangle go to the child that
-    is nearest in the sense of :func:`containment_score`; ties go to the lower child id.
+    Three side tests against the inner great circles (:func:`split_planes`): a point is in corner child
+    k when it is strictly on corner k's side of circle k, in the central child otherwise. For a point
+    inside its parent this is exact containment (points on an inner edge go to the lower child id);
+    a point numerically outside the parent goes to the child across the nearest inner circle.
+
+    Args:
+        points: ``[n, 3]`` directions.
+        triangles: ``[n, 3, 3]`` parent triangle of each point, or
+        planes: ``[n, 3, 3]`` precomputed :func:`split_planes` of the parents (cheaper when many points
+            share a parent: compute once per parent and gather).
     """
-    children = split4(triangles)  # [n, 4, 3, 3]
-    score = containment_score(np.asarray(points)[:, None, :], children)
+    if planes is None:
+        planes = split_planes(triangles)
+    s = np.einsum("nki,ni->nk", planes, np.asarray(points, dtype=np.float64))
+    score = np.concatenate([s, -np.max(s, axis=1, keepdims=True)], axis=1)
     return np.argmax(score, axis=1).astype(np.int64)
