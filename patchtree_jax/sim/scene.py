@@ -23,8 +23,11 @@ A free body with the mesh's mass and full inertia tensor about its centre of mas
 of ``ObjectMesh`` is the centre-of-mass frame), collision geoms = the convex pieces of
 ``collision_shape.object_collision_pieces`` (hull ≤ 64 vertices each, built by MuJoCo with
 ``maxhullvert``), ``condim=3`` (point contact with Coulomb friction, the paper's contact model),
-sliding friction μ = the planner's, and ``priority=1`` so that μ, ``solref`` and ``solimp`` of
-the object govern every hand–object contact (MuJoCo would otherwise take the maximum friction).
+sliding friction μ = the planner's. Hand–object contacts are explicit contact pairs (every hand
+collision geom beyond the wrist × every object piece) carrying μ, ``solref`` and ``solimp``; the
+hand's own self-contacts are off by default (``hand_self_collision``). Explicit pairs keep MJX's
+per-step collision work (and compile time) to the pairs that matter, as in MJX's own Shadow Hand
+scene.
 
 Solver
 ------
@@ -166,6 +169,8 @@ def build_scene(
     max_hull_vertices: int = MJX_MAX_HULL_VERTICES,
     max_pieces: int = 12,
     max_contact_points: int = 24,
+    max_geom_pairs: int = 6,
+    hand_self_collision: bool = False,
     pieces: list[np.ndarray] | None = None,
     use_cache: bool = True,
 ) -> SimScene:
@@ -181,6 +186,10 @@ def build_scene(
         max_hull_vertices: MuJoCo ``maxhullvert`` of every piece (≤ 64 for MJX).
         max_pieces: CoACD piece budget for non-convex objects.
         max_contact_points: MJX ``max_contact_points`` (contacts kept per step, deepest first).
+        max_geom_pairs: MJX ``max_geom_pairs`` (pairs of one collision function evaluated per step,
+            nearest first by a bounding-sphere broad phase).
+        hand_self_collision: keep the hand's own finger–finger / finger–palm contacts (off by
+            default: the tests only concern hand–object contacts, and every pair costs MJX time).
         pieces: convex point sets to use instead of computing them.
         use_cache: use the on-disk decomposition cache.
     """
@@ -210,6 +219,19 @@ def build_scene(
     for numeric in spec.numerics:
         if numeric.name == "max_contact_points":
             numeric.data = [float(max_contact_points)]
+        if numeric.name == "max_geom_pairs":
+            numeric.data = [float(max_geom_pairs)]
+    hand_geoms = []
+    for i, geom in enumerate(spec.geoms):
+        if not (geom.contype or geom.conaffinity):
+            continue
+        if geom.parent.name not in ("rh_forearm", "rh_wrist"):
+            if not geom.name:
+                geom.name = f"hand_collision_{i}"
+            hand_geoms.append(geom.name)
+        if not hand_self_collision:
+            geom.contype = 0
+            geom.conaffinity = 0
 
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=[0.33, 0.0, 0.1])
     body.add_freejoint(name="object_free")
@@ -233,8 +255,8 @@ def build_scene(
             name=f"object_geom_{i}",
             type=mujoco.mjtGeom.mjGEOM_MESH,
             meshname=f"object_piece_{i}",
-            contype=3,
-            conaffinity=3,
+            contype=0,
+            conaffinity=0,
             condim=3,
             priority=1,
             friction=[float(mu), 0.005, 0.0001],
@@ -243,6 +265,15 @@ def build_scene(
             rgba=[0.85, 0.6, 0.3, 1.0],
             group=0,
         )
+        for hand_geom in hand_geoms:
+            spec.add_pair(
+                geomname1=hand_geom,
+                geomname2=f"object_geom_{i}",
+                condim=3,
+                friction=[float(mu), float(mu), 0.005, 0.0001, 0.0001],
+                solref=[0.005, 1.0],
+                solimp=[0.9, 0.99, 0.0005, 0.5, 2.0],
+            )
     for distal in FINGER_DISTALS:
         site = spec.body(distal).add_site(
             name=f"{distal}_touch", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[TOUCH_RADIUS, 0, 0], group=5

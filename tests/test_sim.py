@@ -1,0 +1,173 @@
+"""Simulation: scene, balancing forces, disturbances and the Section VI protocols (MuJoCo C backend)."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from patchtree_jax.errors import SimulationError
+from patchtree_jax.sim.collision_shape import is_convex_solid, object_collision_pieces
+from patchtree_jax.sim.controller import balancing_contact_forces, grasp_command, internal_squeeze_forces
+from patchtree_jax.sim.demo_grasp import closed_hand_sphere_grasp, sphere_arrays, sphere_scene
+from patchtree_jax.sim.disturbance import Disturbance, applied_wrenches, mount_acceleration
+from patchtree_jax.sim.protocols import ProtocolConfig, analyse, build_batch, run_protocols, sphere_directions
+from patchtree_jax.sim.rollout import rollout
+
+RADIUS, MASS = 0.03, 0.1
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return sphere_scene(RADIUS, MASS)
+
+
+@pytest.fixture(scope="module")
+def grasp(scene):
+    return closed_hand_sphere_grasp(scene)
+
+
+def command(scene, grasp, squeeze=2.0):
+    hand = grasp.hand
+    q = np.array([hand.qpos[n] for n in scene.hand_joint_names])
+    return grasp_command(
+        scene, q, hand.object_pos, hand.object_quat_wxyz, grasp.points, grasp.normals, hand.fingers, squeeze=squeeze
+    )
+
+
+def test_scene_object_mass_inertia_and_hull(scene):
+    model = scene.model
+    body = scene.object_body
+    assert model.body_mass[body] == pytest.approx(MASS)
+    # solid sphere: I = 2/5 m r^2 about every axis (closed form)
+    assert np.allclose(model.body_inertia[body], 0.4 * MASS * RADIUS**2, rtol=1e-9)
+    geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+    assert len(geoms) == 1 and model.geom_type[geoms[0]] == mujoco.mjtGeom.mjGEOM_MESH
+    mesh = model.geom_dataid[geoms[0]]
+    assert model.mesh_graph[model.mesh_graphadr[mesh]] <= 64  # hull vertices within MJX's limit
+    assert model.geom_condim[geoms[0]] == 3 and model.geom_friction[geoms[0], 0] == pytest.approx(0.5)
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+
+
+def test_non_convex_object_is_decomposed(tmp_path, monkeypatch):
+    import trimesh
+
+    monkeypatch.setenv("PATCHTREE_CACHE", str(tmp_path))
+    # an L-shaped solid: two boxes; far from its hull (volume ratio 3/4)
+    a = trimesh.creation.box(extents=[0.06, 0.02, 0.02])
+    b = trimesh.creation.box(extents=[0.02, 0.02, 0.04])
+    b.apply_translation([-0.02, 0.0, 0.03])
+    solid = trimesh.boolean.union([a, b], engine="manifold")
+    assert not is_convex_solid(solid.vertices, solid.faces)
+    pieces = object_collision_pieces(solid.vertices, solid.faces, max_pieces=4)
+    assert 2 <= len(pieces) <= 4
+    assert list(tmp_path.rglob("*.npz")), "decomposition is cached on disk"
+    again = object_collision_pieces(solid.vertices, solid.faces, max_pieces=4)
+    assert all(np.array_equal(p, q) for p, q in zip(pieces, again, strict=True))
+    v, f = sphere_arrays(0.02)
+    assert len(object_collision_pieces(v, f)) == 1
+
+
+def test_balancing_forces_two_finger_closed_form():
+    """Antipodal horizontal pinch of weight W: each finger carries W/2 tangentially, W/(2 mu) normally."""
+    mu, weight = 0.5, np.array([0.0, 0.0, -0.981])
+    points = np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0]])
+    inward = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    forces = balancing_contact_forces(points, inward, np.zeros(3), weight, mu=mu, n_edges=4)
+    assert forces is not None
+    assert np.allclose(forces.sum(axis=0), -weight, atol=1e-9)
+    assert np.allclose(np.cross(points, forces).sum(axis=0), 0.0, atol=1e-9)
+    assert np.allclose(forces[:, 2], 0.4905, atol=1e-9)
+    assert np.allclose(np.einsum("md,md->m", forces, inward), 0.4905 / mu, atol=1e-9)
+    # one finger cannot balance a force it cannot push
+    assert balancing_contact_forces(points[:1], inward[:1], np.zeros(3), weight, mu=mu) is None
+    internal = internal_squeeze_forces(points, inward, np.zeros(3), mu=mu)
+    assert np.allclose(internal.sum(axis=0), 0.0, atol=1e-9)
+    assert np.all(np.einsum("md,md->m", internal, inward) >= 1 - 1e-9)
+
+
+def test_applied_wrenches_total_is_inertial_plus_external():
+    masses = np.array([0.0, 1.0, 0.5, 0.2])
+    params = Disturbance.none(2, t_start=0.1).as_dict()
+    params.update(
+        force_dir=np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]),
+        force_rate=np.array([2.0, 0.0]),
+        accel_axis=np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+        accel_rate=np.array([0.0, 4.0]),
+        accel_max=np.array([0.0, 1.0]),
+        accel_freq=np.array([0.0, 2.0]),
+    )
+    t = np.array([0.6, 0.225])
+    w = applied_wrenches(params, t, masses, object_body=3)
+    # rollout 0: ramp 2 N/s for 0.5 s = 1 N on body 3 only, no inertial force
+    assert np.allclose(w[0, :, :3].sum(axis=0), [0.0, 0.0, 1.0])
+    assert np.allclose(w[0, 3, :3], [0.0, 0.0, 1.0])
+    # rollout 1: amplitude min(4 * 0.125, 1) = 0.5, sin(2 pi 2 0.125) = 1 -> a = 0.5 z
+    a = mount_acceleration(params, t)[1]
+    assert np.allclose(a, [0.0, 0.0, 0.5])
+    assert np.allclose(w[1, :, :3], -masses[:, None] * a[None])
+    assert np.allclose(w[..., 3:], 0.0)
+
+
+def test_directions():
+    d = sphere_directions(26)
+    assert d.shape == (26, 3) and np.allclose(np.linalg.norm(d, axis=1), 1.0)
+    assert len(np.unique(np.round(d, 6), axis=0)) == 26
+    f = sphere_directions(40)
+    assert f.shape == (40, 3) and np.allclose(np.linalg.norm(f, axis=1), 1.0)
+
+
+def test_grasp_holds_and_open_hand_drops(scene, grasp):
+    """Held with the balancing set-points; opening the fingers (all set-points zero) drops it."""
+    cmd = command(scene, grasp)
+    assert not cmd.saturated
+    qpos = np.stack([cmd.qpos, cmd.qpos])
+    ctrl = np.stack([cmd.ctrl, np.zeros_like(cmd.ctrl)])
+    config = ProtocolConfig(settle_time=0.0)
+    trace = rollout(scene, qpos, ctrl, Disturbance.none(2), duration=0.6, backend="mujoco")
+    layout = build_batch(scene, [cmd], ProtocolConfig.quick())[3]
+    layout = type(layout)(np.zeros(2, int), np.array([1, 1]), np.array([[0, 0, 1.0]] * 2), ["z", "z"])
+    out = analyse(scene, trace, Disturbance.none(2), layout, config)
+    assert out["displacement"][0].max() < 2e-3
+    assert not out["dropped"][0]
+    assert out["dropped"][1] and out["slip_record"][1] < len(trace.time)
+    # commanded balancing forces are what the fingertips press with after the motion settles
+    touch = trace.sensordata[0, -1, scene.sensor_touch][:3]
+    assert np.allclose(touch, cmd.normal_forces, rtol=0.35, atol=0.3)
+
+
+def test_protocols_quick_and_stronger_squeeze_never_holds_less(scene, grasp):
+    cmds = [command(scene, grasp, squeeze=s) for s in (1.5, 2.5)]
+    results, trace, layout, _ = run_protocols(scene, cmds, ProtocolConfig.quick(), backend="mujoco")
+    assert len(results) == 2
+    for res in results:
+        assert [a["axis"] for a in res["axes"]] == ["y", "z"]
+        assert len(res["max_resisted_force"]) == 6
+        for axis in res["axes"]:
+            lo, hi = axis["max_held_accel"]
+            assert lo <= 0.0 <= hi
+    weak = np.array([f["force"] for f in results[0]["max_resisted_force"]])
+    strong = np.array([f["force"] for f in results[1]["max_resisted_force"]])
+    resolution = ProtocolConfig.quick().force_rate * ProtocolConfig.quick().record_every * scene.timestep
+    assert weak.max() > 0
+    # total held force over directions never decreases with a stronger squeeze
+    assert strong.sum() >= weak.sum() - resolution * len(weak)
+
+
+def test_bad_inputs(scene):
+    with pytest.raises(SimulationError):
+        rollout(scene, np.zeros((2, 3)), np.zeros((2, scene.model.nu)), Disturbance.none(2), duration=0.01)
+    with pytest.raises(SimulationError):
+        rollout(
+            scene,
+            np.zeros((1, scene.model.nq)),
+            np.zeros((1, scene.model.nu)),
+            Disturbance.none(1),
+            duration=0.01,
+            backend="warp",
+        )
+    v, f = sphere_arrays(0.02)
+    with pytest.raises(SimulationError):
+        from patchtree_jax.sim.scene import build_scene
+
+        build_scene(v, f, -1.0, np.eye(3))
