@@ -1,0 +1,171 @@
+"""``patchtree tree MESH``: build the patch tree (paper Sections II–IV) and report its shape."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+from patchtree_jax.errors import ParameterError, PatchTreeError
+
+_PI_FORM = re.compile(
+    r"^(?:(?P<a>[0-9.]+(?:e[+-]?[0-9]+)?)\s*\*?\s*)?pi(?:\s*/\s*(?P<b>[0-9.]+(?:e[+-]?[0-9]+)?))?$"
+)
+
+
+def _float_expr(text: str) -> float:
+    """A number, or a multiple of pi written ``pi``, ``pi/5``, ``0.2*pi``, ``2pi/25``."""
+    cleaned = text.strip().lower().replace("π", "pi").replace(" ", "")
+    try:
+        return float(cleaned)
+    except ValueError:
+        pass
+    match = _PI_FORM.match(cleaned)
+    if match is None:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r} (use e.g. 0.1, pi/5, 0.2*pi)")
+    a = float(match.group("a")) if match.group("a") else 1.0
+    b = float(match.group("b")) if match.group("b") else 1.0
+    if b == 0.0:
+        raise argparse.ArgumentTypeError(f"division by zero in {text!r}")
+    return a * math.pi / b
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "tree",
+        help="build the patch tree: monotone patches, Gauss-map and torque-PCA subdivision",
+        description=(
+            "Decompose the mesh into monotone patches (sign of K and H), subdivide each with a Platonic "
+            "solid on the Gauss sphere until its total curvature is below --delta-g, then by torque PCA "
+            "until the torque variation is below --delta-tau (paper Sections II-IV). Reports the tree's "
+            "height, leaves (e-patches), nodes and monotone patch types."
+        ),
+    )
+    parser.add_argument("mesh", help="mesh file, or a bundled object name (pebble, mug, ...)")
+    parser.add_argument(
+        "--delta-g",
+        type=_float_expr,
+        default=math.pi / 5,
+        help="threshold on a patch's total Gaussian curvature, sr (default pi/5; 'pi/25' works)",
+    )
+    parser.add_argument(
+        "--delta-tau",
+        type=_float_expr,
+        default=0.01,
+        help="threshold on a patch's torque variation, m (default 0.01)",
+    )
+    parser.add_argument(
+        "--solid", default="icosahedron", help="tetrahedron, octahedron or icosahedron (default)"
+    )
+    parser.add_argument(
+        "--kappa-max",
+        type=_float_expr,
+        default=None,
+        help="fingertip's largest principal curvature, 1/m, negative (-1/r): excludes "
+        "points with a principal curvature above -kappa_max (footnote 3)",
+    )
+    parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
+    parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
+    parser.add_argument(
+        "--zero-band",
+        type=float,
+        default=0.05,
+        help="K is zero where |K| <= band*(H^2 + 1/rho^2) (default 0.05)",
+    )
+    parser.add_argument(
+        "--min-patch-area",
+        type=float,
+        default=0.002,
+        help="monotone patches below this fraction of the area merge into a neighbour",
+    )
+    parser.add_argument(
+        "--min-region-vertices",
+        type=int,
+        default=3,
+        help="detached split fragments with fewer vertices merge into a sibling (1: never)",
+    )
+    parser.add_argument(
+        "--torque-spread",
+        default="extent",
+        choices=["extent", "std"],
+        help="delta_i as max-min extent (default) or standard deviation along u_i",
+    )
+    parser.add_argument("--png", default=None, help="save a picture: e-patches and monotone types")
+    parser.add_argument("--glb", default=None, help="save the mesh coloured by e-patch as binary glTF")
+    parser.add_argument("--save", default=None, help="save the tree arrays to this .npz")
+    return parser
+
+
+def _check_output(path: str | None, suffix: str) -> None:
+    if path is None:
+        return
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise PatchTreeError(f"{target}: output folder {parent} does not exist")
+    if target.suffix.lower() != suffix:
+        raise ParameterError(f"{target}: expected a {suffix} file name")
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from patchtree_jax.commands.inspect import resolve_mesh_argument
+    from patchtree_jax.mesh import load_mesh
+    from patchtree_jax.tree import build_tree
+
+    _check_output(args.png, ".png")
+    _check_output(args.glb, ".glb")
+    _check_output(args.save, ".npz")
+    if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
+        raise ParameterError(f"--scale must be positive, got {args.scale}")
+    path = resolve_mesh_argument(args.mesh)
+    t0 = time.perf_counter()
+    mesh = load_mesh(path, scale=args.scale, refine=None if args.no_refine else "auto")
+    t1 = time.perf_counter()
+    tree = build_tree(
+        mesh,
+        delta_g=args.delta_g,
+        delta_tau=args.delta_tau,
+        solid=args.solid,
+        kappa_max=args.kappa_max,
+        zero_band=args.zero_band,
+        min_patch_area=args.min_patch_area,
+        min_region_vertices=args.min_region_vertices,
+        torque_spread=args.torque_spread,
+    )
+    t2 = time.perf_counter()
+    summary = tree.summary()
+    result: dict[str, Any] = {
+        "mesh": path,
+        "n_vertices": mesh.n_vertices,
+        "n_faces": mesh.n_faces,
+        "scale": mesh.scale,
+        "rho": mesh.rho,
+        "height": tree.height,
+        "n_leaves": tree.n_leaves,
+        "n_nodes": tree.n_nodes,
+        "monotone": tree.monotone_counts(),
+        "build_seconds": t2 - t1,
+        "load_seconds": t1 - t0,
+        "n_excluded": summary["n_excluded"],
+        "leaf_vertices": summary["leaf_vertices"],
+        "leaves_by_stage": summary["leaves_by_stage"],
+        "unsplittable_leaves": summary["unsplittable_leaves"],
+        "params": tree.params,
+    }
+    if args.save:
+        tree.save(args.save)
+        result["save"] = args.save
+    if args.png:
+        from patchtree_jax.viz.patch_plot import plot_patch_tree
+
+        plot_patch_tree(mesh, tree, args.png)
+        result["png"] = args.png
+    if args.glb:
+        from patchtree_jax.viz.patch_plot import export_glb
+
+        export_glb(mesh, tree, args.glb)
+        result["glb"] = args.glb
+    return result
