@@ -96,7 +96,9 @@ def locate_in_facets(points: np.ndarray, name: str, allowed: np.ndarray | None =
             allowed facet in the sense above is returned). Every row needs one True.
     """
     normals = facet_normals(name)
-    score = np.asarray(points, dtype=np.float64) @ normals.T
+    p = np.asarray(points, dtype=np.float64)
+    # three broadcast products instead of a skinny BLAS matmul (no thread start-up on [n, 3] @ [3, F])
+    score = p[:, 0:1] * normals[:, 0] + p[:, 1:2] * normals[:, 1] + p[:, 2:3] * normals[:, 2]
     if allowed is not None:
         score = np.where(allowed, score, -np.inf)
     return np.argmax(score, axis=1).astype(np.int64)

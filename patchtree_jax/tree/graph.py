@@ -140,8 +140,14 @@ def merge_small_components(
             head = np.ones(order.size, dtype=bool)
             head[1:] = comp_key[ids][order][1:] != comp_key[ids][order][:-1]
             small[ids[order][head]] = False
+        if not np.any(small[comp[valid]]):
+            break
         ca, cb = comp[edges[:, 0]], comp[edges[:, 1]]
-        cross = (ca >= 0) & (cb >= 0) & (ca != cb) & (group[edges[:, 0]] == group[edges[:, 1]])
+        touch = (ca >= 0) & (cb >= 0) & (ca != cb)
+        touch[touch] = small[ca[touch]] | small[cb[touch]]
+        e = edges[touch]
+        ca, cb = ca[touch], cb[touch]
+        cross = group[e[:, 0]] == group[e[:, 1]]
         a, b = ca[cross], cb[cross]
         src = np.concatenate([a, b])
         dst = np.concatenate([b, a])

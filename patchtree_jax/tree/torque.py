@@ -87,9 +87,10 @@ def grouped_pca(torques: np.ndarray, group: np.ndarray, n_groups: int) -> GroupP
         axes[:, r] *= sign[:, None]
     axes[:, 2] = np.cross(axes[:, 0], axes[:, 1])
     coords = np.einsum("mij,mj->mi", axes[g], d)
-    low = np.full((n_groups, 3), np.inf)
-    high = np.full((n_groups, 3), -np.inf)
-    np.minimum.at(low, g, coords)
-    np.maximum.at(high, g, coords)
+    order = np.argsort(g, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(count[:-1].astype(np.int64))])
+    sorted_coords = coords[order]
+    low = np.minimum.reduceat(sorted_coords, starts, axis=0)
+    high = np.maximum.reduceat(sorted_coords, starts, axis=0)
     std = np.sqrt(np.maximum(vals[:, ::-1], 0.0) / count[:, None])
     return GroupPCA(centroid=centroid, axes=axes, low=low, high=high, coords=coords, std=std)
