@@ -264,6 +264,9 @@ def test_kappa_max_excludes_tight_concave_points(torus_mesh):
     _check_structure(tree, mesh)
     with pytest.raises(ParameterError):
         build_tree(mesh, delta_g=np.pi / 5, delta_tau=0.01, kappa_max=25.0)
+    tight = dataclasses.replace(mesh, principal_curvatures=np.full_like(mesh.principal_curvatures, 100.0))
+    with pytest.raises(ParameterError, match="excludes every vertex"):
+        build_tree(tight, delta_g=np.pi / 5, delta_tau=0.01, kappa_max=-50.0)
 
 
 def test_deterministic_and_save_load_round_trip(ellipsoid_mesh, ellipsoid_tree, tmp_path):

@@ -341,6 +341,11 @@ def build_tree(
     n = vertices.shape[0]
     edges = mesh_edges(faces)
     excluded = ~used | excluded_vertices(principal, kappa_max)
+    if np.all(excluded):
+        raise ParameterError(
+            f"kappa_max={kappa_max} excludes every vertex: no point of the surface is flat enough for the "
+            "fingertip (make kappa_max more negative, i.e. a smaller tip)"
+        )
 
     # --- monotone decomposition (depth 1)
     cls = curvature_class(gauss, mean, rho, zero_band)
