@@ -1,0 +1,395 @@
+"""Loading, repair, units, refinement, mass properties and bad input (Python API and CLI)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from patchtree_jax.errors import MeshError
+from patchtree_jax.mesh import ASSET_NAMES, ObjectMesh, asset_path, load_mesh
+from patchtree_jax.mesh.mass import cap_boundary_loops, is_closed
+from patchtree_jax.mesh.repair import face_components
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "patchtree_jax.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd or REPO,
+        timeout=120,
+    )
+
+
+# ---------------------------------------------------------------------------------------- from_arrays
+def test_from_arrays_takes_arrays_as_they_are() -> None:
+    box = trimesh.creation.box((0.02, 0.04, 0.06))
+    shift = np.array([0.3, -0.2, 0.1])
+    v = np.asarray(box.vertices) + shift
+    f = np.asarray(box.faces)
+    mesh = ObjectMesh.from_arrays(v, f, density=500.0)
+    assert np.array_equal(mesh.faces, f)
+    assert np.allclose(mesh.vertices, v - shift, atol=1e-15)
+    assert np.allclose(mesh.com, shift)
+    assert mesh.mass == pytest.approx(500.0 * 0.02 * 0.04 * 0.06)
+    # solid box: I_xx = m (b² + c²) / 12, rho² = trace / 3 / m = (a²+b²+c²)/18
+    m = mesh.mass
+    assert np.allclose(
+        np.diag(mesh.inertia), m / 12 * np.array([0.04**2 + 0.06**2, 0.02**2 + 0.06**2, 0.02**2 + 0.04**2])
+    )
+    assert mesh.rho == pytest.approx(np.sqrt((0.02**2 + 0.04**2 + 0.06**2) / 18))
+    assert mesh.repairs == [] and mesh.is_watertight and not mesh.boundary_vertex.any()
+
+
+def test_from_arrays_keeps_duplicates_and_order() -> None:
+    s = trimesh.creation.icosphere(2, radius=0.05)
+    v = np.vstack([s.vertices, s.vertices[:1]])  # an unused duplicate vertex stays
+    mesh = ObjectMesh.from_arrays(v, s.faces)
+    assert mesh.n_vertices == len(v) and mesh.n_faces == len(s.faces)
+    assert np.allclose(mesh.vertices + mesh.com, v)
+
+
+@pytest.mark.parametrize(
+    "vertices,faces,message",
+    [
+        (np.zeros((0, 3)), np.zeros((0, 3), int), "no vertices"),
+        (np.eye(3), np.zeros((0, 3), int), "no faces"),
+        (np.eye(3), np.array([[0, 1, 5]]), "out of range"),
+        (np.array([[0, 0, 0], [1, 0, 0], [0, np.nan, 0]]), np.array([[0, 1, 2]]), "NaN"),
+        (
+            np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0], [1, 1, 0]]),
+            np.array([[0, 1, 2], [1, 3, 2]]),
+            "no volume",
+        ),
+        (np.ones((4, 2)), np.array([[0, 1, 2]]), "shape"),
+    ],
+)
+def test_from_arrays_rejects_bad_arrays(vertices, faces, message) -> None:
+    with pytest.raises(MeshError, match=message):
+        ObjectMesh.from_arrays(vertices, faces)
+
+
+def test_from_arrays_rejects_inward_winding() -> None:
+    s = trimesh.creation.icosphere(2, radius=0.05)
+    with pytest.raises(MeshError, match="inward"):
+        ObjectMesh.from_arrays(s.vertices, s.faces[:, ::-1])
+
+
+def test_open_surface_mass_uses_named_closed_approximation() -> None:
+    """A cylinder without caps: the capped approximation is the solid cylinder (exact here)."""
+    c = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=128)
+    side = np.abs(c.face_normals[:, 2]) < 0.5
+    v, f = np.asarray(c.vertices), np.asarray(c.faces)[side]
+    mesh = ObjectMesh.from_arrays(v, f)
+    assert not mesh.is_watertight
+    assert any("2 boundary loop(s) capped" in r for r in mesh.repairs)
+    assert mesh.mass == pytest.approx(c.volume * 1000.0, rel=1e-9)
+    assert mesh.boundary_vertex.sum() == 256
+
+
+# ---------------------------------------------------------------------------------------- assets
+def test_every_asset_is_a_clean_closed_manifold_at_real_size() -> None:
+    sizes = {"pebble": 0.06, "potato": 0.09, "mouse": 0.11, "bottle": 0.20, "mug": 0.115, "cup": 0.09}
+    for name in ASSET_NAMES:
+        mesh = load_mesh(asset_path(name))
+        assert mesh.repairs == [], (name, mesh.repairs)
+        assert mesh.is_watertight, name
+        assert len(np.unique(face_components(mesh.faces, mesh.n_vertices))) == 1, name
+        assert 3000 <= mesh.n_vertices <= 12000, name
+        expected_euler = 0 if name in ("mug", "torus") else 2
+        assert mesh.euler == expected_euler, name
+        extent = np.ptp(mesh.vertices, axis=0).max()
+        if name in sizes:
+            assert extent == pytest.approx(sizes[name], rel=0.15), name
+        # manifold3d agrees that it is a valid manifold of the right genus
+        import manifold3d
+
+        man = manifold3d.Manifold(
+            manifold3d.Mesh64(
+                vert_properties=np.array(mesh.vertices, order="C"),
+                tri_verts=np.array(mesh.faces, dtype=np.uint64, order="C"),
+            )
+        )
+        assert man.status() == manifold3d.Error.NoError, name
+        assert man.genus() == (1 if name in ("mug", "torus") else 0), name
+        assert man.volume() == pytest.approx(mesh.mass / 1000.0, rel=1e-9), name
+
+
+def test_asset_path_errors() -> None:
+    with pytest.raises(MeshError, match="unknown bundled object"):
+        asset_path("teapot")
+
+
+def test_generator_is_deterministic(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "assets" / "generate_assets.py"),
+            "--out",
+            str(tmp_path),
+            "potato",
+            "pebble",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    for name in ("potato", "pebble"):
+        assert (tmp_path / f"{name}.ply").read_bytes() == asset_path(name).read_bytes()
+
+
+# ---------------------------------------------------------------------------------------- real meshes
+def test_duck_seams_merged_missing_material_and_units(shared_meshes) -> None:
+    duck = next(p for p in shared_meshes if p.name == "duck.obj")
+    mesh = load_mesh(duck, refine=None)
+    text = " | ".join(mesh.repairs)
+    assert "duck.mtl not found" in text
+    assert "10 bodies in the file" in text
+    assert "merged 169 duplicate vertices" in text
+    assert mesh.is_watertight and mesh.euler == 2 and mesh.n_vertices == 2108
+    assert "large for a hand-held object" in text
+
+
+def test_bunny_unit_report_and_scale(shared_meshes) -> None:
+    bunny = next(p for p in shared_meshes if p.name == "bunny.obj")
+    mesh = load_mesh(bunny, refine=None)
+    assert any("1.97 m is large" in r for r in mesh.repairs)
+    scaled = load_mesh(bunny, scale=0.075, refine=None)
+    assert scaled.scale == 0.075
+    assert any("scaled by 0.075" in r for r in scaled.repairs)
+    assert np.ptp(scaled.vertices, axis=0).max() == pytest.approx(0.075 * 1.974674, rel=1e-5)
+    assert scaled.mass == pytest.approx(mesh.mass * 0.075**3, rel=1e-9)
+    assert scaled.rho == pytest.approx(mesh.rho * 0.075, rel=1e-9)
+
+
+def test_large_files_are_read_as_millimetres_or_centimetres(tmp_path: Path) -> None:
+    s = trimesh.creation.icosphere(3, radius=40.0)  # 80 "units" across: millimetres
+    s.export(tmp_path / "mm.stl")
+    mesh = load_mesh(tmp_path / "mm.stl", refine=None)
+    assert mesh.scale == 1e-3 and any("assumed millimetres" in r for r in mesh.repairs)
+    assert np.ptp(mesh.vertices, axis=0).max() == pytest.approx(0.08, rel=1e-3)
+    s = trimesh.creation.icosphere(3, radius=4.0)  # 8 units: centimetres
+    s.export(tmp_path / "cm.stl")
+    assert load_mesh(tmp_path / "cm.stl").scale == 1e-2
+
+
+def test_bottle_sheet_dropped_and_closed(shared_meshes) -> None:
+    bottle = next(p for p in shared_meshes if p.name == "bottle.stl")
+    mesh = load_mesh(bottle, refine=None)
+    assert any("dropped body" in r and "sheet" in r for r in mesh.repairs)
+    assert mesh.is_watertight and mesh.euler == 2 and mesh.n_vertices == 66
+
+
+def test_mug_obj_handle_holes_filled_and_united(shared_meshes) -> None:
+    mug = next(p for p in shared_meshes if p.name == "mug.obj")
+    mesh = load_mesh(mug, refine=None)
+    text = " | ".join(mesh.repairs)
+    assert "filled 2 small holes" in text and "united 2" in text
+    assert mesh.is_watertight and mesh.euler == 0  # genus 1: the handle
+    raw = load_mesh(mug, repair=False, refine=None)
+    assert not raw.is_watertight
+    assert any("boundary loop(s) capped" in r or "convex hull" in r for r in raw.repairs)
+
+
+def test_milk_t_junctions_resolved(shared_meshes) -> None:
+    milk = next(p for p in shared_meshes if p.name == "milk.stl")
+    mesh = load_mesh(milk, refine=None)
+    assert any("T-junctions" in r for r in mesh.repairs)
+    assert mesh.is_watertight and mesh.euler == 2
+    # a carton: its volume matches Qhull's convex hull closely (convex but for the gable seam)
+    hull = trimesh.convex.convex_hull(mesh.vertices)
+    assert mesh.mass / 1000 == pytest.approx(hull.volume, rel=0.05)
+
+
+def test_every_real_mesh_loads_closed_with_refinement(shared_meshes) -> None:
+    for path in shared_meshes:
+        mesh = load_mesh(path)
+        assert mesh.n_vertices >= 3000, path.name
+        assert any("Loop subdivision" in r for r in mesh.repairs), path.name
+        assert mesh.is_watertight, (path.name, mesh.repairs)
+        assert np.all(np.isfinite(mesh.gaussian_curvature)) and np.all(np.isfinite(mesh.mean_curvature))
+        assert np.allclose(np.linalg.norm(mesh.vertex_normals, axis=1), 1.0)
+        assert mesh.mass > 0 and mesh.rho > 0
+        # normals outward: mean of n . (x - com) over the surface is positive
+        assert np.sum(np.einsum("ij,ij->i", mesh.vertex_normals, mesh.vertices) * mesh.vertex_area) > 0
+
+
+# ---------------------------------------------------------------------------------------- refinement
+def test_loop_refinement_keeps_cube_creases_and_converges_on_sphere() -> None:
+    from patchtree_jax.mesh.refine import loop_subdivide, refine_mesh
+
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    v, f, steps = refine_mesh(np.asarray(box.vertices), np.asarray(box.faces), min_vertices=3000)
+    assert steps == 5 and len(v) >= 3000
+    assert np.allclose(np.ptp(v, axis=0), 0.05)  # creases and corners kept: still the same cube
+    assert trimesh.Trimesh(v, f).volume == pytest.approx(0.05**3, rel=1e-12)
+    # smooth Loop step on an icosphere equals trimesh's Loop subdivision
+    s = trimesh.creation.icosphere(1)
+    ours, _ = loop_subdivide(np.asarray(s.vertices), np.asarray(s.faces), crease_angle_deg=180.0)
+    ref, _ = trimesh.remesh.subdivide_loop(s.vertices, s.faces, iterations=1)
+    assert np.allclose(np.sort(np.linalg.norm(ours, axis=1)), np.sort(np.linalg.norm(ref, axis=1)))
+
+
+def test_refine_arguments(tmp_path: Path) -> None:
+    s = trimesh.creation.icosphere(2, radius=0.05)
+    s.export(tmp_path / "s.ply")
+    assert load_mesh(tmp_path / "s.ply", refine=None).n_vertices == 162
+    assert load_mesh(tmp_path / "s.ply", refine=2000).n_vertices == 2562
+    edge = load_mesh(tmp_path / "s.ply", refine=0.004)
+    assert (
+        np.linalg.norm(edge.vertices[edge.faces[:, 1]] - edge.vertices[edge.faces[:, 0]], axis=1).max()
+        <= 0.004
+    )
+    with pytest.raises(MeshError, match="refine"):
+        load_mesh(tmp_path / "s.ply", refine="lots")
+
+
+# ---------------------------------------------------------------------------------------- bad input
+def _bad_files(tmp: Path) -> dict[str, Path]:
+    rng = np.random.default_rng(0)
+    files = {}
+    (tmp / "garbage.stl").write_bytes(rng.integers(0, 256, 3000, dtype=np.uint8).tobytes())
+    files["garbage"] = tmp / "garbage.stl"
+    (tmp / "text.ply").write_text("hello world\n")
+    files["unreadable"] = tmp / "text.ply"
+    (tmp / "empty.obj").write_text("")
+    files["empty"] = tmp / "empty.obj"
+    (tmp / "comments.obj").write_text("# no geometry\n")
+    files["no_faces"] = tmp / "comments.obj"
+    (tmp / "nan.obj").write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    files["nan"] = tmp / "nan.obj"
+    (tmp / "inf.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 inf 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\n")
+    files["inf"] = tmp / "inf.obj"
+    (tmp / "degenerate.obj").write_text(
+        "v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0.3 0 0\nf 1 2 3\nf 1 2 4\nf 2 3 4\n"
+    )
+    files["degenerate"] = tmp / "degenerate.obj"
+    (tmp / "flat.obj").write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n")
+    files["no_volume"] = tmp / "flat.obj"
+    files["missing"] = tmp / "does_not_exist.obj"
+    return files
+
+
+EXPECTED = {
+    "garbage": "no triangle mesh|cannot read",
+    "unreadable": "cannot read",
+    "empty": "empty",
+    "no_faces": "no triangle mesh",
+    "nan": "NaN or infinite",
+    "inf": "NaN or infinite",
+    "degenerate": "degenerate",
+    "no_volume": "no volume",
+    "missing": "not found",
+}
+
+
+def test_bad_input_python_exceptions(tmp_path: Path) -> None:
+    for kind, path in _bad_files(tmp_path).items():
+        with pytest.raises(MeshError, match=EXPECTED[kind]) as info:
+            load_mesh(path)
+        assert str(path) in str(info.value), kind
+        assert info.value.path == str(path)
+
+
+@pytest.mark.parametrize("in_process", [False, True])
+def test_bad_input_cli_one_line_no_traceback_no_output(tmp_path: Path, capsys, in_process: bool) -> None:
+    """Every kind in-process through ``cli.main``; four kinds also in a fresh interpreter."""
+    from patchtree_jax.cli import main
+
+    files = _bad_files(tmp_path)
+    kinds = list(files) if in_process else ["missing", "garbage", "nan", "no_volume"]
+    for kind in kinds:
+        path = files[kind]
+        png = tmp_path / f"{kind}.png"
+        args = ["inspect", str(path), "--json", "--png", str(png)]
+        if in_process:
+            code = main(args)
+            captured = capsys.readouterr()
+            stdout, stderr = captured.out, captured.err
+        else:
+            out = cli(*args)
+            code, stdout, stderr = out.returncode, out.stdout, out.stderr
+        assert code == 2, kind
+        lines = stderr.strip().splitlines()
+        assert len(lines) == 1, (kind, stderr)
+        assert str(path) in lines[0] and "Traceback" not in stderr, kind
+        assert stdout == "", kind
+        assert not png.exists(), kind
+        assert not list(tmp_path.glob(f".{kind}.png*")), kind
+
+
+# ---------------------------------------------------------------------------------------- inspect CLI
+FIELDS = (
+    "n_vertices",
+    "n_faces",
+    "watertight",
+    "euler",
+    "bodies",
+    "extents",
+    "mass",
+    "com",
+    "rho",
+    "repairs",
+)
+
+
+def test_inspect_json_on_real_meshes(shared_meshes, capsys) -> None:
+    from patchtree_jax.cli import main
+
+    for path in shared_meshes:
+        assert main(["inspect", str(path), "--json"]) == 0, path.name
+        data = json.loads(capsys.readouterr().out)
+        for field in FIELDS:
+            assert field in data, (path.name, field)
+        c = data["curvature"]
+        assert (
+            c["gaussian_1_per_m2"]["min"] <= c["gaussian_1_per_m2"]["median"] <= c["gaussian_1_per_m2"]["max"]
+        )
+        total = c["area_fraction_K_positive"] + c["area_fraction_K_negative"] + c["area_fraction_K_zero"]
+        assert total == pytest.approx(1.0)
+        if data["watertight"]:
+            assert c["total_angle_defect_over_2pi"] == pytest.approx(data["euler"], abs=1e-6)
+    bunny = next(p for p in shared_meshes if p.name == "bunny.obj")
+    out = cli("inspect", str(bunny), "--json")
+    assert out.returncode == 0 and json.loads(out.stdout)["n_vertices"] > 3000
+    assert "large for a hand-held object" in out.stderr and str(bunny) in out.stderr
+
+
+def test_inspect_bundled_name_and_png(tmp_path: Path) -> None:
+    png = tmp_path / "mug.png"
+    out = cli("inspect", "mug", "--json", "--png", str(png))
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["euler"] == 0 and data["watertight"] and data["bodies"] == 1
+    assert data["repairs"] == []
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from matplotlib.image import imread
+
+    image = imread(png)
+    assert image.shape[1] > 1.5 * image.shape[0]  # two panels side by side
+
+
+def test_inspect_every_asset_json(capsys) -> None:
+    from patchtree_jax.cli import main
+
+    for name in ASSET_NAMES:
+        assert main(["inspect", name, "--json", "--no-refine"]) == 0, name
+        data = json.loads(capsys.readouterr().out)
+        assert data["watertight"] and data["bodies"] == 1 and data["repairs"] == []
+        assert data["curvature"]["total_angle_defect_over_2pi"] == pytest.approx(data["euler"], abs=1e-6)
+
+
+def test_cap_boundary_loops_closes_an_open_cup() -> None:
+    c = trimesh.creation.cylinder(radius=0.03, height=0.1, sections=64)
+    keep = c.face_normals[:, 2] < 0.5  # drop the top cap
+    v, f, k = cap_boundary_loops(np.asarray(c.vertices), np.asarray(c.faces)[keep])
+    assert k == 1 and is_closed(f, len(v))
