@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         density=args.density,
         refine=None if args.no_refine else "auto",
     )
-    bodies = int(len(np.unique(face_components(mesh.faces, mesh.n_vertices))))
+    bodies = int(face_components(mesh.faces, mesh.n_vertices).max()) + 1
     result: dict[str, Any] = {
         "mesh": path,
         "n_vertices": mesh.n_vertices,

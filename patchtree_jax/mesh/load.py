@@ -174,7 +174,7 @@ def load_mesh(
     area_tol *= factor**2
     if repair:
         if len(vertices) < 3 * len(faces):  # faces share vertices: bodies in the file mean something
-            n_file_bodies = len(np.unique(rp.face_components(faces, len(vertices))))
+            n_file_bodies = int(rp.face_components(faces, len(vertices)).max()) + 1
             if n_file_bodies > 1:
                 notes.append(f"{n_file_bodies} bodies in the file as stored")
         steps = [
@@ -205,7 +205,7 @@ def load_mesh(
 
 
 def _count_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    n = len(np.unique(rp.face_components(faces, len(vertices))))
+    n = int(rp.face_components(faces, len(vertices)).max()) + 1
     return vertices, faces, ([f"{n} bodies after merging duplicate vertices"] if n > 1 else [])
 
 

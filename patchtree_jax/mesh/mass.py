@@ -41,6 +41,14 @@ class MassProperties(NamedTuple):
     note: str | None
 
 
+def unique_sorted(values: np.ndarray) -> np.ndarray:
+    """Sorted distinct values of an integer array (sort-based; NumPy 2.4's plain ``unique`` hashes slowly)."""
+    flat = np.sort(np.asarray(values).ravel())
+    if flat.size == 0:
+        return flat
+    return flat[np.concatenate([[True], flat[1:] != flat[:-1]])]
+
+
 def edge_use_counts(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
     """Undirected edges ``[e, 2]`` (sorted pairs) and how many faces use each ``[e]``."""
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1).astype(np.int64)
@@ -58,7 +66,7 @@ def is_closed(faces: np.ndarray, n_vertices: int) -> bool:
         return False
     directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
     key = directed[:, 0] * n_vertices + directed[:, 1]
-    return len(np.unique(key)) == len(key)
+    return len(unique_sorted(key)) == len(key)
 
 
 def cap_boundary_loops(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:

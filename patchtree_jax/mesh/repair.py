@@ -11,7 +11,13 @@ import scipy.sparse as sp
 import trimesh
 from scipy.sparse.csgraph import connected_components
 
-from patchtree_jax.mesh.mass import cap_boundary_loops, edge_use_counts, is_closed, signed_volume
+from patchtree_jax.mesh.mass import (
+    cap_boundary_loops,
+    edge_use_counts,
+    is_closed,
+    signed_volume,
+    unique_sorted,
+)
 
 Notes = list[str]
 
@@ -148,7 +154,7 @@ def orient_outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray,
     out = faces.copy()
     flipped_faces = 0
     reversed_bodies = 0
-    for body in np.unique(labels):
+    for body in unique_sorted(labels):
         idx = np.nonzero(labels == body)[0]
         sub = trimesh.Trimesh(vertices, faces[idx], process=False, validate=False)
         before = sub.faces.copy()
@@ -184,7 +190,7 @@ def boundary_loops(faces: np.ndarray, n_vertices: int) -> list[np.ndarray]:
     )
     _, label = connected_components(graph, directed=False)
     loop = label[boundary[:, 0]]
-    return [boundary[loop == k] for k in np.unique(loop)]
+    return [boundary[loop == k] for k in unique_sorted(loop)]
 
 
 def fill_small_holes(
@@ -205,7 +211,7 @@ def fill_small_holes(
         perimeter = float(
             np.linalg.norm(vertices[half_edges[:, 1]] - vertices[half_edges[:, 0]], axis=1).sum()
         )
-        simple = np.all(np.bincount(half_edges.ravel())[np.unique(half_edges)] == 2)
+        simple = np.all(np.bincount(half_edges.ravel())[unique_sorted(half_edges)] == 2)
         if perimeter > max_perimeter or not simple:
             left += 1
             continue
@@ -248,7 +254,7 @@ def select_bodies(
         vertices, faces, notes, and the number of bodies kept.
     """
     labels = face_components(faces, len(vertices))
-    bodies = np.unique(labels)
+    bodies = unique_sorted(labels)
     if len(bodies) == 1:
         return vertices, faces, [], 1
     p = vertices[faces]
@@ -279,7 +285,7 @@ def select_bodies(
     for k, (_, idx, _, _, _) in enumerate(info):
         if not keep[k]:
             continue
-        pts = vertices[np.unique(faces[idx])]
+        pts = vertices[unique_sorted(faces[idx])]
         for j, (_, jdx, _, _, jclosed) in enumerate(info):
             if j == k or not keep[j] or not jclosed or len(jdx) * len(pts) > 4e7:
                 continue
@@ -301,7 +307,7 @@ def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
     Left unchanged (with a note) when a body is not closed or manifold3d rejects the input.
     """
     labels = face_components(faces, len(vertices))
-    bodies = np.unique(labels)
+    bodies = unique_sorted(labels)
     if len(bodies) < 2:
         return vertices, faces, []
     import manifold3d
@@ -333,4 +339,4 @@ def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
 def euler_characteristic(faces: np.ndarray, n_vertices: int) -> int:
     """V - E + F over the vertices used by faces."""
     edges, _ = edge_use_counts(faces, n_vertices)
-    return int(len(np.unique(faces)) - len(edges) + len(faces))
+    return int(len(unique_sorted(faces)) - len(edges) + len(faces))
