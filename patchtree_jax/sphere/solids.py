@@ -97,8 +97,14 @@ def locate_in_facets(points: np.ndarray, name: str, allowed: np.ndarray | None =
     """
     normals = facet_normals(name)
     p = np.asarray(points, dtype=np.float64)
-    # three broadcast products instead of a skinny BLAS matmul (no thread start-up on [n, 3] @ [3, F])
-    score = p[:, 0:1] * normals[:, 0] + p[:, 1:2] * normals[:, 1] + p[:, 2:3] * normals[:, 2]
-    if allowed is not None:
-        score = np.where(allowed, score, -np.inf)
-    return np.argmax(score, axis=1).astype(np.int64)
+    out = np.empty(p.shape[0], dtype=np.int64)
+    chunk = 8192  # cache-sized blocks of in-place broadcast products (no BLAS start-up on [n,3] @ [3,F])
+    for start in range(0, p.shape[0], chunk):
+        q = p[start : start + chunk]
+        score = q[:, 0:1] * normals[:, 0]
+        score += q[:, 1:2] * normals[:, 1]
+        score += q[:, 2:3] * normals[:, 2]
+        if allowed is not None:
+            score[~allowed[start : start + chunk]] = -np.inf
+        out[start : start + chunk] = np.argmax(score, axis=1)
+    return out

@@ -392,6 +392,9 @@ def build_tree(
         vertex_node[vsel] = ids[piece]
         frontier = ids
     phase_torque = np.zeros(frontier.shape[0], bool)  # per frontier node: already in the torque stage
+    # edges inside frontier nodes: the only ones later splits can use (a cut edge stays cut)
+    e_node = vertex_node[edges[:, 0]]
+    active = edges[(e_node == vertex_node[edges[:, 1]]) & (e_node >= 0)]
 
     pca_ids: list[np.ndarray] = []
     pca_parts: list[tuple] = []
@@ -472,7 +475,7 @@ def build_tree(
             if vs_s.size == 0:
                 continue
             piece, piece_parent, piece_slot, per_parent = _split_children(
-                nodes, edges, vertex_node, vs_s, slot_s, 4, options["min_region_vertices"]
+                nodes, active, vertex_node, vs_s, slot_s, 4, options["min_region_vertices"]
             )
             stuck = np.flatnonzero(per_parent == 1)
             if stuck.size:
@@ -492,6 +495,10 @@ def build_tree(
             new_phase.append(np.full(ids.size, stage == STAGE_TORQUE))
         frontier = np.concatenate(new_frontier)
         phase_torque = np.concatenate(new_phase)
+        in_next = np.zeros(nodes.size, bool)
+        in_next[frontier] = True
+        e_node = vertex_node[active[:, 0]]
+        active = active[(e_node == vertex_node[active[:, 1]]) & in_next[e_node]]
 
     return _assemble(
         nodes,
