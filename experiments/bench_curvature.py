@@ -71,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         "curvature benchmark (Meyer et al. 2002, vectorised NumPy, float64, CPU)",
         f"host: {platform.node()} {platform.machine()}, {os.cpu_count()} cores,"
-        f" python {platform.python_version()}, numpy {np.__version__}, jax backend {backend}; best of {repeats}",
+        f" python {platform.python_version()}, numpy {np.__version__}, jax backend {backend};"
+        f" best of {repeats}",
         "",
         f"{'vertices':>9} {'faces':>9} {'ours s':>8} {'s/100k':>7} {'libigl s':>9} {'from_arrays s':>14}"
         f" {'med|dK|/K':>10} {'med|dH|/H':>10}",
