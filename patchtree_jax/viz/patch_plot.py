@@ -71,14 +71,15 @@ def plot_patch_tree(mesh: Any, tree: Any, path: str | os.PathLike[str]) -> None:
     from patchtree_jax.viz.mesh_plot import render_mesh
 
     counts = tree.monotone_counts()
-    type_text = ", ".join(f"{v} {k}" for k, v in counts.items() if v)
+    short = {"convex": "convex", "concave": "concave", "developable": "dev.", "saddle": "saddle"}
+    type_text = ", ".join(f"{v} {short[k]}" for k, v in counts.items() if v)
     render_mesh(
         mesh.vertices,
         mesh.faces,
         [patch_face_colors(tree, mesh.faces), monotone_face_colors(tree, mesh.faces)],
         [
             f"{tree.n_leaves} e-patches, height {tree.height}",
-            f"monotone: {type_text}\n(red convex, blue concave,\ngreen developable, orange saddle)",
+            f"monotone: {type_text}\nred convex, blue concave, green dev., orange saddle",
         ],
         path,
     )
