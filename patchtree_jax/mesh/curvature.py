@@ -56,49 +56,61 @@ class VertexCurvature(NamedTuple):
     boundary_vertex: np.ndarray
 
 
-def corner_geometry(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Corner angles, corner cotangents and face areas.
+class CornerGeometry(NamedTuple):
+    """Per-face quantities (f faces; corner ``k`` of face ``i`` is at vertex ``faces[i, k]``).
+
+    Attributes:
+        angles: ``[f, 3]`` rad.
+        cot: ``[f, 3]`` cotangents of the corner angles (0 on degenerate faces).
+        area: ``[f]`` m².
+        opposite_sq: ``[f, 3]`` m², squared length of the side opposite each corner.
+        face_normal: ``[f, 3]`` unit face normals (right-hand rule; 0 on degenerate faces).
+    """
+
+    angles: np.ndarray
+    cot: np.ndarray
+    area: np.ndarray
+    opposite_sq: np.ndarray
+    face_normal: np.ndarray
+
+
+def corner_geometry(vertices: np.ndarray, faces: np.ndarray) -> CornerGeometry:
+    """Corner angles and cotangents, face areas, opposite side lengths and face normals.
 
     Args:
         vertices: ``[n, 3]`` positions (m).
         faces: ``[f, 3]`` vertex indices.
-
-    Returns:
-        angles ``[f, 3]`` rad (corner ``k`` of face ``i`` at vertex ``faces[i, k]``),
-        cot ``[f, 3]`` cotangents of those angles (0 on degenerate faces),
-        area ``[f]`` m².
     """
-    p = vertices[faces]  # [f, 3, 3]
-    # edge opposite to corner k runs from corner k+1 to corner k+2
-    a = p[:, [1, 2, 0]] - p  # corner k -> corner k+1
-    b = p[:, [2, 0, 1]] - p  # corner k -> corner k+2
-    dots = np.einsum("fkc,fkc->fk", a, b)
-    cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    double_area = np.linalg.norm(cross, axis=1)  # [f]
-    angles = np.arctan2(double_area[:, None], dots)
+    p0, p1, p2 = vertices[faces[:, 0]], vertices[faces[:, 1]], vertices[faces[:, 2]]
+    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0  # side e_k is opposite corner k
+    dot = np.einsum
+    opposite_sq = np.stack([dot("ij,ij->i", e0, e0), dot("ij,ij->i", e1, e1), dot("ij,ij->i", e2, e2)], 1)
+    # corner 0 spans e2 and -e1, corner 1 spans e0 and -e2, corner 2 spans e1 and -e0
+    dots = -np.stack([dot("ij,ij->i", e2, e1), dot("ij,ij->i", e0, e2), dot("ij,ij->i", e1, e0)], 1)
+    cross = np.cross(e2, -e1)
+    double_area = np.sqrt(dot("ij,ij->i", cross, cross))  # [f]
+    angles = np.arctan2(np.broadcast_to(double_area[:, None], dots.shape), dots)
     ok = double_area > _TINY
-    cot = np.where(ok[:, None], dots / np.where(ok, double_area, 1.0)[:, None], 0.0)
-    return angles, cot, 0.5 * double_area
+    safe = np.where(ok, double_area, 1.0)
+    cot = np.where(ok[:, None], dots / safe[:, None], 0.0)
+    normal = np.where(ok[:, None], cross / safe[:, None], 0.0)
+    return CornerGeometry(angles, cot, 0.5 * double_area, opposite_sq, normal)
 
 
-def mixed_voronoi_area(
-    vertices: np.ndarray, faces: np.ndarray, angles: np.ndarray, cot: np.ndarray, area: np.ndarray
-) -> np.ndarray:
+def mixed_voronoi_area(faces: np.ndarray, geometry: CornerGeometry, n_vertices: int) -> np.ndarray:
     """Mixed Voronoi area of every vertex (Meyer et al. 2002, Fig. 4).
 
     Args:
-        vertices: ``[n, 3]`` (m); faces ``[f, 3]``; angles, cot ``[f, 3]`` and area ``[f]`` from
-            :func:`corner_geometry`.
+        faces: ``[f, 3]``; geometry: from :func:`corner_geometry`; n_vertices: n.
 
     Returns:
         ``[n]`` m²; sums to the surface area.
     """
-    p = vertices[faces]
-    # squared length of the edge opposite corner k
-    opp_sq = np.sum((p[:, [2, 0, 1]] - p[:, [1, 2, 0]]) ** 2, axis=2)  # [f, 3]
+    sq, cot, angles, area = geometry.opposite_sq, geometry.cot, geometry.angles, geometry.area
     # Voronoi part at corner k: 1/8 (|e_{k,k+1}|^2 cot(k+2) + |e_{k,k+2}|^2 cot(k+1));
-    # |e_{k,k+1}| is opposite corner k+2, |e_{k,k+2}| opposite corner k+1
-    voronoi = (opp_sq[:, [2, 0, 1]] * cot[:, [2, 0, 1]] + opp_sq[:, [1, 2, 0]] * cot[:, [1, 2, 0]]) / 8.0
+    # side (k, k+1) is opposite corner k+2, side (k, k+2) opposite corner k+1
+    w = sq * cot
+    voronoi = (w[:, [2, 0, 1]] + w[:, [1, 2, 0]]) / 8.0
     obtuse_corner = angles > 0.5 * np.pi
     obtuse_face = obtuse_corner.any(axis=1)
     corner_area = np.where(
@@ -106,7 +118,7 @@ def mixed_voronoi_area(
         np.where(obtuse_corner, 0.5, 0.25) * area[:, None],
         voronoi,
     )
-    return np.bincount(faces.ravel(), weights=corner_area.ravel(), minlength=len(vertices))
+    return np.bincount(faces.ravel(), weights=corner_area.ravel(), minlength=n_vertices)
 
 
 def boundary_vertices(faces: np.ndarray, n_vertices: int) -> np.ndarray:
@@ -121,22 +133,21 @@ def boundary_vertices(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     return flag
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def vertex_normals(
+    vertices: np.ndarray, faces: np.ndarray, geometry: CornerGeometry | None = None
+) -> np.ndarray:
     """``[n, 3]`` unit vertex normals: face normals weighted by the corner angle at the vertex.
 
     A vertex in no face gets the direction from the vertex centroid (or +z).
     """
-    p = vertices[faces]
-    cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    norm = np.linalg.norm(cross, axis=1, keepdims=True)
-    unit = cross / np.maximum(norm, _TINY)
+    if geometry is None:
+        geometry = corner_geometry(vertices, faces)
     n = len(vertices)
+    flat = faces.ravel()
+    w = geometry.angles
+    fn = geometry.face_normal
     normals = np.stack(
-        [
-            np.bincount(faces.ravel(), weights=(angles * unit[:, None, c]).ravel(), minlength=n)
-            for c in range(3)
-        ],
-        axis=1,
+        [np.bincount(flat, weights=(w * fn[:, c : c + 1]).ravel(), minlength=n) for c in range(3)], axis=1
     )
     length = np.linalg.norm(normals, axis=1)
     bad = length < 1e-12
@@ -147,6 +158,23 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray, angles: np.ndarray) 
         normals[bad] = fallback
         length[bad] = 1.0
     return normals / length[:, None]
+
+
+def laplacian_of_positions(vertices: np.ndarray, faces: np.ndarray, cot: np.ndarray) -> np.ndarray:
+    """``[n, 3]`` product ``L x`` with the cotangent stiffness ``L`` (:func:`cotangent_laplacian`), unformed.
+
+    ``(L x)_i = 1/2 sum_j (cot alpha_ij + cot beta_ij) (x_j - x_i)``: every corner's cotangent
+    weights the side opposite it, in both directions.
+    """
+    n = len(vertices)
+    i = faces[:, [1, 2, 0]].ravel()  # side opposite corner k: (k+1, k+2)
+    j = faces[:, [2, 0, 1]].ravel()
+    w = 0.5 * cot.ravel()
+    d = (vertices[j] - vertices[i]) * w[:, None]  # contribution to i; -d goes to j
+    idx = np.concatenate([i, j])
+    return np.stack(
+        [np.bincount(idx, weights=np.concatenate([d[:, c], -d[:, c]]), minlength=n) for c in range(3)], axis=1
+    )
 
 
 def cotangent_laplacian(faces: np.ndarray, cot: np.ndarray, n_vertices: int) -> sp.csr_matrix:
@@ -205,13 +233,12 @@ def vertex_curvature(vertices: np.ndarray, faces: np.ndarray) -> VertexCurvature
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
     n = len(vertices)
-    angles, cot, area = corner_geometry(vertices, faces)
-    vertex_area = mixed_voronoi_area(vertices, faces, angles, cot, area)
-    angle_sum = np.bincount(faces.ravel(), weights=angles.ravel(), minlength=n)
+    geometry = corner_geometry(vertices, faces)
+    vertex_area = mixed_voronoi_area(faces, geometry, n)
+    angle_sum = np.bincount(faces.ravel(), weights=geometry.angles.ravel(), minlength=n)
     angle_defect = 2.0 * np.pi - angle_sum
-    normals = vertex_normals(vertices, faces, angles)
-    laplacian = cotangent_laplacian(faces, cot, n)
-    lx = laplacian @ vertices  # [n, 3] = A_mixed * Delta x / 1 (factor 1/2 already in L)
+    normals = vertex_normals(vertices, faces, geometry)
+    lx = laplacian_of_positions(vertices, faces, geometry.cot)  # [n, 3] = A_mixed * Delta x
     has_area = vertex_area > _TINY
     inv_area = np.where(has_area, 1.0 / np.where(has_area, vertex_area, 1.0), 0.0)
     delta_x = lx * inv_area[:, None]
