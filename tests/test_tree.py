@@ -346,3 +346,20 @@ def test_monotone_small_patch_merge(cylinder_mesh):
     assert ptype.size == 5 + 10
     patch, ptype = monotone_patches(edges, noisy, m.vertex_area, excluded, min_patch_area=0.002)
     assert ptype.size == 5 and np.all(ptype[patch[flip]] == DEVELOPABLE)
+
+
+def test_sphere_node_curvature_equals_triangle_area():
+    """On a sphere the Gauss map is the radial projection: a node's γ is the area of its triangle T_N."""
+    from patchtree_jax.sphere import triangle_solid_angle
+
+    mesh = ObjectMesh.from_arrays(*icosphere(0.05, 5))
+    tree = build_tree(mesh, delta_g=np.pi / 40, delta_tau=0.01)
+    nodes = np.flatnonzero(tree.stage == STAGE_NORMAL)
+    area = triangle_solid_angle(tree.triangle[nodes])
+    rel = np.abs(tree.gamma[nodes] - area) / area
+    size = np.diff(tree.region_ptr)[nodes]  # the boundary-face error shrinks with the vertex count
+    assert np.median(rel[size >= 100]) < 0.1 and np.max(rel[size >= 100]) < 0.2
+    assert np.max(rel[size >= 300]) < 0.05
+    # depth-2 facets of the icosahedron: γ = 4π/20 up to the boundary faces
+    facets = tree.children(1)
+    np.testing.assert_allclose(tree.gamma[facets], 4 * np.pi / 20, rtol=0.05)
