@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+TURN = 30.0
+"""Profiles of revolved objects turn by at most this many degrees per ring (fillets, rims)."""
 
 
 # ----------------------------------------------------------------------------- writing
@@ -75,7 +77,7 @@ def _outward(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def geodesic_sphere(k: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unit geodesic sphere: icosahedron faces split into ``k^2`` triangles, projected. ``10k^2+2`` vertices."""
+    """Unit geodesic sphere: icosahedron faces split in ``k^2`` triangles, projected; ``10k^2+2`` vertices."""
     t = (1.0 + 5**0.5) / 2.0
     ico_v = np.array(
         [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t],
@@ -155,13 +157,40 @@ def profile_curve(points: list[tuple[float, float, float]], arc_points: int = 24
     return np.array(out)
 
 
-def resample(curve: np.ndarray, spacing: float) -> np.ndarray:
-    """Points along the polyline at (nearly) equal arc length ``spacing``, ends kept."""
+def resample(
+    curve: np.ndarray, spacing: float, *, max_turn_deg: float | None = None, grading: float = 1.0
+) -> np.ndarray:
+    """Points along a polyline ``[m, 2]``, ends kept, as ``[k, 3]`` rows ``(r, z, local spacing)``.
+
+    Uniform arc length ``spacing`` by default. With ``max_turn_deg`` the spacing shrinks where
+    the curve bends (at most that many degrees of turning per step), graded so that it grows
+    by at most ``grading`` per unit length; corners sharper than 60 degrees stay unrefined.
+    """
+    # densify long straight pieces so that the graded spacing is local
+    seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
+    pieces = np.maximum(1, np.ceil(seg / (0.25 * spacing)).astype(int))
+    dense = [curve[:1]]
+    for a, b, k in zip(curve[:-1], curve[1:], pieces, strict=True):
+        dense.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
+    curve = np.vstack(dense)
     seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
-    n = max(int(np.ceil(s[-1] / spacing)), 2)
-    t = np.linspace(0.0, s[-1], n + 1)
-    return np.stack([np.interp(t, s, curve[:, 0]), np.interp(t, s, curve[:, 1])], 1)
+    h = np.full(len(curve), spacing)
+    if max_turn_deg is not None and len(curve) > 2:
+        d = np.diff(curve, axis=0) / seg[:, None]
+        turn = np.arccos(np.clip(np.einsum("ij,ij->i", d[1:], d[:-1]), -1.0, 1.0))
+        with np.errstate(divide="ignore"):
+            radius = np.where(turn > 1e-9, 0.5 * (seg[:-1] + seg[1:]) / turn, np.inf)
+        radius = np.where(turn > np.radians(60), np.inf, radius)
+        h[1:-1] = np.minimum(spacing, np.radians(max_turn_deg) * radius)
+        for i in range(1, len(h)):  # forward and backward grading passes over the profile
+            h[i] = min(h[i], h[i - 1] + grading * seg[i - 1])
+        for i in range(len(h) - 2, -1, -1):
+            h[i] = min(h[i], h[i + 1] + grading * seg[i])
+    u = np.concatenate([[0.0], np.cumsum(seg / (0.5 * (h[:-1] + h[1:])))])
+    n = max(int(np.ceil(u[-1])), 2)
+    t = np.interp(np.linspace(0.0, u[-1], n + 1), u, s)
+    return np.stack([np.interp(t, s, curve[:, 0]), np.interp(t, s, curve[:, 1]), np.interp(t, s, h)], 1)
 
 
 def revolve(
@@ -174,10 +203,13 @@ def revolve(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Surface of revolution about z of a profile ``[m, 2]`` (r, z) running from axis to axis.
 
-    Ring ``i`` gets ``round(2 pi r_i / spacing)`` vertices (or ``ring_count(r, z)``), staggered
-    by half a step on alternate rings; ``radial_map(theta, z) -> factor`` modulates the radius.
+    Ring ``i`` gets ``round(2 pi r_i / h_i)`` vertices, ``h_i`` the profile's local spacing
+    (third column from :func:`resample`, else ``spacing``), or ``ring_count(r, z)``;
+    staggered by half a step on alternate rings; ``radial_map(theta, z) -> factor``
+    modulates the radius.
     """
     r, z = profile[:, 0], profile[:, 1]
+    local = profile[:, 2] if profile.shape[1] > 2 else np.full(len(r), spacing)
     if r[0] > 1e-12 or r[-1] > 1e-12:
         raise ValueError("profile must start and end on the axis")
     vertices = []
@@ -187,9 +219,9 @@ def revolve(
         if r[i] <= 1e-12:
             count = 1
         elif ring_count is not None:
-            count = int(ring_count(r[i], z[i]))
+            count = int(ring_count(r[i], z[i], local[i]))
         else:
-            count = max(min_ring, int(round(2 * np.pi * r[i] / spacing)))
+            count = max(min_ring, int(round(2 * np.pi * r[i] / local[i])))
         ang = ((np.arange(count) + 0.5 * (i % 2)) / count) % 1.0
         ang = np.sort(ang)
         theta = 2 * np.pi * ang
@@ -309,7 +341,7 @@ def make_potato() -> tuple[np.ndarray, np.ndarray]:
 def make_mouse() -> tuple[np.ndarray, np.ndarray]:
     d, f = geodesic_sphere(22)
     x, y, z = d.T
-    zf = z * (0.625 + 0.375 * np.tanh(z / 0.3))  # monotone: flattened underside, dome on top
+    zf = z * (0.7 + 0.3 * np.tanh(z / 0.4))  # monotone: flattened underside, dome on top
     zf += 0.12  # lift so that the underside sits near z = 0 before scaling
     height = 1.0 + 0.22 * np.tanh(-1.2 * x)  # hump toward the palm (back, -x)
     width = 1.0 - 0.12 * x  # narrower at the buttons (front, +x)
@@ -325,29 +357,29 @@ def make_bottle() -> tuple[np.ndarray, np.ndarray]:
     points = [(0.0, 0.0, 0.0), (body_r, 0.0, 0.008)]
     points += [(r, zz, 0.0) for r, zz in zip(shoulder_r, shoulder_z, strict=True)]
     points += [(neck_r, 0.178, 0.0008), (cap_r, 0.178, 0.0008), (cap_r, 0.2, 0.003), (0.0, 0.2, 0.0)]
-    v, f = revolve(resample(profile_curve(points), 0.0028), 0.0028)
+    v, f = revolve(resample(profile_curve(points), 0.0028, max_turn_deg=TURN), 0.0028)
     return v, f
 
 
 def make_cup() -> tuple[np.ndarray, np.ndarray]:
-    wall = 0.003
+    wall = 0.004
     points = [
         (0.0, 0.0, 0.0),
         (0.030, 0.0, 0.006),
-        (0.040, 0.090, 0.0012),
-        (0.040 - wall, 0.090, 0.0012),
-        (0.030 - wall * 0.9, 0.0045, 0.004),
-        (0.0, 0.0045, 0.0),
+        (0.040, 0.090, 0.0017),
+        (0.040 - wall, 0.090, 0.0017),
+        (0.030 - wall * 0.9, 0.005, 0.004),
+        (0.0, 0.005, 0.0),
     ]
-    return revolve(resample(profile_curve(points), 0.0024), 0.0024)
+    return revolve(resample(profile_curve(points), 0.003, max_turn_deg=TURN), 0.003)
 
 
 def _manifold(vertices: np.ndarray, faces: np.ndarray):
     import manifold3d
 
     mesh = manifold3d.Mesh64(
-        vert_properties=np.ascontiguousarray(vertices, dtype=np.float64),
-        tri_verts=np.ascontiguousarray(faces, dtype=np.uint64),
+        vert_properties=np.array(vertices, dtype=np.float64, order="C", copy=True),
+        tri_verts=np.array(faces, dtype=np.uint64, order="C", copy=True),
     )
     part = manifold3d.Manifold(mesh)
     if part.status() != manifold3d.Error.NoError:
@@ -375,9 +407,83 @@ def _tube(path_fn, n_path: int, radii: tuple[float, float], n_around: int) -> tu
     return _outward(np.vstack(vertices), np.vstack(faces))
 
 
+def _face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    p = vertices[faces]
+    n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def collapse_short_edges(
+    vertices: np.ndarray, faces: np.ndarray, min_length: float, *, max_rounds: int = 20
+) -> tuple[np.ndarray, np.ndarray]:
+    """Collapse edges shorter than ``min_length`` (slivers left by a boolean), keeping the mesh manifold.
+
+    Each collapse moves the vertex that lies on less of a crease onto the other (so the
+    intersection curve stays where it is), only if the link condition holds and no
+    surrounding face turns by more than 30 degrees.
+    """
+    v = vertices.copy()
+    f = faces.copy()
+    for _ in range(max_rounds):
+        edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        edges = np.unique(edges, axis=0)
+        length = np.linalg.norm(v[edges[:, 0]] - v[edges[:, 1]], axis=1)
+        short = edges[length < min_length][np.argsort(length[length < min_length])]
+        if len(short) == 0:
+            break
+        normals = _face_normals(v, f)
+        # crease measure per vertex: smallest cosine between a face normal and the mean normal
+        vertex_faces = [[] for _ in range(len(v))]
+        for i, tri in enumerate(f):
+            for q in tri:
+                vertex_faces[q].append(i)
+        mean_normal = np.zeros_like(v)
+        for c in range(3):
+            np.add.at(mean_normal, f[:, c], normals)
+        mean_normal /= np.maximum(np.linalg.norm(mean_normal, axis=1, keepdims=True), 1e-300)
+        spread = np.ones(len(v))
+        for c in range(3):
+            np.minimum.at(spread, f[:, c], np.einsum("ij,ij->i", normals, mean_normal[f[:, c]]))
+        alive = np.ones(len(f), bool)
+        touched = np.zeros(len(v), bool)
+        done = 0
+        for a, b in short:
+            if touched[a] or touched[b]:
+                continue
+            fa = [i for i in vertex_faces[a] if alive[i]]
+            fb = [i for i in vertex_faces[b] if alive[i]]
+            shared = sorted(set(fa) & set(fb))
+            if len(shared) != 2:
+                continue
+            na = set(f[fa].ravel()) - {a}
+            nb = set(f[fb].ravel()) - {b}
+            opposite = set(f[shared].ravel()) - {a, b}
+            if (na & nb) != opposite:
+                continue
+            keep, drop = (a, b) if spread[a] <= spread[b] else (b, a)
+            moved = [i for i in (fb if drop == b else fa) if i not in shared]
+            new = f[moved].copy()
+            new[new == drop] = keep
+            if np.any(np.einsum("ij,ij->i", _face_normals(v, new), normals[moved]) < np.cos(np.radians(30))):
+                continue
+            f[moved] = new
+            alive[shared] = False
+            for i in moved:
+                vertex_faces[keep].append(i)
+            touched[list(na | nb | {a, b})] = True
+            done += 1
+        f = f[alive]
+        if done == 0:
+            break
+    used = np.zeros(len(v), bool)
+    used[f.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return v[used], remap[f]
+
+
 def make_mug() -> tuple[np.ndarray, np.ndarray]:
     radius, height, wall, bottom = 0.04, 0.10, 0.004, 0.006
-    spacing = 0.0031
+    spacing = 0.0034
     points = [
         (0.0, 0.0, 0.0),
         (radius, 0.0, 0.006),
@@ -386,7 +492,7 @@ def make_mug() -> tuple[np.ndarray, np.ndarray]:
         (radius - wall, bottom, 0.005),
         (0.0, bottom, 0.0),
     ]
-    body = revolve(resample(profile_curve(points), spacing), spacing)
+    body = revolve(resample(profile_curve(points), spacing, max_turn_deg=TURN), spacing)
     inner = revolve(
         resample(profile_curve([(0.0, -0.01, 0), (radius - wall / 2, -0.01, 0), (radius - wall / 2, 0.11, 0),
                                 (0.0, 0.11, 0)]), spacing), spacing,
@@ -404,6 +510,7 @@ def make_mug() -> tuple[np.ndarray, np.ndarray]:
     out = mug.to_mesh64()
     v = np.asarray(out.vert_properties, dtype=np.float64)[:, :3]
     f = np.asarray(out.tri_verts, dtype=np.int64)
+    v, f = collapse_short_edges(v, f, 0.2 * spacing)
     return _outward(v, f)
 
 
@@ -431,11 +538,13 @@ def make_screwdriver_handle() -> tuple[np.ndarray, np.ndarray]:
         groove = (0.5 * (1 + np.cos(grooves * theta))) ** 6
         return 1.0 - 0.16 * window(zz) * groove
 
-    def ring_count(r: float, zz: float) -> int:
-        natural = int(round(2 * np.pi * r / spacing))
+    def ring_count(r: float, zz: float, h: float) -> int:
+        natural = int(round(2 * np.pi * r / h))
         return max(6, 96 if window(zz) > 0 else natural)
 
-    v, f = revolve(resample(curve, spacing), spacing, ring_count=ring_count, radial_map=radial_map)
+    v, f = revolve(
+        resample(curve, spacing, max_turn_deg=TURN), spacing, ring_count=ring_count, radial_map=radial_map
+    )
     return v, f
 
 
@@ -480,8 +589,9 @@ def check(name: str, vertices: np.ndarray, faces: np.ndarray) -> str:
     min_angle = np.degrees(np.arccos(np.clip(np.max(cosines, axis=0), -1, 1)))
     extent = np.ptp(vertices, axis=0) * 100
     return (
-        f"{name:20s} {n:6d} v {len(faces):6d} f  euler {euler:2d}  extents {extent[0]:5.1f} x {extent[1]:5.1f}"
-        f" x {extent[2]:5.1f} cm  volume {volume * 1e6:7.1f} cm3  edge {np.mean(e) * 1000:4.2f} mm"
+        f"{name:20s} {n:6d} v {len(faces):6d} f  euler {euler:2d}"
+        f"  extents {extent[0]:5.1f} x {extent[1]:5.1f} x {extent[2]:5.1f} cm"
+        f"  volume {volume * 1e6:7.1f} cm3  edge {np.mean(e) * 1000:4.2f} mm"
         f"  min angle p1 {np.percentile(min_angle, 1):4.1f} deg"
     )
 

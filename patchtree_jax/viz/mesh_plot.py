@@ -112,7 +112,9 @@ def render_mesh(
             colors = np.asarray(colors, dtype=np.float64)
             if colors.shape != (len(faces), 4):
                 raise ValueError(f"panel {k}: colours must be [f, 4] = [{len(faces)}, 4], got {colors.shape}")
-            ax = fig.add_subplot(1, n_panels, k + 1, projection="3d")
+            width = 1.0 / n_panels
+            has_bar = colorbars is not None and k < len(colorbars) and colorbars[k] is not None
+            ax = fig.add_axes((k * width, 0.0, width * (0.80 if has_bar else 1.0), 0.92), projection="3d")
             collection = Poly3DCollection(
                 tri, facecolors=shade(colors, normals), edgecolors="none", linewidths=0
             )
@@ -120,14 +122,15 @@ def render_mesh(
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
             ax.set_zlim(centre[2] - half, centre[2] + half)
-            ax.set_box_aspect((1, 1, 1))
+            ax.set_box_aspect((1, 1, 1), zoom=1.35)
             ax.view_init(elev=view[0], azim=view[1])
             ax.set_axis_off()
-            ax.set_title(title, fontsize=10)
-            if colorbars is not None and k < len(colorbars) and colorbars[k] is not None:
+            ax.set_title(title, fontsize=10, y=0.97)
+            if has_bar:
                 limit, label = colorbars[k]
                 mappable = plt.cm.ScalarMappable(norm=mcolors.Normalize(-limit, limit), cmap="coolwarm")
-                bar = fig.colorbar(mappable, ax=ax, shrink=0.6, pad=0.02, fraction=0.04)
+                bar_ax = fig.add_axes((k * width + 0.80 * width, 0.2, 0.035 * width, 0.55))
+                bar = fig.colorbar(mappable, cax=bar_ax)
                 bar.set_label(label, fontsize=8)
                 bar.ax.tick_params(labelsize=7)
             if overlay is not None:
@@ -135,7 +138,6 @@ def render_mesh(
                     overlay(ax, k)
                 except TypeError:
                     overlay(ax)
-        fig.tight_layout()
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi)
     finally:
