@@ -87,7 +87,10 @@ def closed_hand_sphere_grasp(
     hand = SimpleNamespace(
         feasible=True,
         fingers=DEMO_FINGERS,
-        qpos={name: float(data.qpos[adr]) for name, adr in zip(scene.hand_joint_names, scene.hand_qpos_adr)},
+        qpos={
+            name: float(data.qpos[adr])
+            for name, adr in zip(scene.hand_joint_names, scene.hand_qpos_adr, strict=True)
+        },
         object_pos=pos,
         object_quat_wxyz=quat,
     )

@@ -15,6 +15,7 @@ rollout) and the padding dropped from the output.
 from __future__ import annotations
 
 import contextlib
+import functools
 import os
 import sys
 from collections.abc import Callable
@@ -206,6 +207,38 @@ class _CRunner:
         )
 
 
+@functools.lru_cache(maxsize=32)
+def _mjx_chunk_fn(count: int, every: int, object_body: int, n_dev: int):
+    """Jitted ``(mx, body_mass, data[B], params[B]) -> (data, (time [B, count], sensordata [B, count, n]))``.
+
+    ``count`` records of ``every`` steps each; vmapped over the batch, sharded over ``n_dev``
+    devices. The model is an argument, so one compiled function serves every call on the same
+    model structure (jit re-traces for a different one).
+    """
+    import jax
+    import jax.numpy as jnp
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mjx = import_mjx()
+    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("batch",))
+    batch_sharding = NamedSharding(mesh, PartitionSpec("batch"))
+
+    def one(mx, body_mass, d, params):
+        def step(d, _):
+            single = {k: v[None] for k, v in params.items()}
+            xfrc = applied_wrenches(single, d.time[None], body_mass, object_body, xp=jnp)[0]
+            return mjx.step(mx, d.replace(xfrc_applied=xfrc)), None
+
+        def record(d, _):
+            t = d.time
+            d, _ = jax.lax.scan(step, d, None, length=every)
+            return d, (t + (every - 1) * mx.opt.timestep, d.sensordata)
+
+        return jax.lax.scan(record, d, None, length=count)
+
+    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0)), out_shardings=(batch_sharding, batch_sharding))
+
+
 class _MjxRunner:
     """MJX: ``vmap`` over rollouts, ``lax.scan`` over steps, batch sharded over devices."""
 
@@ -229,8 +262,120 @@ class _MjxRunner:
             self.mx = jax.device_put(mjx.put_model(scene.model), self.replicated)
         except NotImplementedError as exc:
             raise SimulationError(f"the scene uses a feature MJX does not support: {exc}") from exc
-        self.body_mass = jnp.asarray(scene.body_mass)
-        self._chunk = {}
+        self.body_mass = jax.device_put(
+            jnp.asarray(scene.body_mass, dtype=jnp.zeros(()).dtype), self.replicated
+        )
+
+    def _shard(self, array):
+        return self.jax.device_put(array, self.batch_sharding)
+
+    def init(self, qpos, ctrl, disturbance):
+        jax, jnp, mjx = self.jax, self.jnp, self.mjx
+        batch = qpos.shape[0]
+        padded = -(-batch // self.n_dev) * self.n_dev
+        index = np.minimum(np.arange(padded), batch - 1)
+        self.batch = batch
+        dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
+        params = {
+            k: self._shard(jnp.asarray(v[index], dtype=dtype)) for k, v in disturbance.as_dict().items()
+        }
+        ctrl_j = self._shard(jnp.asarray(ctrl[index], dtype=dtype))
+        qpos_j = self._shard(jnp.asarray(qpos[index], dtype=dtype))
+
+        def make(q, u):
+            d = mjx.make_data(self.mx)
+            return d.replace(qpos=q, ctrl=u)
+
+        data = jax.jit(jax.vmap(make), out_shardings=self.batch_sharding)(qpos_j, ctrl_j)
+        return {"data": data, "params": params}
+
+    def run(self, state, count, every):
+        n_steps = count * every
+        model = self.model
+        batch = self.ctrl.shape[0]
+        step0 = state["step"]
+        time = (step0 + np.arange(n_steps)) * model.opt.timestep  # time before each step
+        xfrc = np.stack(
+            [
+                applied_wrenches(
+                    self.params, np.full(batch, t), self.body_mass, self.scene.object_body
+                ).reshape(batch, -1)
+                for t in time
+            ],
+            axis=1,
+        )  # [B, n, nbody*6]
+        control = np.concatenate(
+            [np.broadcast_to(self.ctrl[:, None, :], (batch, n_steps, model.nu)), xfrc], axis=2
+        )
+        states, sensors = self.mj_rollout.rollout(
+            model, self.datas, state["state"], control, control_spec=self.spec_ctrl, nstep=n_steps
+        )
+        picks = np.arange(every - 1, n_steps, every)
+        return (
+            {"state": states[:, -1, :].copy(), "step": step0 + n_steps},
+            time[picks],
+            np.asarray(sensors[:, picks, :], dtype=np.float64),
+        )
+
+
+@functools.lru_cache(maxsize=32)
+def _mjx_chunk_fn(count: int, every: int, object_body: int, n_dev: int):
+    """Jitted ``(mx, body_mass, data[B], params[B]) -> (data, (time [B, count], sensordata [B, count, n]))``.
+
+    ``count`` records of ``every`` steps each; vmapped over the batch, sharded over ``n_dev``
+    devices. The model is an argument, so one compiled function serves every call on the same
+    model structure (jit re-traces for a different one).
+    """
+    import jax
+    import jax.numpy as jnp
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    mjx = import_mjx()
+    mesh = Mesh(np.array(jax.devices()[:n_dev]), ("batch",))
+    batch_sharding = NamedSharding(mesh, PartitionSpec("batch"))
+
+    def one(mx, body_mass, d, params):
+        def step(d, _):
+            single = {k: v[None] for k, v in params.items()}
+            xfrc = applied_wrenches(single, d.time[None], body_mass, object_body, xp=jnp)[0]
+            return mjx.step(mx, d.replace(xfrc_applied=xfrc)), None
+
+        def record(d, _):
+            t = d.time
+            d, _ = jax.lax.scan(step, d, None, length=every)
+            return d, (t + (every - 1) * mx.opt.timestep, d.sensordata)
+
+        return jax.lax.scan(record, d, None, length=count)
+
+    return jax.jit(jax.vmap(one, in_axes=(None, None, 0, 0)), out_shardings=(batch_sharding, batch_sharding))
+
+
+class _MjxRunner:
+    """MJX: ``vmap`` over rollouts, ``lax.scan`` over steps, batch sharded over devices."""
+
+    def __init__(self, scene: SimScene, devices: int | None):
+        import jax
+        import jax.numpy as jnp
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        mjx = import_mjx()
+        self.jax, self.jnp, self.mjx = jax, jnp, mjx
+        self.scene = scene
+        n_dev = int(devices or 1)
+        available = jax.devices()
+        if n_dev < 1 or n_dev > len(available):
+            raise SimulationError(f"{n_dev} devices requested, JAX sees {len(available)}")
+        self.n_dev = n_dev
+        self.mesh = Mesh(np.array(available[:n_dev]), ("batch",))
+        self.batch_sharding = NamedSharding(self.mesh, PartitionSpec("batch"))
+        self.replicated = NamedSharding(self.mesh, PartitionSpec())
+        try:
+            self.mx = jax.device_put(mjx.put_model(scene.model), self.replicated)
+        except NotImplementedError as exc:
+            raise SimulationError(f"the scene uses a feature MJX does not support: {exc}") from exc
+        self.body_mass = jax.device_put(
+            jnp.asarray(scene.body_mass, dtype=jnp.zeros(()).dtype), self.replicated
+        )
 
     def _shard(self, array):
         return self.jax.device_put(array, self.batch_sharding)
@@ -282,8 +427,8 @@ class _MjxRunner:
         return fn
 
     def run(self, state, count, every):
-        fn = self._chunk_fn(count, every)
-        data, (times, sensors) = fn(state["data"], state["params"])
+        fn = _mjx_chunk_fn(count, every, self.scene.object_body, self.n_dev)
+        data, (times, sensors) = fn(self.mx, self.body_mass, state["data"], state["params"])
         sensors = np.asarray(sensors, dtype=np.float64)[: self.batch]
         times = np.asarray(times, dtype=np.float64)[0]
         return {"data": data, "params": state["params"]}, times, sensors

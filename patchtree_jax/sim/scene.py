@@ -171,6 +171,7 @@ def build_scene(
     max_contact_points: int = 24,
     max_geom_pairs: int = 6,
     hand_self_collision: bool = False,
+    contact_bodies: tuple[str, ...] | None = None,
     pieces: list[np.ndarray] | None = None,
     use_cache: bool = True,
 ) -> SimScene:
@@ -190,6 +191,8 @@ def build_scene(
             nearest first by a bounding-sphere broad phase).
         hand_self_collision: keep the hand's own finger–finger / finger–palm contacts (off by
             default: the tests only concern hand–object contacts, and every pair costs MJX time).
+        contact_bodies: hand bodies whose collision geoms touch the object (default: all beyond
+            the wrist: palm, phalanges, thumb); e.g. ``FINGER_DISTALS`` for fingertips only.
         pieces: convex point sets to use instead of computing them.
         use_cache: use the on-disk decomposition cache.
     """
@@ -225,7 +228,11 @@ def build_scene(
     for i, geom in enumerate(spec.geoms):
         if not (geom.contype or geom.conaffinity):
             continue
-        if geom.parent.name not in ("rh_forearm", "rh_wrist"):
+        body_name = geom.parent.name
+        wanted = body_name not in ("rh_forearm", "rh_wrist")
+        if contact_bodies is not None:
+            wanted = body_name in contact_bodies
+        if wanted:
             if not geom.name:
                 geom.name = f"hand_collision_{i}"
             hand_geoms.append(geom.name)
