@@ -71,50 +71,34 @@ def _optimal_from_json(path: str):
 
 def run(args) -> dict:
     from patchtree_jax.sim.protocols import ProtocolConfig
-    from patchtree_jax.sim.simulate import GraspToTest, picture_data, simulate_grasps
+    from patchtree_jax.sim.simulate import picture_data, plan_and_simulate
 
     if args.squeeze < 1.0:
         raise ParameterError(f"--squeeze must be >= 1, got {args.squeeze}")
     progress = not (getattr(args, "quiet", False) or getattr(args, "json", False))
-    mu = args.mu
+    mu, optimal, mesh = args.mu, None, None
     if args.grasp:
         from patchtree_jax.mesh import load_mesh
         from patchtree_jax.search.planner import resolve_mesh_path
 
         mesh = load_mesh(resolve_mesh_path(args.mesh))
         optimal, mu = _optimal_from_json(args.grasp)
-    else:
-        from patchtree_jax.search import plan
-
-        result = plan(
-            args.mesh, fingers=args.fingers, mu=mu, hand="shadow", seed=args.seed, progress=progress
-        )
-        if result.hand is None or not result.hand.feasible:
-            raise SimulationError(f"{args.mesh}: no grasp feasible for the Shadow Hand was found to simulate")
-        mesh = result.mesh
-        optimal = GraspToTest(
-            "optimal", float(result.quality_gstar), result.contact_point, result.contact_normal, result.hand
-        )
-    grasps = [optimal]
-    if not args.no_ordinary:
-        from patchtree_jax.sim.ordinary import ordinary_grasp
-
-        ordinary = ordinary_grasp(
-            mesh, fingers=len(optimal.points), mu=mu, seed=args.seed, exclude_quality_above=optimal.quality
-        )
-        grasps.append(
-            GraspToTest("ordinary", ordinary.quality, ordinary.points, ordinary.normals, ordinary.hand)
-        )
+        if len(optimal.points) and np.abs(optimal.points).max() > 2 * np.abs(mesh.vertices).max():
+            raise ParameterError(f"{args.grasp}: its contacts do not lie on {args.mesh}")
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
-    sim = simulate_grasps(
-        mesh,
-        grasps,
+    sim, _ = plan_and_simulate(
+        args.mesh,
+        fingers=args.fingers,
         mu=mu,
+        seed=args.seed,
+        ordinary=not args.no_ordinary,
         config=config,
         squeeze=args.squeeze,
         backend=args.backend,
         devices=args.devices,
         progress=progress,
+        optimal=optimal,
+        mesh=mesh,
     )
     out = dict(sim.result)
     out["mesh"] = str(args.mesh)

@@ -139,3 +139,60 @@ def picture_data(run: SimulationRun):
             rows.append((title, time, along, disp[row] * 1e3, slip_at))
         traces.append(rows)
     return polytopes, traces
+
+
+def plan_and_simulate(
+    mesh_or_name,
+    *,
+    fingers: int = 3,
+    mu: float = 0.5,
+    seed: int = 0,
+    ordinary: bool = True,
+    config: ProtocolConfig | None = None,
+    squeeze: float = 2.0,
+    backend: str = "auto",
+    devices: int | None = None,
+    progress: bool = False,
+    optimal: GraspToTest | None = None,
+    mesh=None,
+):
+    """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
+    pick an ordinary grasp, and simulate both. Returns ``(SimulationRun, PlanResult or None)``."""
+    plan_result = None
+    if optimal is None:
+        from patchtree_jax.search import plan
+
+        plan_result = plan(mesh_or_name, fingers=fingers, mu=mu, hand="shadow", seed=seed, progress=progress)
+        if plan_result.hand is None or not plan_result.hand.feasible:
+            raise SimulationError(
+                f"{mesh_or_name}: no grasp feasible for the Shadow Hand was found to simulate"
+            )
+        mesh = plan_result.mesh
+        optimal = GraspToTest(
+            "optimal",
+            float(plan_result.quality_gstar),
+            plan_result.contact_point,
+            plan_result.contact_normal,
+            plan_result.hand,
+        )
+    elif mesh is None:
+        raise SimulationError("an explicit optimal grasp needs its mesh")
+    grasps = [optimal]
+    if ordinary:
+        from patchtree_jax.sim.ordinary import ordinary_grasp
+
+        pick = ordinary_grasp(
+            mesh, fingers=len(optimal.points), mu=mu, seed=seed, exclude_quality_above=optimal.quality
+        )
+        grasps.append(GraspToTest("ordinary", pick.quality, pick.points, pick.normals, pick.hand))
+    run = simulate_grasps(
+        mesh,
+        grasps,
+        mu=mu,
+        config=config,
+        squeeze=squeeze,
+        backend=backend,
+        devices=devices,
+        progress=progress,
+    )
+    return run, plan_result

@@ -1,0 +1,166 @@
+"""Environment steps per second of the hand–object scene with the object held: MJX vs MuJoCo C.
+
+Scene: the Shadow Hand holding a 6 cm, 100 g sphere (64-vertex hull) between thumb, first and
+middle fingers (``sim.demo_grasp``), set-points from the balancing-force controller (squeeze 2),
+settled for 0.2 s in MuJoCo C before timing, so every rollout starts with the object held and
+several active contacts (printed). Two contact configurations:
+
+* ``full``: every hand collision geom beyond the wrist paired with the object (the protocols' scene);
+* ``fingertips``: only the five distal geoms paired with the object.
+
+MJX: ``jax.vmap`` over the batch, ``lax.scan`` over steps, one compiled call of ``--steps`` steps
+(timed after a warm-up call; ``block_until_ready``). MuJoCo C: ``mujoco.rollout`` with one thread
+and with all cores, same model, same initial state. Run unchanged on CPU (tiny batches) or GPU
+(batches 1024, 4096, 8192)::
+
+    python experiments/bench_sim.py [--quick] [--out experiments/results/bench_sim.txt]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+
+def held_state(scene, settle: float = 0.2):
+    """Full-physics state ``[nstate]`` of the scene with the demo grasp held after ``settle`` s."""
+    from patchtree_jax.sim.controller import grasp_command
+    from patchtree_jax.sim.demo_grasp import closed_hand_sphere_grasp, sphere_scene
+
+    grasp = closed_hand_sphere_grasp(sphere_scene(0.03, 0.1))
+    q = np.array([grasp.hand.qpos[n] for n in scene.hand_joint_names])
+    cmd = grasp_command(
+        scene,
+        q,
+        grasp.hand.object_pos,
+        grasp.hand.object_quat_wxyz,
+        grasp.points,
+        grasp.normals,
+        grasp.hand.fingers,
+    )
+    model = scene.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = cmd.qpos
+    data.ctrl[:] = cmd.ctrl
+    for _ in range(int(settle / model.opt.timestep)):
+        mujoco.mj_step(model, data)
+    mujoco.mj_forward(model, data)
+    hand_object = sum(
+        1
+        for c in data.contact[: data.ncon]
+        if scene.object_body in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
+    )
+    return data, cmd.ctrl, hand_object
+
+
+def bench_c(model, data0, ctrl, batch: int, steps: int, threads: int) -> float:
+    from mujoco import rollout
+
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data0, state, spec)
+    states = np.tile(state, (batch, 1))
+    control = np.tile(ctrl, (batch, steps, 1))
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    rollout.rollout(model, datas, states[:1], control[:1, :10])  # warm-up
+    t = time.perf_counter()
+    rollout.rollout(model, datas, states, control)
+    return batch * steps / (time.perf_counter() - t)
+
+
+def bench_mjx(model, data0, ctrl, batch: int, steps: int) -> tuple[float, float, int]:
+    """(steps/s, compile s, active contacts in MJX at the start)."""
+    import jax
+    import jax.numpy as jnp
+
+    with contextlib.redirect_stdout(sys.stderr):
+        from mujoco import mjx
+    mx = mjx.put_model(model)
+    d0 = mjx.put_data(model, data0)
+    d0 = d0.replace(ctrl=jnp.asarray(ctrl, dtype=d0.qpos.dtype))
+    batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (batch, *x.shape)), d0)
+
+    @jax.jit
+    def run(d):
+        def body(d, _):
+            return jax.vmap(mjx.step, in_axes=(None, 0))(mx, d), None
+
+        return jax.lax.scan(body, d, None, length=steps)[0]
+
+    t = time.perf_counter()
+    out = run(batched)
+    jax.block_until_ready(out)
+    compile_s = time.perf_counter() - t
+    t = time.perf_counter()
+    out = run(out)
+    jax.block_until_ready(out)
+    rate = batch * steps / (time.perf_counter() - t)
+    contact = d0._impl.contact
+    active = int(np.sum(np.asarray(contact.dist) < 0))
+    return rate, compile_s, active
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny batches and few steps")
+    parser.add_argument("--out", help="also write the table to this file")
+    parser.add_argument("--configs", default="full,fingertips")
+    args = parser.parse_args(argv)
+
+    import jax
+
+    from patchtree_jax.sim.demo_grasp import sphere_scene
+    from patchtree_jax.sim.scene import FINGER_DISTALS
+
+    backend = jax.default_backend()
+    on_gpu = backend == "gpu"
+    if on_gpu:
+        batches, steps, c_batch, c_steps = [1024, 4096, 8192], 200, 512, 200
+    else:
+        batches, steps, c_batch, c_steps = ([8], 20, 32, 100) if args.quick else ([16, 64], 50, 64, 200)
+    if on_gpu and args.quick:
+        batches, steps = [1024, 8192], 100
+    threads = os.cpu_count() or 1
+    lines = [
+        f"bench_sim: JAX backend {backend} ({jax.devices()[0].device_kind}), {threads} CPU threads, "
+        f"mujoco {mujoco.__version__}",
+        f"{'config':<11} {'contacts':>8} {'engine':<22} {'batch':>6} {'steps':>6} "
+        f"{'env-steps/s':>13} {'compile s':>9}",
+    ]
+    print(*lines, sep="\n", flush=True)
+    for config in args.configs.split(","):
+        bodies = FINGER_DISTALS if config == "fingertips" else None
+        scene = sphere_scene(0.03, 0.1, contact_bodies=bodies)
+        data, ctrl, contacts = held_state(scene)
+        model = scene.model
+        rows = []
+        for n_thr, label in ((1, "mujoco.rollout 1 thr"), (threads, f"mujoco.rollout {threads} thr")):
+            rate = bench_c(model, data, ctrl, c_batch, c_steps, n_thr)
+            rows.append(
+                f"{config:<11} {contacts:>8} {label:<22} {c_batch:>6} {c_steps:>6} {rate:>13,.0f} {'-':>9}"
+            )
+            print(rows[-1], flush=True)
+        c_threaded = rate
+        for batch in batches:
+            rate, compile_s, active = bench_mjx(model, data, ctrl, batch, steps)
+            rows.append(
+                f"{config:<11} {active:>8} {'mjx vmap+scan':<22} {batch:>6} {steps:>6} "
+                f"{rate:>13,.0f} {compile_s:>9.1f}"
+                f"   ({rate / c_threaded:.1f}x threaded C)"
+            )
+            print(rows[-1], flush=True)
+        lines += rows
+    if args.out:
+        with open(args.out, "w") as handle:
+            handle.write("\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
