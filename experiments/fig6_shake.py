@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
                 slip = axis["accel_at_slip"]
                 slip_text = "-" if slip is None else f"{slip:+.2f}"
                 lines.append(
-                    f"{name:<8} {grasp['label']:<9} {grasp['quality']:>8.4f} {paper_q:>8.4f} {axis['axis']:>4} "
+                    f"{name:<8} {grasp['label']:<9} {grasp['quality']:>8.4f} {paper_q:>8.4f} "
+                    f"{axis['axis']:>4} "
                     f"{lo:>+10.2f} / {hi:<+9.2f} {slip_text:>8} "
                     f"{str(axis['dropped']):>7}  {paper_cell(name, grasp['label'], axis['axis'])}"
                 )
