@@ -29,6 +29,11 @@ import numpy as np
 
 #: Relative tolerance on the sign of ``(v_i x v_j) . v_k`` for unit vectors ("on the plane").
 SIGN_TOLERANCE = 1e-9
+#: The same for the float32 JAX kernel of the paper's test.
+SIGN_TOLERANCE_F32 = 1e-6
+PARALLEL_TOLERANCE_F32 = 1e-6
+_MAX_BUCKET = 32768
+_MIN_BUCKET = 256
 #: Two unit vectors whose cross product is shorter than this are treated as parallel.
 PARALLEL_TOLERANCE = 1e-9
 #: Elements of the [B, P, K] work array per chunk (bounds the memory of one call).
@@ -77,10 +82,106 @@ def _unit_and_mask(vectors: np.ndarray, mask: np.ndarray | None) -> tuple[np.nda
     return unit, ok
 
 
+@lru_cache(maxsize=32)
+def _half_space_kernel(k: int):
+    """Jitted footnote-9 test for ``[B, k, 3]`` unit float32 vectors with a ``[B, k]`` mask."""
+    import jax
+    import jax.numpy as jnp
+
+    pi, pj = _pairs(k)
+
+    @jax.jit
+    def kernel(u, ok, tol):
+        a, b = u[:, pi], u[:, pj]
+        c0 = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+        c1 = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+        c2 = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+        cn = jnp.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+        # (v_i x v_j) . v_k, written out so that XLA fuses it into one loop
+        d = (
+            c0[:, :, None] * u[:, None, :, 0]
+            + c1[:, :, None] * u[:, None, :, 1]
+            + c2[:, :, None] * u[:, None, :, 2]
+        )
+        pair_ok = ok[:, pi] & ok[:, pj] & (cn > PARALLEL_TOLERANCE_F32)
+        band = tol * cn[:, :, None]  # tolerance on the normalised dot product
+        one_side = jnp.all(d >= -band, axis=2) | jnp.all(d <= band, axis=2)
+        return jnp.any(one_side & pair_ok, axis=1) | ~jnp.any(pair_ok, axis=1)
+
+    return kernel
+
+
+def _bucket(b: int) -> int:
+    """Batch sizes the jitted kernels see (three, so that each kernel compiles at most three times)."""
+    if b <= _MIN_BUCKET:
+        return _MIN_BUCKET
+    return _MAX_BUCKET if b > 4096 else 4096
+
+
+@lru_cache(maxsize=32)
+def _separating_guess_kernel(k: int):
+    """Jitted sufficient test: does the mean direction or one of the vectors separate strictly?"""
+    import jax
+    import jax.numpy as jnp
+
+    @jax.jit
+    def kernel(u, ok, tol):
+        mean = jnp.sum(u, axis=1, keepdims=True)
+        cand = jnp.concatenate([mean, u], axis=1)  # [B, K+1, 3]
+        d = (
+            cand[:, :, None, 0] * u[:, None, :, 0]
+            + cand[:, :, None, 1] * u[:, None, :, 1]
+            + cand[:, :, None, 2] * u[:, None, :, 2]
+        )
+        cn = jnp.sqrt(jnp.sum(cand * cand, axis=-1))
+        strict = (d > 4 * tol * cn[:, :, None]) | ~ok[:, None, :]
+        return jnp.any(jnp.all(strict, axis=2) & (cn > 0), axis=1) & jnp.any(ok, axis=1)
+
+    return kernel
+
+
+def _run_bucketed(kernel, u32: np.ndarray, ok: np.ndarray, tol: float) -> np.ndarray:
+    b, k, _ = u32.shape
+    out = np.zeros(b, dtype=bool)
+    size = _bucket(b)
+    for s in range(0, b, size):
+        u = u32[s : s + size]
+        m = ok[s : s + size]
+        n = u.shape[0]
+        if n < size:
+            u = np.concatenate([u, np.zeros((size - n, k, 3), np.float32)])
+            m = np.concatenate([m, np.zeros((size - n, k), bool)])
+        out[s : s + n] = np.asarray(kernel(u, m, np.float32(tol)))[:n]
+    return out
+
+
+def half_space_rejects_unit(
+    u32: np.ndarray, ok: np.ndarray, *, tol: float = SIGN_TOLERANCE_F32
+) -> np.ndarray:
+    """:func:`half_space_rejects` on already normalised float32 vectors ``[B, K, 3]`` with mask ``[B, K]``.
+
+    Two passes: a cheap sufficient test (the mean direction or one of the vectors has a strictly
+    positive dot product with every vector, which implies rejection), then the exact pairwise
+    criterion of footnote 9 on the undecided tuples only.
+    """
+    b, k, _ = u32.shape
+    out = np.ones(b, dtype=bool)
+    if b == 0 or k < 2:
+        return out
+    quick = _run_bucketed(_separating_guess_kernel(k), u32, ok, tol)
+    rest = np.flatnonzero(~quick)
+    if rest.size:
+        out[rest] = _run_bucketed(_half_space_kernel(k), u32[rest], ok[rest], tol)
+    return out
+
+
 def half_space_rejects(
-    vectors: np.ndarray, mask: np.ndarray | None = None, *, tol: float = SIGN_TOLERANCE
+    vectors: np.ndarray, mask: np.ndarray | None = None, *, tol: float = SIGN_TOLERANCE_F32
 ) -> np.ndarray:
     """Paper's quick test: do the test vectors of each tuple lie on or to one side of a plane through 0?
+
+    Runs as jitted float32 JAX kernels over fixed batch sizes (rows are padded), so a tuple's
+    verdict does not depend on the batch it comes in.
 
     Args:
         vectors: ``[B, K, 3]`` test vectors of B tuples (any length; only directions matter;
@@ -92,28 +193,7 @@ def half_space_rejects(
         ``[B]`` bool, True where the tuple is rejected (the vectors do NOT positively span R^3).
     """
     unit, ok = _unit_and_mask(vectors, mask)
-    b, k, _ = unit.shape
-    out = np.ones(b, dtype=bool)  # no usable pair -> all vectors on a line (or none): rejected
-    pi, pj = _pairs(k)
-    if b == 0 or pi.size == 0:
-        return out
-    step = max(1, _CHUNK_ELEMENTS // max(1, pi.size * k))
-    for s in range(0, b, step):
-        u = unit[s : s + step]
-        m = ok[s : s + step]
-        c = _cross(u[:, pi], u[:, pj])  # [b, P, 3]
-        cn = np.sqrt(c[..., 0] * c[..., 0] + c[..., 1] * c[..., 1] + c[..., 2] * c[..., 2])
-        pair_ok = m[:, pi] & m[:, pj] & (cn > PARALLEL_TOLERANCE)
-        c = c / np.where(pair_ok, cn, 1.0)[..., None]
-        d = (
-            c[:, :, None, 0] * u[:, None, :, 0]
-            + c[:, :, None, 1] * u[:, None, :, 1]
-            + c[:, :, None, 2] * u[:, None, :, 2]
-        )  # [b, P, K]; masked vectors are zero rows, hence neutral
-        one_side = np.all(d >= -tol, axis=2) | np.all(d <= tol, axis=2)
-        any_pair = np.any(pair_ok, axis=1)
-        out[s : s + step] = np.any(one_side & pair_ok, axis=1) | ~any_pair
-    return out
+    return half_space_rejects_unit(unit.astype(np.float32), ok, tol=tol)
 
 
 def cone_cap_rejects(
@@ -224,15 +304,19 @@ class QuickRejection:
             vmask[node, : d.shape[0]] = True
         self.normal_vectors = vec  # [N, Kmax, 3]
         self.normal_mask = vmask  # [N, Kmax]
+        unit, ok = _unit_and_mask(vec, vmask)
+        self._normal_unit, self._normal_ok = unit.astype(np.float32), ok
+        rect = np.where(np.isfinite(self.rect), self.rect, 0.0)
+        unit, ok = _unit_and_mask(rect, None)
+        self._rect_unit, self._rect_ok = unit.astype(np.float32), ok
         self.n_tested = 0
 
     def _normal_side(self, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unit float32 normal-side test vectors ``[B, m*k, 3]`` and their mask of node tuples."""
         b, m = tuples.shape
-        if np.all(self.stage[tuples] >= 2):
-            return self.triangle[tuples].reshape(b, 3 * m, 3), np.ones((b, 3 * m), dtype=bool)
-        kmax = int(self.normal_mask[tuples].sum(axis=2).max())
-        v = self.normal_vectors[tuples][:, :, :kmax].reshape(b, m * kmax, 3)
-        mk = self.normal_mask[tuples][:, :, :kmax].reshape(b, m * kmax)
+        k = 3 if np.all(self.stage[tuples] >= 2) else int(self._normal_ok[tuples].sum(axis=2).max())
+        v = self._normal_unit[tuples][:, :, :k].reshape(b, m * k, 3)
+        mk = self._normal_ok[tuples][:, :, :k].reshape(b, m * k)
         return v, mk
 
     def rejects(self, tuples: np.ndarray) -> np.ndarray:
@@ -252,7 +336,10 @@ class QuickRejection:
         torque_only = np.all(st == 3, axis=1)
         if torque_only.any():
             sel = tuples[torque_only]
-            out[torque_only] = half_space_rejects(self.rect[sel].reshape(sel.shape[0], 4 * m, 3))
+            nb = sel.shape[0]
+            out[torque_only] = half_space_rejects_unit(
+                self._rect_unit[sel].reshape(nb, 4 * m, 3), self._rect_ok[sel].reshape(nb, 4 * m)
+            )
         rest = ~torque_only
         if rest.any():
             sel = tuples[rest]
@@ -261,5 +348,5 @@ class QuickRejection:
             for group in (~has_mono, has_mono):
                 if group.any():
                     v, mk = self._normal_side(sel[group])
-                    out[idx_rest[group]] = half_space_rejects(v, mk)
+                    out[idx_rest[group]] = half_space_rejects_unit(v, mk)
         return out

@@ -1,0 +1,128 @@
+"""``patchtree plan MESH``: the best m-finger grasp through the patch tree (paper Section V)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from patchtree_jax.commands.tree import _float_expr
+
+
+def _cone(text: str) -> str | int:
+    if text.strip().lower() == "exact":
+        return "exact"
+    try:
+        k = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"cone must be 'exact' or an edge count >= 3, got {text!r}"
+        ) from None
+    if k < 3:
+        raise argparse.ArgumentTypeError(f"a linearised cone needs at least 3 edges, got {k}")
+    return k
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
+    return value
+
+
+def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan the best m-finger grasp: tree, stack search with quick rejection, kernels, local moves",
+        description=(
+            "Build the patch tree, search valid finger placements with the quick rejection test "
+            "(Section V-B/C), evaluate the surviving leaf tuples on their e-regions' innermost vertices "
+            "with batched force-closure and Ferrari-Canny kernels (G0), and improve G0 by local moves "
+            "inside the e-regions (G*, Section V-D). Thresholds default to delta_g = pi/5 and the finest "
+            "delta_tau = c*rho (c = 0.5 .. 5) giving at most --leaf-budget leaves."
+        ),
+    )
+    parser.add_argument("mesh", help="mesh file, or a bundled object name (pebble, potato, mouse, mug, ...)")
+    parser.add_argument("--fingers", "-m", type=int, default=3, choices=(3, 4, 5), help="m (default 3)")
+    parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
+    parser.add_argument(
+        "--hand",
+        choices=("none", "shadow"),
+        default="none",
+        help="'shadow': only grasps the Shadow Hand reaches (batched IK); 'none': any (default)",
+    )
+    parser.add_argument("--delta-g", type=_float_expr, default=None, help="tree threshold, sr (default pi/5)")
+    parser.add_argument(
+        "--delta-tau",
+        type=_float_expr,
+        default=None,
+        help="tree threshold, m of torque (default: c*rho, auto)",
+    )
+    parser.add_argument("--solid", default="icosahedron", help="tetrahedron, octahedron or icosahedron")
+    parser.add_argument("--kappa-max", type=_float_expr, default=None, help="fingertip curvature, 1/m, < 0")
+    parser.add_argument("--cone", type=_cone, default="exact", help="'exact' (default) or an edge count")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the local moves' finger order (default 0)"
+    )
+    parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
+    parser.add_argument(
+        "--rejection",
+        choices=("paper", "friction", "none"),
+        default="paper",
+        help="quick test: the paper's (default), the friction-aware conservative one, or none",
+    )
+    parser.add_argument(
+        "--leaf-budget", type=_positive_int, default=None, help="leaves the default thresholds aim at"
+    )
+    parser.add_argument(
+        "--max-evaluations", type=_positive_int, default=None, help="stop after this many leaf tuples"
+    )
+    parser.add_argument("--png", default=None, help="save the mesh with contacts and friction cones (PNG)")
+    parser.add_argument("--out", default=None, help="write the plan as JSON to this file")
+    return parser
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from patchtree_jax._io import atomic_output
+    from patchtree_jax.cli import to_jsonable
+    from patchtree_jax.search import plan
+
+    result = plan(
+        args.mesh,
+        fingers=args.fingers,
+        mu=args.mu,
+        hand=args.hand,
+        delta_g=args.delta_g,
+        delta_tau=args.delta_tau,
+        solid=args.solid,
+        kappa_max=args.kappa_max,
+        cone=args.cone,
+        seed=args.seed,
+        scale=args.scale,
+        rejection=args.rejection,
+        leaf_budget=args.leaf_budget,
+        max_evaluations=args.max_evaluations,
+        progress=not (getattr(args, "quiet", False) or getattr(args, "json", False)),
+    )
+    out = result.to_json()
+    if args.png:
+        from patchtree_jax.viz.contacts_plot import plot_grasp
+
+        plot_grasp(
+            result.mesh,
+            result.tree,
+            result.contact_point,
+            result.contact_normal,
+            result.mu,
+            args.png,
+            title=f"G*: d = {result.quality_gstar:.4f} ({result.fingers} fingers)",
+        )
+        out["png"] = str(args.png)
+    if args.out:
+        with atomic_output(args.out) as tmp:
+            tmp.write_text(json.dumps(to_jsonable(out), indent=1))
+        out["out"] = str(args.out)
+    return out

@@ -1,0 +1,441 @@
+"""``plan``: the best m-finger grasp of a mesh through its patch tree (paper Section V, end to end).
+
+Stages, each timed: load the mesh, build the patch tree, search it (quick rejection,
+Section V-B/C), evaluate every surviving leaf tuple on the innermost vertices of its
+e-regions with the batched force-closure / Ferrari–Canny kernels (G0 = the best,
+"continue until the stack is empty"), optionally filter candidates with the Shadow Hand
+(best first, in batches), and improve G0 by local moves to G* (Section V-D).
+
+Default thresholds (scale-aware, overridable, see :func:`auto_tree`): ``delta_g = pi/5``
+(the paper's value for the mug, cup and screwdriver handle) and ``delta_tau = c rho``, rho
+the mesh's radius of gyration (torques ``p x n`` have the object's length scale, so the
+rule is invariant under scaling the object), with the smallest ``c`` of the ladder
+0.5, 0.75, 1, 1.5, 2, 3, 5 that keeps the number of leaves t within a budget per finger
+count (200 for m = 3, 80 for m = 4, 45 for m = 5: C(t, m) of about 1.3 M valid leaf tuples,
+comparable to the paper's trees of 157-329 leaves for m = 3). Only if even ``c = 5`` exceeds
+the budget is ``delta_g`` doubled (up to 8 pi/5). A threshold given by the caller is kept
+as given and only the other one is searched.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from patchtree_jax.errors import MeshError, ParameterError
+from patchtree_jax.search.evaluate import QualityEvaluator, TopK
+from patchtree_jax.search.frontier import FrontierSearch
+from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
+from patchtree_jax.search.rejection import QuickRejection
+
+DEFAULT_DELTA_G = math.pi / 5
+DELTA_TAU_LADDER_PER_RHO = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0)
+DELTA_G_LADDER = (math.pi / 5, 2 * math.pi / 5, 4 * math.pi / 5, 8 * math.pi / 5)
+LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
+HANDS = ("none", "shadow")
+
+
+def auto_tree(
+    mesh,
+    fingers: int,
+    *,
+    delta_g: float | None = None,
+    delta_tau: float | None = None,
+    solid: str = "icosahedron",
+    kappa_max: float | None = None,
+    leaf_budget: int | None = None,
+):
+    """Build the patch tree with the default (or given) thresholds: ``(tree, delta_g, delta_tau)``.
+
+    Missing thresholds are searched on the ladders ``DELTA_TAU_LADDER_PER_RHO x rho`` (finest first)
+    and ``DELTA_G_LADDER`` for the finest tree with at most ``leaf_budget`` leaves (default
+    ``LEAF_BUDGET[fingers]``); when none fits, the coarsest one tried is returned.
+    """
+    from patchtree_jax.tree import build_tree
+
+    budget = int(leaf_budget if leaf_budget is not None else LEAF_BUDGET.get(int(fingers), 200))
+    g_ladder = (float(delta_g),) if delta_g is not None else DELTA_G_LADDER
+    t_ladder = (
+        (float(delta_tau),)
+        if delta_tau is not None
+        else tuple(c * float(mesh.rho) for c in DELTA_TAU_LADDER_PER_RHO)
+    )
+    tree = None
+    for dg in g_ladder:
+        for dt in t_ladder:
+            tree = build_tree(mesh, delta_g=dg, delta_tau=dt, solid=solid, kappa_max=kappa_max)
+            if tree.n_leaves <= budget:
+                return tree, dg, dt
+    return tree, dg, dt
+
+
+def resolve_mesh_path(name_or_path: str | os.PathLike[str]) -> Path:
+    """A bundled asset name (``pebble``) or a path to a mesh file."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    from patchtree_jax.mesh import ASSET_NAMES, asset_path
+
+    if str(name_or_path) in ASSET_NAMES:
+        return asset_path(str(name_or_path))
+    raise MeshError(
+        f"no such file, and not a bundled asset name ({', '.join(ASSET_NAMES)})", str(name_or_path)
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """The planned grasp and the search statistics.
+
+    Attributes:
+        n_leaves: t, leaves (e-regions) of the tree.
+        tuples_total: C(t, m), the valid leaf m-tuples with distinct leaves (Section V-B's brute force).
+        tuples_tested: surviving leaf tuples that reached the force-closure test.
+        fraction_tested: tuples_tested / tuples_total (the paper's "triples evaluated", Fig. 5(a)).
+        tuples_force_closure: tested tuples that are force closure.
+        quality_g0, quality_gstar: d(G0), d(G*) (newtons per unit total normal force, torque / rho).
+        contact_vertex ``[m]``, contact_point ``[m, 3]`` (m), contact_normal ``[m, 3]`` (unit outward),
+        contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
+        hand: HandSolution of G* (hand="shadow"), else None.
+        timings: seconds per stage (load, tree, search, kernels, hand, optimise, total).
+    """
+
+    n_leaves: int
+    tuples_total: int
+    tuples_tested: int
+    fraction_tested: float
+    tuples_force_closure: int
+    quality_g0: float
+    quality_gstar: float
+    rho: float
+    mu: float
+    fingers: int
+    contact_vertex: np.ndarray
+    contact_point: np.ndarray
+    contact_normal: np.ndarray
+    contact_leaf: np.ndarray
+    g0_vertex: np.ndarray
+    hand: Any
+    timings: dict[str, float]
+    mesh: Any = field(repr=False)
+    tree: Any = field(repr=False)
+    params: dict[str, Any] = field(default_factory=dict)
+    optimisation: dict[str, Any] = field(default_factory=dict)
+    kernel_evaluations: int = 0
+    found: bool = True
+
+    def to_json(self) -> dict[str, Any]:
+        """The DESIGN.md fields of ``patchtree plan --json``."""
+        contacts = [
+            {
+                "vertex": int(v),
+                "point": [float(x) for x in p],
+                "normal": [float(x) for x in n],
+                "leaf": int(leaf),
+            }
+            for v, p, n, leaf in zip(
+                self.contact_vertex, self.contact_point, self.contact_normal, self.contact_leaf, strict=True
+            )
+        ]
+        return {
+            "n_leaves": int(self.n_leaves),
+            "tuples_total": int(self.tuples_total),
+            "tuples_tested": int(self.tuples_tested),
+            "fraction_tested": float(self.fraction_tested),
+            "tuples_force_closure": int(self.tuples_force_closure),
+            "force_closure_found": bool(self.found),
+            "quality_g0": float(self.quality_g0),
+            "quality_gstar": float(self.quality_gstar),
+            "rho": float(self.rho),
+            "mu": float(self.mu),
+            "fingers": int(self.fingers),
+            "contacts": contacts,
+            "g0_vertices": [int(v) for v in self.g0_vertex],
+            "hand": None if self.hand is None else self.hand.to_json(),
+            "kernel_evaluations": int(self.kernel_evaluations),
+            "optimisation": dict(self.optimisation),
+            "params": dict(self.params),
+            "timings": {k: float(v) for k, v in self.timings.items()},
+        }
+
+
+class _Counted:
+    """Wraps an evaluator: counts rows and times calls (the kernels' own counters when present)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.evaluations = 0
+        self.seconds = 0.0
+        self.batch = int(getattr(inner, "batch", 4096))
+
+    @property
+    def force_closure_evaluations(self) -> int:
+        return int(getattr(self.inner, "force_closure_evaluations", self.evaluations))
+
+    @property
+    def quality_evaluations(self) -> int:
+        return int(getattr(self.inner, "quality_evaluations", self.evaluations))
+
+    def __call__(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t0 = time.perf_counter()
+        fc, q = self.inner(points, normals)
+        self.seconds += time.perf_counter() - t0
+        self.evaluations += int(np.asarray(points).shape[0])
+        fc = np.asarray(fc, dtype=bool)
+        q = np.asarray(q, dtype=np.float64)
+        return fc, np.where(fc & np.isfinite(q), q, 0.0)
+
+
+def _check_params(fingers: int, mu: float, hand: str, cone: str | int) -> None:
+    if not isinstance(fingers, int | np.integer) or not 3 <= int(fingers) <= 5:
+        raise ParameterError(f"fingers must be 3, 4 or 5 (got {fingers!r}); force closure needs m > 2")
+    if not (isinstance(mu, int | float) and math.isfinite(mu) and mu > 0):
+        raise ParameterError(f"mu must be a positive finite friction coefficient (got {mu!r})")
+    if hand not in HANDS:
+        raise ParameterError(f"hand must be one of {HANDS} (got {hand!r})")
+    if not (cone == "exact" or (isinstance(cone, int | np.integer) and int(cone) >= 3)):
+        raise ParameterError(f"cone must be 'exact' or an edge count >= 3 (got {cone!r})")
+
+
+def plan(
+    mesh_or_path,
+    *,
+    fingers: int = 3,
+    mu: float = 0.5,
+    hand: str = "none",
+    delta_g: float | None = None,
+    delta_tau: float | None = None,
+    solid: str = "icosahedron",
+    kappa_max: float | None = None,
+    cone: str | int = "exact",
+    seed: int = 0,
+    progress: bool = False,
+    tree=None,
+    scale: float | None = None,
+    rejection: str = "paper",
+    batch_size: int = 4096,
+    hand_candidates: int = 256,
+    hand_batch: int = 32,
+    max_evaluations: int | None = None,
+    leaf_budget: int | None = None,
+    evaluator=None,
+) -> PlanResult:
+    """Plan the best m-finger grasp of a mesh (paper Section V).
+
+    Args:
+        mesh_or_path: an ObjectMesh, a mesh file path, or a bundled asset name.
+        fingers: m in {3, 4, 5}. mu: friction coefficient (default 0.5).
+        hand: "none" (any force-closure grasp) or "shadow" (kinematically feasible on the Shadow Hand).
+        delta_g, delta_tau: tree thresholds (sr of total Gaussian curvature, metres of torque
+            variation); defaults searched by :func:`auto_tree`. solid, kappa_max: passed to ``build_tree``.
+        leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
+        evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
+            JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
+        cone: "exact" circular friction cones or an edge count.
+        seed: seeds the local optimisation's finger order (and the hand's IK starts).
+        progress: tqdm bar on stderr during the search.
+        tree: a prebuilt PatchTree of this mesh (skips the tree stage).
+        scale: passed to ``load_mesh`` when a path is given.
+        rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
+        batch_size: kernel batch size. hand_candidates / hand_batch: how many best force-closure
+            candidates are kept for the hand, and how many are checked per IK batch.
+        max_evaluations: stop evaluating after this many surviving tuples (None: all; the result then
+            says ``truncated`` in ``params``).
+
+    Returns:
+        :class:`PlanResult`.
+    """
+    _check_params(fingers, mu, hand, cone)
+    fingers = int(fingers)
+    timings: dict[str, float] = {}
+    t_start = time.perf_counter()
+
+    t0 = time.perf_counter()
+    from patchtree_jax.mesh import ObjectMesh, load_mesh
+
+    if isinstance(mesh_or_path, ObjectMesh):
+        mesh = mesh_or_path
+    else:
+        mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale)
+    timings["load"] = time.perf_counter() - t0
+
+    for name, value in (("delta_g", delta_g), ("delta_tau", delta_tau)):
+        if value is not None and not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be a positive number (got {value!r})")
+
+    t0 = time.perf_counter()
+    if tree is None:
+        tree, delta_g, delta_tau = auto_tree(
+            mesh, fingers, delta_g=delta_g, delta_tau=delta_tau, solid=solid, kappa_max=kappa_max,
+            leaf_budget=leaf_budget,
+        )  # fmt: skip
+    else:
+        delta_g = tree.params.get("delta_g", delta_g) if hasattr(tree, "params") else delta_g
+        delta_tau = tree.params.get("delta_tau", delta_tau) if hasattr(tree, "params") else delta_tau
+    timings["tree"] = time.perf_counter() - t0
+
+    leaves = np.asarray(tree.leaves, dtype=np.int64)
+    t = int(leaves.size)
+    innermost = np.asarray(tree.innermost_vertex, dtype=np.int64)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    if evaluator is None:
+        evaluator = QualityEvaluator(mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size))
+    evaluator = _Counted(evaluator)
+    keep = TopK(1 if hand == "none" else int(hand_candidates), fingers)
+
+    rej = QuickRejection(tree, mode=rejection, mu=float(mu))
+    search = FrontierSearch(tree, fingers, rej.rejects)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(desc="tuples evaluated", unit="tuple", leave=False, dynamic_ncols=True)
+    tested = n_fc = 0
+    truncated = False
+    t0 = time.perf_counter()
+    kernel_s0 = evaluator.seconds
+    buffer: list[np.ndarray] = []
+    buffered = 0
+
+    def flush() -> None:
+        nonlocal tested, n_fc, buffered
+        if not buffer:
+            return
+        rows = np.concatenate(buffer)
+        buffer.clear()
+        buffered = 0
+        vid = innermost[rows]
+        fc, q = evaluator(vertices[vid], normals[vid])
+        keep.update(vid, q, fc)
+        tested += rows.shape[0]
+        n_fc += int(fc.sum())
+        if bar is not None:
+            bar.update(rows.shape[0])
+
+    for chunk in search.leaf_tuples():
+        if max_evaluations is not None and tested + buffered + chunk.shape[0] > max_evaluations:
+            chunk = chunk[: max(0, max_evaluations - tested - buffered)]
+            truncated = True
+        buffer.append(chunk)
+        buffered += chunk.shape[0]
+        if buffered >= evaluator.batch:
+            flush()
+        if truncated:
+            break
+    flush()
+    if bar is not None:
+        bar.close()
+    elapsed = time.perf_counter() - t0
+    timings["kernels"] = evaluator.seconds - kernel_s0
+    timings["search"] = elapsed - timings["kernels"]
+
+    region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
+    cand_rows, cand_q = keep.best_first()
+    hand_solution = None
+    timings["hand"] = 0.0
+    check = None
+    if hand == "shadow":
+        from patchtree_jax.hand import check_grasps
+
+        def check(vid_rows: np.ndarray) -> list:
+            return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed)
+
+        t0 = time.perf_counter()
+        chosen = None
+        for s in range(0, cand_rows.shape[0], int(hand_batch)):
+            sols = check(cand_rows[s : s + int(hand_batch)])
+            for r, sol in enumerate(sols):
+                if sol.feasible:
+                    chosen = s + r
+                    hand_solution = sol
+                    break
+            if chosen is not None:
+                break
+        timings["hand"] = time.perf_counter() - t0
+        cand_rows = cand_rows[chosen : chosen + 1] if chosen is not None else cand_rows[:0]
+        cand_q = cand_q[chosen : chosen + 1] if chosen is not None else cand_q[:0]
+
+    found = cand_rows.shape[0] > 0
+    t0 = time.perf_counter()
+    hand_time = [0.0]
+    if found:
+        g0 = cand_rows[0]
+        q0 = float(cand_q[0])
+
+        def evaluate_vertices(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return evaluator(vertices[rows], normals[rows])
+
+        def feasible(rows: np.ndarray) -> list:
+            h0 = time.perf_counter()
+            out = check(rows)
+            hand_time[0] += time.perf_counter() - h0
+            return out
+
+        opt = local_optimise(
+            g0,
+            q0,
+            region_of_vertex=region,
+            neighbours=vertex_neighbours(mesh.faces, mesh.n_vertices),
+            evaluate=evaluate_vertices,
+            seed=seed,
+            feasible=feasible if check is not None else None,
+            start_hand=hand_solution,
+        )
+        gstar, qstar = opt.vertices, opt.quality
+        hand_solution = opt.hand
+        optimisation = {"rounds": opt.rounds, "moves": opt.moves, "evaluations": opt.evaluations}
+    else:
+        g0 = gstar = np.zeros(0, dtype=np.int64)
+        q0 = qstar = 0.0
+        optimisation = {"rounds": 0, "moves": 0, "evaluations": 0}
+    timings["optimise"] = time.perf_counter() - t0 - hand_time[0]
+    timings["hand"] += hand_time[0]
+    timings["total"] = time.perf_counter() - t_start
+
+    total = math.comb(t, fingers)
+    return PlanResult(
+        n_leaves=t,
+        tuples_total=total,
+        tuples_tested=int(tested),
+        fraction_tested=float(tested / total) if total else 0.0,
+        tuples_force_closure=int(n_fc),
+        quality_g0=q0,
+        quality_gstar=qstar,
+        rho=float(mesh.rho),
+        mu=float(mu),
+        fingers=fingers,
+        contact_vertex=gstar,
+        contact_point=vertices[gstar],
+        contact_normal=normals[gstar],
+        contact_leaf=region[gstar],
+        g0_vertex=g0,
+        hand=hand_solution,
+        timings=timings,
+        mesh=mesh,
+        tree=tree,
+        params={
+            "delta_g": delta_g,
+            "delta_tau": delta_tau,
+            "solid": solid,
+            "kappa_max": kappa_max,
+            "cone": cone,
+            "seed": int(seed),
+            "rejection": rejection,
+            "hand": hand,
+            "truncated": truncated,
+            "force_closure_evaluations": int(evaluator.force_closure_evaluations),
+            "quality_evaluations": int(evaluator.quality_evaluations),
+            "tree_height": int(getattr(tree, "height", 0)),
+            "search_elements_tested": int(search.n_elements),
+        },
+        optimisation=optimisation,
+        kernel_evaluations=int(evaluator.evaluations),
+        found=found,
+    )
