@@ -185,7 +185,9 @@ def analyse(
 
     Returns a dict of ``[B]`` arrays: ``slip_record`` (first slipped record, T if none), ``decided``,
     ``held_force`` (N), ``accel_held`` ``[B, 2]`` (m/s², negative and positive extremes),
-    ``accel_at_slip``, ``dropped``, ``six_ok``, ``touch_settled`` ``[B, 5]`` (N).
+    ``accel_at_slip``, ``dropped``, ``six_ok``, ``touch_settled`` ``[B, 5]`` (N, per finger at the
+    reference), ``peak_normal_force`` (N, largest total fingertip normal force before the slip: how
+    far the impedance raised the grip).
     """
     disp, angle, ref = relative_motion(scene, trace, config.settle_time)
     time = trace.time
@@ -227,7 +229,11 @@ def analyse(
         ),
     )
     touch = trace.sensordata[:, ref, scene.sensor_touch]
+    total_touch = trace.sensordata[:, :, scene.sensor_touch].sum(axis=-1)  # [B, T]
+    before = after & (np.arange(n_t)[None, :] < slip[:, None])
+    peak_touch = np.where(before, total_touch, 0.0).max(axis=1)
     return {
+        "peak_normal_force": peak_touch,
         "slip_record": slip,
         "held_to_end": slip >= n_t,
         "decided": decided,
@@ -301,6 +307,7 @@ def run_protocols(
                 "direction": [float(v) for v in layout.direction[i]],
                 "force": float(out["held_force"][i]),
                 "held_to_end": bool(out["held_to_end"][i]),
+                "peak_normal_force": float(out["peak_normal_force"][i]),
             }
             for i in res_idx
         ]
