@@ -1,0 +1,393 @@
+"""Certified Ferrari–Canny quality by an expanding inner polytope (Zheng's method, EPA-style), one grasp.
+
+The quality of equation (1), ``d = min_{|u|=1} max_{w in W} u^T w``, is bracketed by an inner polytope
+``P`` of points of ``W`` (so ``P`` lies in ``CH(W)``):
+
+* lower bound: when the origin is inside ``P``, its distance to the boundary of ``P``, the least facet
+  offset ``b_min``, is at most the distance to the boundary of ``CH(W)``, which is ``d``;
+* upper bound: for any unit ``u``, the support value ``h(u) = max_{w in W} u^T w`` is at least ``d``;
+  ``h(u) < 0`` certifies that the origin is outside ``CH(W)`` (not force closure).
+
+Each step takes the facet of least offset, queries the support point ``s`` of ``W`` along its normal
+(closed form for exact disks, a maximum over edge points for ``cone=k``) and adds ``s`` to ``P`` by
+beneath–beyond: visible facets are removed, horizon ridges (5-vertex subsets that occur exactly once
+among the visible facets' ridges, found by sorting 30-bit keys) are coned to ``s``.  Everything has a fixed
+capacity so that the step is a fixed-shape function that ``vmap`` batches; running out of any capacity or
+of the iteration budget stops the grasp with ``converged = False`` and its (still certified) bracket.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from patchtree_jax.grasp.wrench import contact_wrench_disks, disk_boundary_points, unit_normals
+
+DIM = 6
+MAX_VERTICES = 64  # vertex indices take 6 bits in a ridge key (5 x 6 = 30 bits of an int32)
+_BITS = 6
+_NO_KEY = jnp.iinfo(jnp.int32).max
+
+
+class Capacities(NamedTuple):
+    """Fixed sizes of one grasp's polytope: facets, visible facets per step, new facets per step."""
+
+    facets: int
+    visible: int
+    horizon: int
+
+
+class HullResult(NamedTuple):
+    """Per-grasp outcome (scalars): certified bracket, verdict, and bookkeeping."""
+
+    force_closure: jnp.ndarray  # bool: origin certified inside the inner polytope
+    quality: jnp.ndarray  # the certified lower bound (0 unless force closure)
+    lower: jnp.ndarray  # certified lower bound on d (clipped at 0)
+    upper: jnp.ndarray  # certified upper bound on d (negative: certified not force closure)
+    converged: jnp.ndarray  # bool: gap closed within tolerance (or verdict certified)
+    iterations: jnp.ndarray  # int32 support queries made
+    n_facets: jnp.ndarray  # int32 facets of the final inner polytope
+    overflow: jnp.ndarray  # bool: stopped because a capacity ran out
+    max_visible: jnp.ndarray  # int32 most facets visible from one inserted point (capacity sizing)
+    max_horizon: jnp.ndarray  # int32 most horizon ridges of one insertion (capacity sizing)
+
+
+def _facet_normal(edges: jnp.ndarray) -> jnp.ndarray:
+    """Unit vector ``[..., 6]`` orthogonal to the 5 rows of ``edges [..., 5, 6]`` (modified Gram–Schmidt).
+
+    Written component by component (lists of ``[...]`` arrays) so that XLA fuses it into one elementwise
+    loop over the batch instead of many reductions over axes of length 6.
+    """
+    tiny = jnp.finfo(edges.dtype).tiny
+    rows = [[edges[..., i, c] for c in range(DIM)] for i in range(5)]
+
+    def dot(x, y):
+        acc = x[0] * y[0]
+        for c in range(1, DIM):
+            acc = acc + x[c] * y[c]
+        return acc
+
+    qs: list[list[jnp.ndarray]] = []
+    for v in rows:
+        for q in qs:
+            d = dot(v, q)
+            v = [v[c] - d * q[c] for c in range(DIM)]
+        r = jax.lax.rsqrt(jnp.maximum(dot(v, v), tiny))
+        qs.append([v[c] * r for c in range(DIM)])
+    # I - Q^T Q = n n^T: its column with the largest diagonal entry is n times a nonzero number.
+    diag = [1.0 - sum(q[c] * q[c] for q in qs) for c in range(DIM)]
+    best = diag[0]
+    col = [q[0] for q in qs]  # Q[:, k] for the best k so far
+    onehot = [jnp.ones_like(best)] + [jnp.zeros_like(best) for _ in range(DIM - 1)]
+    for k in range(1, DIM):
+        better = diag[k] > best
+        best = jnp.where(better, diag[k], best)
+        col = [jnp.where(better, q[k], ci) for q, ci in zip(qs, col, strict=True)]
+        onehot = [jnp.where(better, 1.0 if c == k else 0.0, onehot[c]) for c in range(DIM)]
+    n = [onehot[c] - sum(ci * q[c] for ci, q in zip(col, qs, strict=True)) for c in range(DIM)]
+    for q in qs:  # re-project once for accuracy
+        d = dot(n, q)
+        n = [n[c] - d * q[c] for c in range(DIM)]
+    r = jax.lax.rsqrt(jnp.maximum(dot(n, n), tiny))
+    return jnp.stack([n[c] * r for c in range(DIM)], axis=-1)
+
+
+def _ridge_keys(facet_vertices: jnp.ndarray) -> jnp.ndarray:
+    """30-bit keys ``[..., 6]`` of the 6 ridges of facets with sorted vertex indices ``[..., 6]``."""
+    keys = []
+    for drop in range(6):
+        cols = [c for c in range(6) if c != drop]
+        key = jnp.zeros(facet_vertices.shape[:-1], jnp.int32)
+        for c in cols:
+            key = (key << _BITS) | facet_vertices[..., c]
+        keys.append(key)
+    return jnp.stack(keys, axis=-1)
+
+
+def _decode_ridge(keys: jnp.ndarray) -> jnp.ndarray:
+    """Sorted vertex indices ``[..., 5]`` of ridge keys ``[...]``."""
+    mask = (1 << _BITS) - 1
+    return jnp.stack([(keys >> (_BITS * (4 - i))) & mask for i in range(5)], axis=-1)
+
+
+def _compact_indices(mask: jnp.ndarray, capacity: int) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Indices ``[capacity]`` of the true entries of ``mask [n]`` in order (padded with ``n``), and count."""
+    n = mask.shape[0]
+    rank = jnp.cumsum(mask) - 1
+    target = jnp.where(mask, rank, capacity)
+    idx = jnp.full((capacity,), n, jnp.int32).at[target].set(jnp.arange(n, dtype=jnp.int32), mode="drop")
+    return idx, jnp.sum(mask, dtype=jnp.int32)
+
+
+class _State(NamedTuple):
+    vertices: jnp.ndarray  # [MAX_VERTICES, 6]
+    n_vertices: jnp.ndarray  # int32
+    facet_vertices: jnp.ndarray  # [F, 6] int32, sorted ascending
+    facet_normals: jnp.ndarray  # [F, 6] unit outward
+    facet_offsets: jnp.ndarray  # [F] n . x = b on the facet, n . x <= b inside
+    facet_valid: jnp.ndarray  # [F] bool
+    lower: jnp.ndarray  # least facet offset of the current polytope (raw, may be negative)
+    upper: jnp.ndarray  # least support value seen
+    iterations: jnp.ndarray
+    done: jnp.ndarray
+    converged: jnp.ndarray
+    overflow: jnp.ndarray
+    max_visible: jnp.ndarray
+    max_horizon: jnp.ndarray
+
+
+def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """7 points ``[7, 6]`` of ``pool [P, 6]`` chosen greedily (each the farthest from the affine hull of the
+    previous ones) and whether they are affinely independent (each distance above ``eps``)."""
+    first = jnp.argmax(jnp.sum((pool - jnp.mean(pool, 0)) ** 2, -1))
+    x0 = pool[first]
+    resid = pool - x0
+    chosen = [x0]
+    ok = jnp.array(True)
+    for _ in range(DIM):
+        d2 = jnp.sum(resid * resid, -1)
+        i = jnp.argmax(d2)
+        ok = ok & (d2[i] > eps * eps)
+        chosen.append(pool[i])
+        q = resid[i] * jax.lax.rsqrt(jnp.maximum(d2[i], jnp.finfo(pool.dtype).tiny))
+        resid = resid - (resid @ q)[:, None] * q[None, :]
+    return jnp.stack(chosen), ok
+
+
+class _Problem(NamedTuple):
+    """Per-grasp constants of the support function and tolerances."""
+
+    centres: jnp.ndarray  # [m, 6] disk centres
+    axes: jnp.ndarray  # [m, 6, 2] disk axes
+    pool: jnp.ndarray  # [P, 6] points of W (edge points for cone=k; 4 boundary points per disk if exact)
+    mu: jnp.ndarray
+    tol: jnp.ndarray
+    atol: jnp.ndarray
+    interior: jnp.ndarray  # [6] a point strictly inside the inner polytope (simplex centroid)
+    bad: jnp.ndarray  # bool: invalid input
+    independent: jnp.ndarray  # bool: W spans R^6 affinely
+
+
+class HullState(NamedTuple):
+    """Resumable state of one grasp (a pytree; batched along a leading axis by ``vmap``)."""
+
+    problem: _Problem
+    poly: _State
+
+
+def _support(problem: _Problem, u: jnp.ndarray, exact: bool) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Support value ``h(u) = max_{w in W} u.w`` and a maximiser ``[6]``."""
+    if exact:
+        au = jnp.einsum("mij,i->mj", problem.axes, u)  # [m, 2]
+        anorm = jnp.sqrt(jnp.sum(au * au, -1))
+        hs = problem.centres @ u + problem.mu * anorm
+        i = jnp.argmax(hs)
+        dirn = au[i] / jnp.maximum(anorm[i], jnp.finfo(u.dtype).tiny)
+        return hs[i], problem.centres[i] + problem.mu * (problem.axes[i] @ dirn)
+    hs = problem.pool @ u
+    i = jnp.argmax(hs)
+    return hs[i], problem.pool[i]
+
+
+def hull_init(
+    points: jnp.ndarray,
+    normals: jnp.ndarray,
+    mu: jnp.ndarray,
+    rho: jnp.ndarray,
+    tol: jnp.ndarray,
+    *,
+    cone: str | int,
+    caps: Capacities,
+) -> HullState:
+    """Initial state of ONE grasp: ``points, normals [m, 3]`` (metres; normals are normalised here),
+    friction ``mu``, torque scale ``rho`` (m), relative tolerance ``tol``; ``cone`` ``"exact"`` or ``k``.
+
+    The inner polytope starts as the simplex of 7 points of ``W`` chosen greedily; an affinely
+    degenerate ``W`` (rank-deficient grasp) is finished at once: quality 0, not force closure.
+    Invalid grasps (non-finite entries, zero normals, bad ``rho``) are finished at once as quality 0,
+    not force closure, not converged.
+    """
+    dtype = points.dtype
+    eps_dtype = jnp.finfo(dtype).eps
+    mu = jnp.asarray(mu, dtype)
+    rho = jnp.asarray(rho, dtype)
+    nrm = jnp.linalg.norm(normals, axis=-1)
+    bad = ~(jnp.all(jnp.isfinite(points)) & jnp.all(jnp.isfinite(normals)) & jnp.all(nrm > 1e3 * eps_dtype))
+    bad = bad | ~jnp.isfinite(mu) | (mu < 0) | ~jnp.isfinite(rho) | (rho <= 0)
+    # A harmless stand-in keeps the arithmetic of invalid lanes finite; their results are overwritten.
+    points = jnp.where(bad, jnp.zeros_like(points), points)
+    normals = jnp.where(bad, jnp.ones_like(normals), normals)
+    rho = jnp.where(bad, jnp.ones_like(rho), rho)
+    mu = jnp.where(bad, jnp.zeros_like(mu), mu)
+    normals = unit_normals(normals)
+    centres, axes = contact_wrench_disks(points, normals, rho)  # [m, 6], [m, 6, 2]
+    pool = disk_boundary_points(centres, axes, mu, 4 if cone == "exact" else int(cone))
+
+    scale = jnp.max(jnp.linalg.norm(centres, axis=-1)) * (1.0 + mu)
+    atol = 256.0 * eps_dtype * scale  # absolute resolution of offsets and visibility
+    simplex, independent = _initial_simplex(pool, 1e3 * eps_dtype * scale)
+
+    nf = caps.facets
+    interior = jnp.mean(simplex, axis=0)
+    base = jnp.arange(7, dtype=jnp.int32)
+    simplex_facets = jnp.stack([jnp.concatenate([base[:j], base[j + 1 :]]) for j in range(7)])  # [7, 6]
+    sv = simplex[simplex_facets]  # [7, 6, 6]
+    n0 = _facet_normal(sv[:, :5] - sv[:, 5:6])
+    b0 = jnp.sum(n0 * sv[:, 5], -1)
+    flip = jnp.sum(n0 * interior, -1) > b0
+    n0 = jnp.where(flip[:, None], -n0, n0)
+    b0 = jnp.where(flip, -b0, b0)
+
+    problem = _Problem(centres, axes, pool, mu, jnp.asarray(tol, dtype), atol, interior, bad, independent)
+    poly = _State(
+        vertices=jnp.zeros((MAX_VERTICES, DIM), dtype).at[:7].set(simplex),
+        n_vertices=jnp.int32(7),
+        facet_vertices=jnp.zeros((nf, 6), jnp.int32).at[:7].set(simplex_facets),
+        facet_normals=jnp.zeros((nf, DIM), dtype).at[:7].set(n0),
+        facet_offsets=jnp.zeros((nf,), dtype).at[:7].set(b0),
+        facet_valid=jnp.zeros((nf,), bool).at[:7].set(True),
+        lower=jnp.min(b0),
+        upper=jnp.asarray(jnp.inf, dtype),
+        iterations=jnp.int32(0),
+        done=bad | ~independent,
+        converged=~bad & ~independent,
+        overflow=jnp.array(False),
+        max_visible=jnp.int32(0),
+        max_horizon=jnp.int32(0),
+    )
+    return HullState(problem, poly)
+
+
+def hull_advance(
+    state: HullState,
+    until: jnp.ndarray,
+    *,
+    cone: str | int,
+    caps: Capacities,
+    sign_only: bool = False,
+) -> HullState:
+    """Run the support-query / insertion loop of ONE grasp until it is done or has made ``until`` queries
+    in total.  With ``sign_only`` it also stops as soon as the force-closure verdict is certified."""
+    pb = state.problem
+    exact = cone == "exact"
+    nf = caps.facets
+    tol, atol, interior = pb.tol, pb.atol, pb.interior
+
+    def cond(st: _State):
+        return ~st.done & (st.iterations < until)
+
+    def body(st: _State) -> _State:
+        offs = jnp.where(st.facet_valid, st.facet_offsets, jnp.inf)
+        j = jnp.argmin(offs)
+        b = offs[j]
+        u = st.facet_normals[j]
+        h, s = _support(pb, u, exact)
+        upper = jnp.minimum(st.upper, h)
+        lower = jnp.maximum(st.lower, b)
+        gap_closed = upper - jnp.maximum(lower, 0) <= tol * jnp.maximum(upper, 0) + atol
+        certified = upper <= 0
+        if sign_only:
+            certified = certified | (lower > atol)
+        stop_ok = gap_closed | certified
+
+        # --- beneath-beyond insertion of s ---
+        nv = st.n_vertices
+        dist = st.facet_normals @ s - st.facet_offsets
+        visible = st.facet_valid & (dist > atol)
+        vis_idx, n_vis = _compact_indices(visible, caps.visible)
+        vis_ok = jnp.arange(caps.visible) < n_vis
+        vis_facets = st.facet_vertices[jnp.minimum(vis_idx, nf - 1)]  # [V, 6]
+        keys = jnp.where(vis_ok[:, None], _ridge_keys(vis_facets), _NO_KEY).reshape(-1)
+        keys = jnp.sort(keys)
+        prev = jnp.concatenate([jnp.array([-1], jnp.int32), keys[:-1]])
+        nxt = jnp.concatenate([keys[1:], jnp.array([_NO_KEY], jnp.int32)])
+        horizon = (keys != prev) & (keys != nxt) & (keys != _NO_KEY)
+        hz_idx, n_hz = _compact_indices(horizon, caps.horizon)
+        hz_keys = keys[jnp.minimum(hz_idx, keys.shape[0] - 1)]
+        new_facets = jnp.concatenate(
+            [_decode_ridge(hz_keys), jnp.broadcast_to(nv, (caps.horizon, 1)).astype(jnp.int32)], axis=-1
+        )
+        verts = st.vertices.at[nv].set(s)
+        ridge_pts = verts[new_facets[:, :5]]  # [H, 5, 6]
+        nn = _facet_normal(ridge_pts - s)
+        nb = nn @ s
+        flipn = nn @ interior > nb
+        nn = jnp.where(flipn[:, None], -nn, nn)
+        nb = jnp.where(flipn, -nb, nb)
+        free = ~(st.facet_valid & ~visible)
+        slots, n_free = _compact_indices(free, caps.horizon)
+        hz_ok = jnp.arange(caps.horizon) < n_hz
+        slots = jnp.where(hz_ok, slots, nf)
+        fits = (n_vis <= caps.visible) & (n_hz <= caps.horizon) & (n_hz <= n_free) & (nv < MAX_VERTICES)
+        fits = fits & (n_vis > 0) & (n_hz >= 6)
+
+        insert = ~stop_ok & fits
+        fail = ~stop_ok & ~fits
+        valid_new = (st.facet_valid & ~visible).at[slots].set(True, mode="drop")
+        sel = lambda new, old: jnp.where(insert, new, old)  # noqa: E731
+        return _State(
+            vertices=sel(verts, st.vertices),
+            n_vertices=jnp.where(insert, nv + 1, nv),
+            facet_vertices=sel(st.facet_vertices.at[slots].set(new_facets, mode="drop"), st.facet_vertices),
+            facet_normals=sel(st.facet_normals.at[slots].set(nn, mode="drop"), st.facet_normals),
+            facet_offsets=sel(st.facet_offsets.at[slots].set(nb, mode="drop"), st.facet_offsets),
+            facet_valid=sel(valid_new, st.facet_valid),
+            lower=lower,
+            upper=upper,
+            iterations=st.iterations + 1,
+            done=stop_ok | fail | (st.iterations + 1 >= until),
+            converged=stop_ok,
+            overflow=fail,
+            max_visible=jnp.where(stop_ok, st.max_visible, jnp.maximum(st.max_visible, n_vis)),
+            max_horizon=jnp.where(stop_ok, st.max_horizon, jnp.maximum(st.max_horizon, n_hz)),
+        )
+
+    poly = jax.lax.while_loop(cond, body, state.poly)
+    # "done" by the budget of this call only is not final: a later call may resume.
+    poly = poly._replace(done=poly.converged | poly.overflow | state.poly.done)
+    return HullState(pb, poly)
+
+
+def hull_result(state: HullState) -> HullResult:
+    """Certified outcome of ONE grasp from its (finished or budget-exhausted) state."""
+    pb, st = state.problem, state.poly
+    # The last query may have been followed by an insertion; the final polytope's least offset counts too.
+    final_lower = jnp.min(jnp.where(st.facet_valid, st.facet_offsets, jnp.inf))
+    lower_raw = jnp.maximum(st.lower, final_lower)
+    ok = ~pb.bad & pb.independent
+    fc = ok & (lower_raw > pb.atol) & (st.upper > 0)
+    lower = jnp.where(fc, lower_raw, 0)
+    upper = jnp.where(ok, st.upper, 0)
+    return HullResult(
+        force_closure=fc,
+        quality=lower,
+        lower=lower,
+        upper=upper,
+        converged=st.converged & ~pb.bad,
+        iterations=st.iterations,
+        n_facets=jnp.sum(st.facet_valid, dtype=jnp.int32),
+        overflow=st.overflow,
+        max_visible=st.max_visible,
+        max_horizon=st.max_horizon,
+    )
+
+
+def hull_quality(
+    points: jnp.ndarray,
+    normals: jnp.ndarray,
+    mu: jnp.ndarray,
+    rho: jnp.ndarray,
+    tol: jnp.ndarray,
+    max_iter: jnp.ndarray,
+    *,
+    cone: str | int,
+    caps: Capacities,
+    sign_only: bool = False,
+) -> HullResult:
+    """Certified Ferrari–Canny bracket of ONE grasp ``points, normals [m, 3]`` in one call
+    (``hull_init`` + ``hull_advance`` to ``max_iter`` support queries + ``hull_result``)."""
+    state = hull_init(points, normals, mu, rho, tol, cone=cone, caps=caps)
+    state = hull_advance(state, max_iter, cone=cone, caps=caps, sign_only=sign_only)
+    return hull_result(state)

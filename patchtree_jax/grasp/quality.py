@@ -1,0 +1,318 @@
+"""Batched force closure and Ferrari–Canny quality of many grasps (paper Section V-A, equation (1)).
+
+``grasp_quality`` is the public entry point: it validates the input on the host, pads the batch to a
+power-of-two bucket (so that repeated calls reuse compiled code), evaluates it in chunks, and runs the
+per-grasp kernel of ``hull.py`` under ``vmap``.  Two host-side devices cut the work of a batch whose grasps
+need very different numbers of iterations:
+
+* lane compaction: the kernel is advanced a few support queries at a time; once half the lanes of a
+  bucket are finished, the unfinished ones are gathered into a bucket half the size (the per-lane
+  arithmetic does not depend on the batch, so results are identical to one long run);
+* capacity tiers: grasps whose polytope outgrows the small capacities (rare) are recomputed with larger
+  ones; only when the largest tier overflows is a grasp reported ``converged = False``.
+
+``devices=N`` shards every bucket over the first ``N`` devices (``jax.sharding.Mesh`` + ``shard_map``),
+each device running its own loop.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from patchtree_jax.errors import ParameterError
+from patchtree_jax.grasp.hull import (
+    MAX_VERTICES,
+    Capacities,
+    HullResult,
+    hull_advance,
+    hull_init,
+    hull_result,
+)
+
+DEFAULT_TOL = 1e-4
+_STEP = 4  # support queries between compaction checks
+_MIN_BUCKET = 64
+
+
+@dataclass(frozen=True)
+class QualityInfo:
+    """Per-grasp results ``[B]``: verdict, quality (the certified lower bound; 0 unless force closure),
+    the bracket ``lower <= d <= upper`` (``upper < 0``: certified not force closure), whether the gap
+    closed to the tolerance, and the number of support queries made."""
+
+    force_closure: np.ndarray
+    quality: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+
+
+def capacity_tiers(m: int, cone: str | int) -> tuple[Capacities, ...]:
+    """Facet / visible / horizon capacities tried in turn (measured with ``experiments/bench_quality.py``:
+    the first tier holds >= 99 % of random grasps on ellipsoids for m <= 5)."""
+    if cone == "exact":
+        first = Capacities(384, 48, 96) if m <= 3 else Capacities(768, 64, 128)
+        return first, Capacities(1024, 128, 256), Capacities(2048, 512, 1024)
+    first = Capacities(256, 32, 64) if m * int(cone) <= 24 else Capacities(1024, 64, 128)
+    return first, Capacities(2048, 256, 512), Capacities(4096, 1024, 2048)
+
+
+def default_max_iter(m: int, cone: str | int) -> int:
+    """Support-query budget: bounded by the vertex buffer (7 simplex vertices + one per query)."""
+    if cone == "exact":
+        return MAX_VERTICES - 8
+    return min(MAX_VERTICES - 8, m * int(cone))
+
+
+def _dtype():
+    return jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
+
+
+def _bucket(n: int, multiple: int) -> int:
+    size = max(_MIN_BUCKET, 1 << max(0, math.ceil(math.log2(max(n, 1)))))
+    return int(math.ceil(size / multiple) * multiple)
+
+
+@functools.lru_cache(maxsize=64)
+def _kernels(cone: str | int, caps: Capacities, sign_only: bool, n_devices: int):
+    """Jitted batched init / advance / result / gather for one configuration (cached)."""
+    init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
+    adv = jax.vmap(
+        functools.partial(hull_advance, cone=cone, caps=caps, sign_only=sign_only), in_axes=(0, None)
+    )
+    res = jax.vmap(hull_result)
+    if n_devices <= 1:
+        gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state))
+        return jax.jit(init), jax.jit(adv), jax.jit(res), gather, None
+    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
+    spec = P("batch")
+    sharding = NamedSharding(mesh, spec)
+    init_s = jax.jit(jax.shard_map(init, mesh=mesh, in_specs=(spec, spec, spec, spec, P()), out_specs=spec))
+    adv_s = jax.jit(jax.shard_map(adv, mesh=mesh, in_specs=(spec, P()), out_specs=spec))
+    res_s = jax.jit(jax.shard_map(res, mesh=mesh, in_specs=(spec,), out_specs=spec))
+    gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state), out_shardings=sharding)
+    return init_s, adv_s, res_s, gather, sharding
+
+
+def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, caps, sign_only, n_devices) -> dict:
+    """Evaluate one padded bucket; returns host arrays of HullResult fields for its lanes."""
+    init, adv, res, gather, sharding = _kernels(cone, caps, sign_only, n_devices)
+    dtype = _dtype()
+    args = [jnp.asarray(a, dtype) for a in (points, normals, mu, rho)]
+    if sharding is not None:
+        args = [jax.device_put(a, sharding) for a in args]
+    state = init(*args, jnp.asarray(tol, dtype))
+    size = points.shape[0]
+    out = {
+        f: np.zeros(
+            size,
+            bool
+            if f in ("force_closure", "converged", "overflow")
+            else (np.int32 if f in ("iterations", "n_facets", "max_visible", "max_horizon") else dtype),
+        )
+        for f in HullResult._fields
+    }
+    lanes = np.arange(size)
+    done_iter = 0
+    while True:
+        target = min(done_iter + _STEP, max_iter)
+        state = adv(state, jnp.int32(target))
+        done_iter = target
+        done = np.asarray(state.poly.done)
+        if done.all() or done_iter >= max_iter:
+            break
+        n_active = int((~done).sum())
+        new_size = _bucket(n_active, n_devices)
+        if 4 * new_size <= len(lanes):  # shrink by 4x or more: few distinct compiled sizes
+            r = jax.tree.map(np.asarray, res(state))
+            for f in HullResult._fields:
+                out[f][lanes[done]] = getattr(r, f)[done]
+            keep = np.flatnonzero(~done)
+            idx = np.concatenate([keep, np.full(new_size - keep.size, keep[0])])
+            idx_dev = jnp.asarray(idx, jnp.int32)
+            if sharding is not None:
+                idx_dev = jax.device_put(idx_dev, sharding)
+            state = gather(state, idx_dev)
+            lanes = lanes[idx]
+    r = jax.tree.map(np.asarray, res(state))
+    for f in HullResult._fields:
+        out[f][lanes] = getattr(r, f)
+    return out
+
+
+def _validate(points, normals, mu, rho, cone, tol, max_iter, devices):
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    if points.ndim != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
+        raise ParameterError(
+            f"points and normals must both be [B, m, 3] arrays, got {points.shape} and {normals.shape}"
+        )
+    m = points.shape[1]
+    if not 1 <= m <= 8:
+        raise ParameterError(f"the number of contacts m must be between 1 and 8, got {m}")
+    if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
+        raise ParameterError("points and normals must be finite (found NaN or inf)")
+    lengths = np.linalg.norm(normals, axis=-1)
+    if np.any(lengths < 1e-9):
+        b, i = np.argwhere(lengths < 1e-9)[0]
+        raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
+    batch = points.shape[0]
+    mu = np.broadcast_to(np.asarray(mu, np.float64), (batch,)) if np.ndim(mu) <= 1 else None
+    rho = np.broadcast_to(np.asarray(rho, np.float64), (batch,)) if np.ndim(rho) <= 1 else None
+    if mu is None or not np.all(np.isfinite(mu)) or np.any(mu < 0):
+        raise ParameterError("mu must be a finite non-negative scalar or [B] array")
+    if rho is None or not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+        raise ParameterError("rho must be a finite positive scalar or [B] array (metres)")
+    if cone != "exact":
+        if isinstance(cone, bool) or not isinstance(cone, (int, np.integer)) or cone < 3:
+            raise ParameterError(f'cone must be "exact" or an integer number of edges >= 3, got {cone!r}')
+        cone = int(cone)
+    if not (np.isfinite(tol) and tol >= 0):
+        raise ParameterError(f"tol must be a finite non-negative number, got {tol}")
+    if max_iter is None:
+        max_iter = default_max_iter(m, cone)
+    if not 1 <= int(max_iter) <= MAX_VERTICES - 7:
+        raise ParameterError(f"max_iter must be between 1 and {MAX_VERTICES - 7}, got {max_iter}")
+    n_devices = 1 if devices is None else int(devices)
+    if not 1 <= n_devices <= jax.device_count():
+        raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
+    return points, normals, mu, rho, cone, float(tol), int(max_iter), n_devices
+
+
+def evaluate(
+    points,
+    normals,
+    *,
+    mu=0.5,
+    rho=1.0,
+    cone: str | int = "exact",
+    tol: float = DEFAULT_TOL,
+    max_iter: int | None = None,
+    devices: int | None = None,
+    sign_only: bool = False,
+    chunk: int | None = None,
+) -> dict:
+    """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
+    points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
+        points, normals, mu, rho, cone, tol, max_iter, devices
+    )
+    batch, m = points.shape[:2]
+    if chunk is None:
+        chunk = 1 << 14 if jax.default_backend() == "cpu" else 1 << 18
+    chunk = _bucket(chunk, n_devices)
+    dtype = _dtype()
+    out = {
+        f: np.zeros(
+            batch,
+            bool
+            if f in ("force_closure", "converged", "overflow")
+            else (np.int32 if f in ("iterations", "n_facets", "max_visible", "max_horizon") else dtype),
+        )
+        for f in HullResult._fields
+    }
+    tiers = capacity_tiers(m, cone)
+    todo = np.arange(batch)
+    for level, caps in enumerate(tiers):
+        for start in range(0, todo.size, chunk):
+            sel = todo[start : start + chunk]
+            size = _bucket(sel.size, n_devices)
+            pad = np.concatenate([sel, np.full(size - sel.size, sel[0])])
+            r = _run_bucket(
+                points[pad], normals[pad], mu[pad], rho[pad], tol, max_iter, cone, caps, sign_only, n_devices
+            )
+            for f in HullResult._fields:
+                out[f][sel] = r[f][: sel.size]
+        if level + 1 < len(tiers):
+            todo = todo[out["overflow"][todo]]
+            if todo.size == 0:
+                break
+    return out
+
+
+def grasp_quality(
+    points,
+    normals,
+    *,
+    mu=0.5,
+    rho=1.0,
+    cone: str | int = "exact",
+    tol: float = DEFAULT_TOL,
+    max_iter: int | None = None,
+    devices: int | None = None,
+    return_info: bool = False,
+):
+    """Force closure and Ferrari–Canny quality of a batch of grasps, with a certified bracket.
+
+    ``points [B, m, 3]``: contact points in metres in the centre-of-mass frame; ``normals [B, m, 3]``:
+    outward normals (normalised here; zero or non-finite entries raise ``ParameterError``); ``mu``:
+    friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres (torque is divided by it;
+    scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges (DESIGN.md frame);
+    ``tol``: relative gap at which the bracket counts as closed; ``max_iter``: support queries per grasp;
+    ``devices``: shard the batch over this many JAX devices.
+
+    Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
+    ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
+    grasp is never scored above its true value.  With ``return_info=True`` returns a ``QualityInfo``.
+    Float32 unless ``jax_enable_x64`` is on (then float64).
+    """
+    out = evaluate(points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter, devices=devices)
+    if return_info:
+        return QualityInfo(
+            force_closure=out["force_closure"],
+            quality=out["quality"],
+            lower=out["lower"],
+            upper=out["upper"],
+            converged=out["converged"],
+            iterations=out["iterations"],
+        )
+    return out["force_closure"], out["quality"]
+
+
+def force_closure(points, normals, *, mu=0.5, rho=1.0, cone: str | int = "exact", devices: int | None = None):
+    """Force-closure verdict ``[B] bool`` of a batch of grasps (``[B, m, 3]`` points and normals, as in
+    ``grasp_quality``): the origin strictly inside CH(W), which is the paper's rank(G) = 6 and
+    -w_c in int C.  The same inner-polytope iteration, stopped as soon as the sign is certified: an inner
+    polytope containing the origin proves force closure, a support value ``h(u) <= 0`` disproves it."""
+    out = evaluate(
+        points, normals, mu=mu, rho=rho, cone=cone, tol=DEFAULT_TOL, devices=devices, sign_only=True
+    )
+    return out["force_closure"]
+
+
+def quality_kernel(
+    points: jnp.ndarray,
+    normals: jnp.ndarray,
+    mu: jnp.ndarray | float,
+    rho: jnp.ndarray | float,
+    *,
+    cone: str | int = "exact",
+    tol: float = DEFAULT_TOL,
+    max_iter: int | None = None,
+    caps: Capacities | None = None,
+) -> HullResult:
+    """Traceable batched kernel (no host work): ``points, normals [B, m, 3]`` jax arrays, ``mu, rho``
+    scalars or ``[B]``.  One capacity tier, no compaction: use inside ``jax.jit`` (e.g. a planner's own
+    jitted step); overflowing grasps come back with ``overflow = True`` and ``converged = False``.
+    Invalid grasps (NaN, zero normals) give quality 0 and ``force_closure = False`` instead of an error."""
+    m = points.shape[-2]
+    caps = caps or capacity_tiers(m, cone)[0]
+    max_iter = default_max_iter(m, cone) if max_iter is None else max_iter
+    batch = points.shape[0]
+    mu = jnp.broadcast_to(jnp.asarray(mu, points.dtype), (batch,))
+    rho = jnp.broadcast_to(jnp.asarray(rho, points.dtype), (batch,))
+    state = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))(
+        points, normals, mu, rho, jnp.asarray(tol, points.dtype)
+    )
+    state = jax.vmap(functools.partial(hull_advance, cone=cone, caps=caps), in_axes=(0, None))(
+        state, jnp.int32(max_iter)
+    )
+    return jax.vmap(hull_result)(state)
