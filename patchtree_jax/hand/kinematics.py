@@ -129,7 +129,8 @@ def forward_kinematics(tree: KinematicTree, qpos: jnp.ndarray) -> tuple[jnp.ndar
         if qa >= 0:
             k = _skew(tree.joint_axis[b])
             angle = qpos[..., qa][..., None, None]
-            local = eye + jnp.sin(angle) * jnp.asarray(k, dtype) + (1.0 - jnp.cos(angle)) * jnp.asarray(k @ k, dtype)
+            k1, k2 = jnp.asarray(k, dtype), jnp.asarray(k @ k, dtype)
+            local = eye + jnp.sin(angle) * k1 + (1.0 - jnp.cos(angle)) * k2
             jpos = jnp.asarray(tree.joint_pos[b], dtype)
             anchor = pos + _matvec(mat, jpos)
             mat = _matmul(mat, local)

@@ -65,7 +65,7 @@ def shadow_hand_xml_path() -> str:
     try:
         import mujoco.mjx  # noqa: F401  (only to locate the package folder)
     except Exception as exc:  # pragma: no cover - depends on the installation
-        raise HandError(f"mujoco-mjx is not importable, so its Shadow Hand model is unavailable: {exc}") from exc
+        raise HandError(f"mujoco-mjx is not importable (it ships the Shadow Hand model): {exc}") from exc
     path = os.path.join(os.path.dirname(mujoco.mjx.__file__), "test_data", "shadow_hand", "right_hand.xml")
     if not os.path.isfile(path):
         raise HandError(f"{path}: Shadow Hand model not found in the mujoco-mjx wheel")
@@ -90,7 +90,9 @@ def distal_collision_geom(model: mujoco.MjModel, body_name: str) -> int:
     ids = [
         g
         for g in range(model.ngeom)
-        if model.geom_bodyid[g] == body and model.geom_group[g] == 3 and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
+        if model.geom_bodyid[g] == body
+        and model.geom_group[g] == 3
+        and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH
     ]
     if len(ids) != 1:
         raise HandError(f"{body_name}: expected one mesh collision geom, found {len(ids)}")

@@ -1,0 +1,277 @@
+"""Batched Levenberg–Marquardt inverse kinematics of the hand and the object pose, in JAX.
+
+One *problem* is: contact points ``c_i`` and outward normals ``n_i`` ``[m, 3]`` in the object frame, an
+assignment ``f [m]`` of fingers to contacts, and a start (joint angles ``q0``). Unknowns: the joint
+angles ``q [nq]`` (wrist held at zero, the rest within their limits) and the object pose ``(R, t)``
+(world = R object + t). Residuals (metres):
+
+* ``r_p,i = p_{f_i}(q) - (R c_i + t)``                 fingertip pad point on its contact point,
+* ``r_n,i = w_n (nu_{f_i}(q) + R n_i)``                 pad normal opposed to the surface normal,
+* ``r_q   = w_q (q - q0)`` on the active joints         optional pull to the start (default w_q = 0:
+  the LM damping alone keeps null-space motion small).
+
+LM with a fixed number of iterations: step ``(J^T J + lam (diag J^T J + eps)) d = -J^T r``, joints
+projected onto their limits, rotation updated on the manifold ``R <- Exp(d_w) R``, the step kept only
+if the cost drops (then ``lam /= 3``, else ``lam *= 4``). All problems of a batch run in lockstep under
+``vmap``; candidates x assignments x starts are flattened into one batch.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from tqdm import tqdm
+
+from patchtree_jax.hand.kinematics import KinematicTree, kinematic_tree, pad_frames_and_jacobians
+from patchtree_jax.hand.model import hand_info, load_shadow_hand
+
+#: Default weights and schedule (shared with the CPU reference so that both solve the same problem).
+NORMAL_WEIGHT_M = 0.005  # metres of residual per unit of normal mismatch (~5 mm per radian)
+KABSCH_DEPTH_M = 0.02  # depth of the extra inward/outward points used to align normals at the start
+
+
+@dataclass(frozen=True)
+class IKOptions:
+    """Solver settings (hashable: part of the jit cache key)."""
+
+    iterations: int = 40
+    normal_weight: float = NORMAL_WEIGHT_M
+    reg_weight: float = 0.0
+    lam0: float = 1e-2
+    lam_min: float = 1e-7
+    lam_max: float = 1e7
+
+
+def skew(v: jnp.ndarray) -> jnp.ndarray:
+    """Cross-product matrices ``[..., 3, 3]`` of vectors ``[..., 3]``."""
+    z = jnp.zeros_like(v[..., 0])
+    return jnp.stack(
+        [
+            jnp.stack([z, -v[..., 2], v[..., 1]], -1),
+            jnp.stack([v[..., 2], z, -v[..., 0]], -1),
+            jnp.stack([-v[..., 1], v[..., 0], z], -1),
+        ],
+        -2,
+    )
+
+
+def so3_exp(w: jnp.ndarray) -> jnp.ndarray:
+    """Rotation matrices ``[..., 3, 3]`` of rotation vectors ``[..., 3]`` (rad), Rodrigues' formula."""
+    theta2 = jnp.sum(w * w, axis=-1)[..., None, None]
+    theta = jnp.sqrt(jnp.maximum(theta2, 1e-30))
+    small = theta2 < 1e-12
+    a = jnp.where(small, 1.0 - theta2 / 6.0, jnp.sin(theta) / theta)
+    b = jnp.where(small, 0.5 - theta2 / 24.0, (1.0 - jnp.cos(theta)) / jnp.maximum(theta2, 1e-30))
+    k = skew(w)
+    return jnp.eye(3, dtype=w.dtype) + a * k + b * (k @ k)
+
+
+def kabsch(src: jnp.ndarray, dst: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Rigid ``(R [3,3], t [3])`` minimising ``sum |R src_k + t - dst_k|^2`` over points ``[k, 3]``."""
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    h = (src - cs).T @ (dst - cd)
+    u, _, vt = jnp.linalg.svd(h)
+    d = jnp.sign(jnp.linalg.det(vt.T @ u.T))
+    d = jnp.where(d == 0, 1.0, d)
+    r = vt.T @ jnp.diag(jnp.array([1.0, 1.0, 1.0], src.dtype).at[2].set(d)) @ u.T
+    return r, cd - r @ cs
+
+
+@dataclass(frozen=True, eq=False)
+class SolverArrays:
+    """Model constants the solver closes over (NumPy)."""
+
+    tree: KinematicTree
+    lower: np.ndarray  # [nq] rad (wrist: 0)
+    upper: np.ndarray  # [nq] rad (wrist: 0)
+    active: np.ndarray  # [nq] bool
+
+
+@functools.lru_cache(maxsize=1)
+def solver_arrays() -> SolverArrays:
+    """Constants of the Shadow Hand for the solvers (cached)."""
+    info = hand_info()
+    tree = kinematic_tree(load_shadow_hand(), info.pad_site)
+    lower = np.where(info.active, info.joint_range[:, 0], 0.0)
+    upper = np.where(info.active, info.joint_range[:, 1], 0.0)
+    return SolverArrays(tree=tree, lower=lower, upper=upper, active=info.active)
+
+
+def _residual_and_jacobian(arrs: SolverArrays, opts: IKOptions, q, rot, t, q_ref, pts, nrm, fingers):
+    """Residual ``[6m + nq]`` and Jacobian ``[6m + nq, nq + 6]`` (columns: q, t, w) of one problem."""
+    dtype = q.dtype
+    p_all, n_all, jp_all, jn_all = pad_frames_and_jacobians(arrs.tree, q)
+    p, nu, jp, jn = p_all[fingers], n_all[fingers], jp_all[fingers], jn_all[fingers]
+    m = pts.shape[0]
+    nq = q.shape[0]
+    rc = pts @ rot.T  # [m, 3]
+    rn = nrm @ rot.T
+    active = jnp.asarray(arrs.active, dtype)
+    wn, wq = opts.normal_weight, opts.reg_weight
+    r_p = p - (rc + t)
+    r_n = wn * (nu + rn)
+    r_q = wq * (q - q_ref) * active
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (m, 3, 3))
+    j_p = jnp.concatenate([jp * active, -eye, skew(rc)], axis=-1)  # [m, 3, nq+6]
+    j_n = jnp.concatenate([wn * jn * active, jnp.zeros_like(eye), -wn * skew(rn)], axis=-1)
+    j_q = jnp.concatenate([wq * jnp.diag(active), jnp.zeros((nq, 6), dtype)], axis=-1)
+    res = jnp.concatenate([r_p.reshape(-1), r_n.reshape(-1), r_q])
+    jac = jnp.concatenate([j_p.reshape(3 * m, -1), j_n.reshape(3 * m, -1), j_q], axis=0)
+    return res, jac
+
+
+def _initial_pose(arrs: SolverArrays, q0, pts, nrm, fingers):
+    """Object pose aligning contacts (and points KABSCH_DEPTH inside) to pads (and points outside)."""
+    p_all, n_all, _, _ = pad_frames_and_jacobians(arrs.tree, q0)
+    p, nu = p_all[fingers], n_all[fingers]
+    src = jnp.concatenate([pts, pts - KABSCH_DEPTH_M * nrm], axis=0)
+    dst = jnp.concatenate([p, p + KABSCH_DEPTH_M * nu], axis=0)
+    return kabsch(src, dst)
+
+
+def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, rot0=None, t0=None):
+    """Solve one problem with LM; returns (q [nq], R [3,3], t [3], cost).
+
+    Args:
+        pts, nrm: ``[m, 3]`` object-frame contacts (m) and unit outward normals.
+        fingers: ``[m]`` int finger index per contact (FINGERS order).
+        q0: ``[nq]`` start joint angles (rad); clipped to the limits.
+        rot0, t0: start object pose; by default the Kabsch alignment at ``q0``.
+    """
+    lower = jnp.asarray(arrs.lower, q0.dtype)
+    upper = jnp.asarray(arrs.upper, q0.dtype)
+    q0 = jnp.clip(q0, lower, upper)
+    if rot0 is None:
+        rot0, t0 = _initial_pose(arrs, q0, pts, nrm, fingers)
+    nq = q0.shape[0]
+    res0, jac0 = _residual_and_jacobian(arrs, opts, q0, rot0, t0, q0, pts, nrm, fingers)
+    state = (q0, rot0, t0, res0, jac0, jnp.sum(res0 * res0), jnp.asarray(opts.lam0, q0.dtype))
+
+    def step(_, s):
+        q, rot, t, res, jac, cost, lam = s
+        g = jac.T @ res
+        h = jac.T @ jac
+        a = h + lam * (jnp.diag(jnp.diag(h)) + 1e-9 * jnp.eye(h.shape[0], dtype=h.dtype))
+        d = -jnp.linalg.solve(a, g)
+        # Active set: joints on a bound whose step points outward are frozen and the step re-solved.
+        blocked = ((q <= lower) & (d[:nq] < 0)) | ((q >= upper) & (d[:nq] > 0))
+        keep = jnp.concatenate([~blocked, jnp.ones(6, bool)])
+        a = jnp.where(keep[:, None] & keep[None, :], a, 0.0) + jnp.diag(jnp.where(keep, 0.0, 1.0))
+        d = -jnp.linalg.solve(a, jnp.where(keep, g, 0.0))
+        q_new = jnp.clip(q + d[:nq], lower, upper)
+        t_new = t + d[nq : nq + 3]
+        rot_new = so3_exp(d[nq + 3 :]) @ rot
+        res_new, jac_new = _residual_and_jacobian(arrs, opts, q_new, rot_new, t_new, q0, pts, nrm, fingers)
+        cost_new = jnp.sum(res_new * res_new)
+        ok = jnp.isfinite(cost_new) & (cost_new < cost)
+        pick = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
+        lam = jnp.clip(jnp.where(ok, lam / 3.0, lam * 4.0), opts.lam_min, opts.lam_max)
+        return (
+            pick(q_new, q),
+            pick(rot_new, rot),
+            pick(t_new, t),
+            pick(res_new, res),
+            pick(jac_new, jac),
+            pick(cost_new, cost),
+            lam,
+        )
+
+    q, rot, t, _, _, cost, _ = jax.lax.fori_loop(0, opts.iterations, step, state)
+    return q, rot, t, cost
+
+
+def contact_errors(arrs: SolverArrays, q, rot, t, pts, nrm, fingers):
+    """Fingertip distance ``[m]`` (m) and pad-normal deviation ``[m]`` (rad) of a solution."""
+    p_all, n_all, _, _ = pad_frames_and_jacobians(arrs.tree, q)
+    p, nu = p_all[fingers], n_all[fingers]
+    dist = jnp.linalg.norm(p - (pts @ rot.T + t), axis=-1)
+    cosang = jnp.clip(-jnp.sum(nu * (nrm @ rot.T), axis=-1), -1.0, 1.0)
+    return dist, jnp.arccos(cosang)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _solve_batch(arrs: SolverArrays, opts: IKOptions, pts, nrm, assignments, q_starts):
+    """Candidates ``[C, m, 3]`` x assignments ``[A, m]`` x starts ``[S, nq]`` -> ``[C, A, S, ...]``."""
+
+    def one(p, n, f, q0):
+        q, rot, t, cost = solve_one(arrs, opts, p, n, f, q0)
+        dist, ang = contact_errors(arrs, q, rot, t, p, n, f)
+        return q, rot, t, cost, dist, ang
+
+    over_starts = jax.vmap(one, in_axes=(None, None, None, 0))
+    over_assign = jax.vmap(over_starts, in_axes=(None, None, 0, None))
+    over_cands = jax.vmap(over_assign, in_axes=(0, 0, None, None))
+    return over_cands(pts, nrm, assignments, q_starts)
+
+
+@dataclass(frozen=True, eq=False)
+class BatchSolution:
+    """Output of ``solve_batch`` (NumPy; C candidates, A assignments, S starts, m contacts).
+
+    qpos ``[C, A, S, nq]`` rad; rot ``[C, A, S, 3, 3]`` and pos ``[C, A, S, 3]`` (m): object pose in
+    world; cost ``[C, A, S]``; dist ``[C, A, S, m]`` m; angle ``[C, A, S, m]`` rad.
+    """
+
+    qpos: np.ndarray
+    rot: np.ndarray
+    pos: np.ndarray
+    cost: np.ndarray
+    dist: np.ndarray
+    angle: np.ndarray
+
+
+def start_postures(n_starts: int, seed: int = 0) -> np.ndarray:
+    """Start joint angles ``[S, nq]``: the mid-range posture, then uniform draws in the middle 70% of
+    each active joint's range (wrist zero). Fingers a solution does not use keep their start angles."""
+    arrs = solver_arrays()
+    info = hand_info()
+    rng = np.random.default_rng(seed)
+    lo, hi = arrs.lower, arrs.upper
+    span = hi - lo
+    draws = rng.uniform(lo + 0.15 * span, hi - 0.15 * span, size=(max(n_starts - 1, 0), len(lo)))
+    return np.concatenate([info.q_nominal[None], draws], axis=0)[:n_starts]
+
+
+def solve_batch(
+    points: np.ndarray,
+    normals: np.ndarray,
+    assignments: np.ndarray,
+    q_starts: np.ndarray,
+    *,
+    options: IKOptions | None = None,
+    chunk: int = 64,
+    dtype: np.dtype | type = np.float32,
+    progress: bool = False,
+) -> BatchSolution:
+    """Solve every candidate under every assignment from every start (batched JAX LM).
+
+    Args:
+        points, normals: ``[B, m, 3]`` object-frame contacts (m) and unit outward normals.
+        assignments: ``[A, m]`` finger index per contact.
+        q_starts: ``[S, nq]`` start joint angles (rad).
+        chunk: candidates per compiled call (the last chunk is padded: one compilation per chunk size).
+        dtype: float32 (default) or float64 (needs ``jax_enable_x64``).
+        progress: tqdm bar on stderr over the chunks.
+    """
+    arrs = solver_arrays()
+    opts = options or IKOptions()
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    b = points.shape[0]
+    chunk = max(1, min(chunk, b))
+    outs = []
+    a_j = jnp.asarray(assignments, jnp.int32)
+    s_j = jnp.asarray(q_starts, dtype)
+    for lo in tqdm(range(0, b, chunk), desc="hand IK", unit="chunk", disable=not progress):
+        hi = min(lo + chunk, b)
+        pad = chunk - (hi - lo)
+        p = np.concatenate([points[lo:hi], np.repeat(points[hi - 1 : hi], pad, axis=0)], axis=0)
+        n = np.concatenate([normals[lo:hi], np.repeat(normals[hi - 1 : hi], pad, axis=0)], axis=0)
+        res = _solve_batch(arrs, opts, jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j)
+        outs.append([np.asarray(x, dtype=np.float64)[: hi - lo] for x in res])
+    cat = [np.concatenate([o[k] for o in outs], axis=0) for k in range(6)]
+    return BatchSolution(qpos=cat[0], rot=cat[1], pos=cat[2], cost=cat[3], dist=cat[4], angle=cat[5])
