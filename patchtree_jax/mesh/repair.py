@@ -63,43 +63,70 @@ def remove_degenerate_faces(
         faces = faces[~repeated]
         notes.append(f"removed {int(repeated.sum())} degenerate faces (repeated vertex)")
 
-    def face_area(f: np.ndarray) -> np.ndarray:
-        p = vertices[f]
-        return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    p = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    pending = [int(i) for i in np.nonzero(area <= area_tolerance)[0]]
+    if not pending:
+        return vertices, faces, notes
+    n = len(vertices)
+    faces = faces.tolist()
+    alive = [True] * len(faces)
+    is_sliver = [False] * len(faces)
+    for i in pending:
+        is_sliver[i] = True
+    # directed half-edge (u, v) -> faces holding it, for the faces that exist now
+    directed = np.asarray(faces, dtype=np.int64)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = directed[:, 0] * n + directed[:, 1]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    added: dict[int, list[int]] = {}
+
+    def holders(u: int, v: int) -> list[int]:
+        k = u * n + v
+        lo, hi = np.searchsorted(sorted_key, [k, k + 1])
+        found = [int(order[t]) // 3 for t in range(lo, hi)] + added.get(k, [])
+        return [i for i in found if alive[i]]
 
     split = 0
-    removed = 0
-    for _ in range(len(faces)):  # one sliver per pass; slivers are few
-        slivers = np.nonzero(face_area(faces) <= area_tolerance)[0]
-        if len(slivers) == 0:
-            break
-        done = False
-        for s in slivers:
-            tri = faces[s]
-            lengths = np.linalg.norm(vertices[tri[[1, 2, 0]]] - vertices[tri], axis=1)
+    progress = True
+    while pending and progress:
+        progress = False
+        rest = []
+        for s_id in pending:
+            if not alive[s_id]:
+                continue
+            tri = faces[s_id]
+            pts = vertices[list(tri)]
+            lengths = np.linalg.norm(pts[[1, 2, 0]] - pts, axis=1)
             k = int(np.argmax(lengths))  # longest side runs corner k -> k+1
             a, b, c = tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]
-            across = np.nonzero(np.any((faces == b) & (np.roll(faces, -1, axis=1) == a), axis=1))[0]
-            if len(across) != 1:
+            across = holders(b, a)
+            if len(across) != 1 or is_sliver[across[0]]:
+                rest.append(s_id)
                 continue
-            other = faces[across[0]]
-            j = int(np.nonzero(other == b)[0][0])
+            t = across[0]
+            other = faces[t]
+            j = other.index(b)
             d = other[(j + 2) % 3]
-            keep = np.ones(len(faces), dtype=bool)
-            keep[[s, across[0]]] = False
-            faces = np.vstack([faces[keep], [[b, c, d], [c, a, d]]])
+            alive[s_id] = alive[t] = False
+            for new in ((b, c, d), (c, a, d)):
+                faces.append(new)
+                alive.append(True)
+                is_sliver.append(False)
+                for u, v in ((new[0], new[1]), (new[1], new[2]), (new[2], new[0])):
+                    added.setdefault(u * n + v, []).append(len(faces) - 1)
             split += 1
-            done = True
-            break
-        if not done:
-            faces = faces[face_area(faces) > area_tolerance]
-            removed += len(slivers)
-            break
+            progress = True
+        pending = rest
+    removed = sum(1 for i in pending if alive[i])
+    for i in pending:
+        alive[i] = False
+    out = np.asarray(faces, dtype=np.int64)[np.asarray(alive)]
     if split:
         notes.append(f"resolved {split} zero-area slivers at T-junctions by splitting the face across")
     if removed:
         notes.append(f"removed {removed} degenerate faces (zero area)")
-    return vertices, faces, notes
+    return vertices, out, notes
 
 
 def remove_duplicate_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, Notes]:
@@ -228,17 +255,25 @@ def fill_small_holes(
     return np.vstack(new_vertices), np.vstack(new_faces), notes
 
 
-def _contained(outer_v: np.ndarray, outer_f: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """``[p]`` bool: points strictly inside the closed surface (generalised winding number > 1/2)."""
-    a = outer_v[outer_f[:, 0]][None] - points[:, None]
-    b = outer_v[outer_f[:, 1]][None] - points[:, None]
-    c = outer_v[outer_f[:, 2]][None] - points[:, None]
-    la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-    det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
-    den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc
-    den += np.einsum("pfi,pfi->pf", b, c) * la + np.einsum("pfi,pfi->pf", c, a) * lb
-    winding = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
-    return winding > 0.5
+def winding_number(
+    vertices: np.ndarray, faces: np.ndarray, points: np.ndarray, chunk: int = 65536
+) -> np.ndarray:
+    """``[p]`` generalised winding number of a closed surface at points (Van Oosterom–Strackee).
+
+    1 inside, 0 outside an outward surface; faces are processed in chunks to bound memory.
+    """
+    total = np.zeros(len(points))
+    for start in range(0, len(faces), chunk):
+        f = faces[start : start + chunk]
+        a = vertices[f[:, 0]][None] - points[:, None]
+        b = vertices[f[:, 1]][None] - points[:, None]
+        c = vertices[f[:, 2]][None] - points[:, None]
+        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
+        det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+        den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc
+        den += np.einsum("pfi,pfi->pf", b, c) * la + np.einsum("pfi,pfi->pf", c, a) * lb
+        total += np.arctan2(det, den).sum(axis=1)
+    return total / (2.0 * np.pi)
 
 
 def select_bodies(
@@ -246,9 +281,10 @@ def select_bodies(
 ) -> tuple[np.ndarray, np.ndarray, Notes, int]:
     """Keep the bodies that make the object; drop debris, flat sheets and enclosed parts.
 
-    A body (edge-connected set of faces) is dropped when its area is below
+    A body (set of faces joined by manifold edges) is dropped when its area is below
     ``min_area_fraction`` of the total, when it encloses no volume (a flat or doubled-over
-    sheet, e.g. a disc lying on a cap), or when it lies wholly inside another closed body.
+    sheet, e.g. a disc lying on a cap), or when it lies inside another closed body (16
+    of its vertices, spread over it, have winding number > 1/2 with respect to that body).
 
     Returns:
         vertices, faces, notes, and the number of bodies kept.
@@ -285,11 +321,16 @@ def select_bodies(
     for k, (_, idx, _, _, _) in enumerate(info):
         if not keep[k]:
             continue
-        pts = vertices[unique_sorted(faces[idx])]
+        body_vertices = unique_sorted(faces[idx])
+        sample = body_vertices[
+            np.linspace(0, len(body_vertices) - 1, min(16, len(body_vertices))).astype(int)
+        ]
+        pts = vertices[sample]
         for j, (_, jdx, _, _, jclosed) in enumerate(info):
-            if j == k or not keep[j] or not jclosed or len(jdx) * len(pts) > 4e7:
+            if j == k or not keep[j] or not jclosed:
                 continue
-            if _contained(vertices, faces[jdx], pts).all():
+            on_surface = np.isin(sample, faces[jdx])  # shared vertices are not inside
+            if not on_surface.all() and np.all(winding_number(vertices, faces[jdx], pts)[~on_surface] > 0.5):
                 keep[k] = False
                 notes.append(f"dropped body {k} ({len(idx)} faces): enclosed by body {j}")
                 break
