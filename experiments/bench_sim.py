@@ -6,7 +6,9 @@ settled for 0.2 s in MuJoCo C before timing, so every rollout starts with the ob
 several active contacts (printed). Two contact configurations:
 
 * ``full``: every hand collision geom beyond the wrist paired with the object (the protocols' scene);
-* ``fingertips``: only the five distal geoms paired with the object.
+* ``fingertips``: only the five distal geoms paired with the object;
+* ``tips-lite``: fingertips, a 32-vertex object hull and 4 Newton / 4 line-search iterations
+  (a speed setting: coarser hull and solver).
 
 MJX: ``jax.vmap`` over the batch, ``lax.scan`` over steps, one compiled call of ``--steps`` steps
 (timed after a warm-up call; ``block_until_ready``). MuJoCo C: ``mujoco.rollout`` with one thread
@@ -110,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny batches and few steps")
     parser.add_argument("--out", help="also write the table to this file")
-    parser.add_argument("--configs", default="full,fingertips")
+    parser.add_argument("--configs", default="full,fingertips,tips-lite")
     args = parser.parse_args(argv)
 
     import jax
@@ -135,8 +137,17 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print(*lines, sep="\n", flush=True)
     for config in args.configs.split(","):
-        bodies = FINGER_DISTALS if config == "fingertips" else None
-        scene = sphere_scene(0.03, 0.1, contact_bodies=bodies)
+        kwargs = {
+            "full": {},
+            "fingertips": {"contact_bodies": FINGER_DISTALS},
+            "tips-lite": {
+                "contact_bodies": FINGER_DISTALS,
+                "max_hull_vertices": 32,
+                "solver_iterations": 4,
+                "ls_iterations": 4,
+            },
+        }[config]
+        scene = sphere_scene(0.03, 0.1, **kwargs)
         data, ctrl, contacts = held_state(scene)
         model = scene.model
         rows = []
