@@ -1,0 +1,82 @@
+"""``patchtree shake``: JSON contract with a given grasp, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from patchtree_jax.cli import main
+from patchtree_jax.sim.demo_grasp import closed_hand_sphere_grasp, sphere_scene
+
+
+@pytest.fixture(scope="module")
+def sphere_plan(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("shake")
+    mesh_path = folder / "sphere.ply"
+    trimesh.creation.icosphere(subdivisions=3, radius=0.03).export(mesh_path)
+    grasp = closed_hand_sphere_grasp(sphere_scene(0.03, 0.1))
+    plan = {
+        "quality_gstar": 0.2,
+        "mu": 0.5,
+        "contacts": [
+            {"vertex": -1, "point": p.tolist(), "normal": n.tolist(), "leaf": -1}
+            for p, n in zip(grasp.points, grasp.normals, strict=True)
+        ],
+        "hand": {
+            "feasible": True,
+            "fingers": list(grasp.hand.fingers),
+            "qpos": grasp.hand.qpos,
+            "object_pose": {
+                "pos": grasp.hand.object_pos.tolist(),
+                "quat": grasp.hand.object_quat_wxyz.tolist(),
+            },
+        },
+    }
+    plan_path = folder / "plan.json"
+    plan_path.write_text(json.dumps(plan))
+    return mesh_path, plan_path, folder
+
+
+def test_shake_json_with_given_grasp(sphere_plan, capsys):
+    mesh_path, plan_path, folder = sphere_plan
+    png = folder / "shake.png"
+    argv = [
+        "shake",
+        str(mesh_path),
+        "--grasp",
+        str(plan_path),
+        "--no-ordinary",
+        "--quick",
+        "--backend",
+        "mujoco",
+    ]
+    code = main([*argv, "--json", "--png", str(png)])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0
+    assert out["backend"] == "mujoco" and out["axes"] == ["y", "z"]
+    (grasp,) = out["grasps"]
+    assert grasp["label"] == "optimal" and grasp["quality"] == pytest.approx(0.2)
+    assert [a["axis"] for a in grasp["axes"]] == ["y", "z"]
+    for axis in grasp["axes"]:
+        lo, hi = axis["max_held_accel"]
+        assert lo <= 0 <= hi and isinstance(axis["dropped"], bool)
+    forces = grasp["max_resisted_force"]
+    assert len(forces) == 6
+    assert all(np.isclose(np.linalg.norm(f["direction"]), 1.0) and f["force"] >= 0 for f in forces)
+    assert max(f["force"] for f in forces) > 0
+    assert isinstance(grasp["six_direction_success"], bool)
+    assert png.stat().st_size > 10_000
+
+
+def test_shake_bad_input(sphere_plan, tmp_path, capsys):
+    mesh_path, _, _ = sphere_plan
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["shake", str(mesh_path), "--grasp", str(bad), "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.json" in err[0]
+    assert main(["shake", str(mesh_path), "--grasp", str(bad), "--squeeze", "0.5", "--json"]) == 2
+    assert main(["shake", str(tmp_path / "missing.obj"), "--json"]) == 2
