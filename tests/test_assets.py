@@ -76,3 +76,10 @@ def test_inspect_every_asset_json(capsys) -> None:
         data = json.loads(capsys.readouterr().out)
         assert data["watertight"] and data["bodies"] == 1 and data["repairs"] == []
         assert data["curvature"]["total_angle_defect_over_2pi"] == pytest.approx(data["euler"], abs=1e-6)
+
+
+def test_load_mesh_resolves_bundled_names() -> None:
+    mesh = load_mesh("cup")
+    assert mesh.source == str(asset_path("cup"))
+    with pytest.raises(MeshError, match="file not found"):
+        load_mesh("no_such_object_or_file.obj")

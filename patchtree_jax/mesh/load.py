@@ -31,6 +31,7 @@ import trimesh
 
 from patchtree_jax.errors import MeshError
 from patchtree_jax.mesh import repair as rp
+from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
 from patchtree_jax.mesh.refine import refine_mesh
 
@@ -136,7 +137,8 @@ def load_mesh(
     """Load, repair, scale and refine a mesh file into an :class:`ObjectMesh` (metres, COM frame).
 
     Args:
-        path: any format trimesh reads.
+        path: any format trimesh reads, or the name of a bundled object (``"mug"``) when no
+            file of that name exists.
         scale: factor applied to the file's coordinates; None infers it (see module docstring).
         repair: run the repairs (merge, degenerate/duplicate faces, bodies, winding, holes, union).
         density: kg/m³.
@@ -147,6 +149,8 @@ def load_mesh(
         MeshError: naming the file and the problem (missing, unreadable, empty, NaN/inf,
             all faces degenerate, no volume, bad scale).
     """
+    if not Path(path).exists() and str(path) in ASSET_NAMES:
+        path = asset_path(str(path))
     name = str(path)
     unit_note = None
     vertices, faces, notes = read_mesh_file(path)

@@ -71,6 +71,18 @@ def curvature_colors(
     return plt.get_cmap(cmap)(norm(face_values)), float(limit)
 
 
+def _takes_panel_index(callback: Callable) -> bool:
+    """Whether ``callback`` accepts a second positional argument (the panel index)."""
+    import inspect
+
+    try:
+        params = inspect.signature(callback).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    return len(positional) >= 2 or any(p.kind == p.VAR_POSITIONAL for p in params)
+
+
 def render_mesh(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -134,9 +146,9 @@ def render_mesh(
                 bar.set_label(label, fontsize=8)
                 bar.ax.tick_params(labelsize=7)
             if overlay is not None:
-                try:
+                if _takes_panel_index(overlay):
                     overlay(ax, k)
-                except TypeError:
+                else:
                     overlay(ax)
         with atomic_output(path) as tmp:
             fig.savefig(tmp, dpi=dpi)
