@@ -103,7 +103,8 @@ def rollout(
         qpos: ``[B, nq]`` initial configurations (zero velocity).
         ctrl: ``[B, nu]`` constant position set-points.
         disturbance: per-rollout disturbance parameters (B rollouts).
-        duration: s; record_every: steps between records; records_per_chunk: records per chunk.
+        duration: s, rounded up to whole chunks; record_every: steps between records;
+            records_per_chunk: records per chunk.
         backend: "mjx", "mujoco" or "auto".
         devices: MJX only, number of devices to shard the batch over (default: 1).
         threads: MuJoCo C only, threads of ``mujoco.rollout`` (default: all cores).
@@ -115,6 +116,9 @@ def rollout(
     _validate(scene, qpos, ctrl, disturbance)
     backend = resolve_backend(backend)
     n_records = max(1, int(round(duration / (scene.timestep * record_every))))
+    records_per_chunk = min(records_per_chunk, n_records)
+    # whole chunks only: one compiled MJX function serves the whole run (may overshoot by < 1 chunk)
+    n_records = -(-n_records // records_per_chunk) * records_per_chunk
     runner = _MjxRunner(scene, devices) if backend == "mjx" else _CRunner(scene, threads)
     state = runner.init(qpos, ctrl, disturbance)
     times: list[np.ndarray] = []
