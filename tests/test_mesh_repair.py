@@ -130,6 +130,7 @@ def test_scene_with_two_meshes_becomes_one(tmp_path: Path) -> None:
     scene.export(path)
     mesh = load_mesh(path, refine=None)
     assert "scene with 2 meshes merged into one" in joined(mesh.repairs)
+    assert "2 separate closed bodies" in joined(mesh.repairs)
     assert mesh.mass == pytest.approx(2 * 1000 * sphere(3).volume, rel=1e-6)
     assert mesh.com[0] == pytest.approx(0.1, abs=1e-9)
 
@@ -169,7 +170,7 @@ def test_negative_and_zero_scale_rejected(tmp_path: Path) -> None:
     from patchtree_jax.errors import MeshError
 
     path = save(tmp_path, "s.ply", sphere().vertices, sphere().faces)
-    for bad in (0.0, -1.0, float("nan")):
+    for bad in (0.0, -1.0, float("nan"), "big"):
         with pytest.raises(MeshError, match="scale must be a positive"):
             load_mesh(path, scale=bad)
 

@@ -164,9 +164,12 @@ def load_mesh(
     if not np.any(face_area > area_tol):
         raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", name)
     if scale is not None:
-        if not (np.isfinite(scale) and scale > 0):
+        try:
+            factor = float(scale)
+        except (TypeError, ValueError):
+            raise MeshError(f"scale must be a positive number, got {scale!r}", name) from None
+        if not (np.isfinite(factor) and factor > 0):
             raise MeshError(f"scale must be a positive number, got {scale}", name)
-        factor = float(scale)
         if factor != 1.0:
             notes.append(f"scaled by {factor:g} (as requested)")
     else:

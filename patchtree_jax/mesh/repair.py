@@ -345,7 +345,8 @@ def select_bodies(
 def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, Notes]:
     """Boolean union (manifold3d) of several closed bodies into one surface without inner parts.
 
-    Left unchanged (with a note) when a body is not closed or manifold3d rejects the input.
+    Left unchanged (with a note) when a body is not closed, manifold3d rejects the input, or
+    the bodies do not overlap (the union's volume is the sum of theirs).
     """
     labels = face_components(faces, len(vertices))
     bodies = unique_sorted(labels)
@@ -369,11 +370,18 @@ def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
             return vertices, faces, [f"kept {len(bodies)} bodies as one mesh (manifold3d rejected one)"]
         parts.append(part)
     union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+    separate = sum(part.volume() for part in parts)
+    if union.status() != manifold3d.Error.NoError or union.is_empty():
+        return vertices, faces, [f"kept {len(bodies)} bodies as one mesh (union failed)"]
+    if abs(union.volume() - separate) <= 1e-9 * separate:
+        return (
+            vertices,
+            faces,
+            [f"kept {len(bodies)} separate closed bodies as one mesh (they do not overlap)"],
+        )
     out = union.to_mesh64()
     uv = np.asarray(out.vert_properties, dtype=np.float64)[:, :3]
     uf = np.asarray(out.tri_verts, dtype=np.int64)
-    if len(uf) == 0:
-        return vertices, faces, [f"kept {len(bodies)} bodies as one mesh (union was empty)"]
     return uv, uf, [f"united {len(bodies)} overlapping closed bodies into one surface (manifold3d)"]
 
 
