@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from patchtree_jax.mesh import ASSET_NAMES, asset_path, load_mesh, vertex_curvature
 from patchtree_jax.mesh.mass import is_closed
-
-igl = pytest.importorskip("igl")
 
 
 def ellipsoid_closed_forms(v: np.ndarray, a: float, b: float, c: float) -> tuple[np.ndarray, np.ndarray]:
@@ -186,6 +186,7 @@ def _interior(faces: np.ndarray, n: int) -> np.ndarray:
 
 @pytest.mark.parametrize("refine", [None, "auto"])
 def test_agrees_with_libigl_on_real_meshes(shared_meshes, refine) -> None:
+    igl = pytest.importorskip("igl")
     for path in shared_meshes:
         mesh = load_mesh(path, refine=refine)
         v, f = mesh.vertices, mesh.faces
@@ -209,6 +210,7 @@ def test_agrees_with_libigl_on_real_meshes(shared_meshes, refine) -> None:
 
 def test_principal_directions_agree_with_libigl_quadric_fit_on_smooth_asset() -> None:
     """igl.principal_curvature (quadric fitting, another estimator) on the potato: close on average."""
+    igl = pytest.importorskip("igl")
     raw = trimesh.load(asset_path("potato"), process=False)
     v, f = np.asarray(raw.vertices), np.asarray(raw.faces)
     curv = vertex_curvature(v, f)
@@ -234,3 +236,28 @@ def test_open_surface_boundary_vertices_are_flagged_and_filled() -> None:
     assert np.all(np.abs(curv.gaussian_curvature[on_rim] * radius**2 - 1) < 0.1)
     assert np.all(np.abs(curv.mean_curvature[on_rim] * radius + 1) < 0.1)
     assert np.all(np.isfinite(curv.principal_curvatures))
+
+
+# ---------------------------------------------------------------------------------------- invariance
+@settings(max_examples=15, deadline=None)
+@given(
+    angles=st.tuples(*[st.floats(-np.pi, np.pi) for _ in range(3)]),
+    shift=st.tuples(*[st.floats(-1.0, 1.0) for _ in range(3)]),
+    scale=st.floats(0.01, 100.0),
+)
+def test_curvature_is_invariant_under_rigid_motion_and_scales_with_size(angles, shift, scale) -> None:
+    """K -> K / s², H -> H / s, normals rotate with the mesh (a potato, not a symmetric shape)."""
+    from scipy.spatial.transform import Rotation
+
+    raw = trimesh.load(asset_path("potato"), process=False)
+    v, f = np.asarray(raw.vertices), np.asarray(raw.faces)
+    rot = Rotation.from_euler("xyz", angles).as_matrix()
+    moved = scale * v @ rot.T + np.asarray(shift)
+    a = vertex_curvature(v, f)
+    b = vertex_curvature(moved, f)
+    k_scale = np.abs(a.gaussian_curvature).max()
+    h_scale = np.abs(a.mean_curvature).max()
+    assert np.allclose(b.gaussian_curvature * scale**2, a.gaussian_curvature, atol=1e-8 * k_scale)
+    assert np.allclose(b.mean_curvature * scale, a.mean_curvature, atol=1e-8 * h_scale)
+    assert np.allclose(b.vertex_normals, a.vertex_normals @ rot.T, atol=1e-9)
+    assert np.allclose(b.vertex_area, a.vertex_area * scale**2, rtol=1e-9)
