@@ -83,3 +83,19 @@ def test_load_mesh_resolves_bundled_names() -> None:
     assert mesh.source == str(asset_path("cup"))
     with pytest.raises(MeshError, match="file not found"):
         load_mesh("no_such_object_or_file.obj")
+
+
+def test_assets_enclose_their_inside_once() -> None:
+    """Winding number 1 just inside and 0 just outside the surface (outward, no overlapping sheets)."""
+    from patchtree_jax.mesh.repair import winding_number
+
+    for name in ASSET_NAMES:
+        mesh = load_mesh(asset_path(name))
+        v, f = mesh.vertices, mesh.faces
+        edge = np.linalg.norm(v[f[:, 1]] - v[f[:, 0]], axis=1).mean()
+        pick = np.linspace(0, mesh.n_vertices - 1, 24).astype(int)
+        offset = 0.2 * edge * mesh.vertex_normals[pick]
+        both = winding_number(v, f, np.vstack([v[pick] - offset, v[pick] + offset]))
+        inside, outside = both[:24], both[24:]
+        assert np.allclose(inside, 1.0, atol=1e-6), name
+        assert np.allclose(outside, 0.0, atol=1e-6), name
