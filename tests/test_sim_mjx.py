@@ -83,14 +83,18 @@ SHARD_SCRIPT = textwrap.dedent(
     kw = dict(duration=0.05, record_every=5, records_per_chunk=10, backend="mjx")
     one = rollout(scene, qpos, ctrl, dist, devices=1, **kw).sensordata
     four = rollout(scene, qpos, ctrl, dist, devices=4, **kw).sensordata
-    print(json.dumps({{"max_diff": float(np.abs(one - four).max()), "shape": list(one.shape),
+    pos, touch = scene.sensor_object_pos, scene.sensor_touch
+    print(json.dumps({{"pos_diff": float(np.abs(one[..., pos] - four[..., pos]).max()),
+                       "touch_diff": float(np.abs(one[..., touch] - four[..., touch]).max()),
+                       "touch_max": float(np.abs(one[..., touch]).max()),
+                       "shape": list(one.shape),
                        "spread": float(np.ptp(one[:, -1, :3], axis=0).max())}}))
     """
 )
 
 
 @pytest.mark.slow
-def test_mjx_sharding_over_four_devices_is_identical_to_one():
+def test_mjx_sharding_over_four_devices_matches_one():
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4", JAX_PLATFORMS="cpu")
     env.setdefault("MUJOCO_GL", "disable")
     script = SHARD_SCRIPT.format(tests=os.path.dirname(__file__))
@@ -100,5 +104,9 @@ def test_mjx_sharding_over_four_devices_is_identical_to_one():
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert out["shape"] == [6, 5, 12]
-    assert out["spread"] > 0  # the rollouts differ from each other...
-    assert out["max_diff"] == 0.0, out  # ...and each is bit-identical on 1 and 4 devices
+    assert out["spread"] > 0, out  # the rollouts differ from each other...
+    # ...and each is the same on 1 and 4 devices up to float32 rounding: XLA compiles a per-device
+    # batch of 2 to other vector code than a batch of 6, so bitwise identity is not guaranteed;
+    # positions agree to 10 µm, contact forces to 1e-2 of their size.
+    assert out["pos_diff"] < 1e-5, out
+    assert out["touch_diff"] < 1e-2 * max(out["touch_max"], 1.0), out
