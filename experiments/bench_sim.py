@@ -77,7 +77,7 @@ def bench_c(model, data0, ctrl, batch: int, steps: int, threads: int) -> float:
 
 
 def bench_mjx(model, data0, ctrl, batch: int, steps: int) -> tuple[float, float, int]:
-    """(steps/s, compile s, active contacts in MJX at the start)."""
+    """(steps/s, warm-up s (compile + 2 calls), active contacts in MJX at the start)."""
     import jax
     import jax.numpy as jnp
 
@@ -96,12 +96,11 @@ def bench_mjx(model, data0, ctrl, batch: int, steps: int) -> tuple[float, float,
         return jax.lax.scan(body, d, None, length=steps)[0]
 
     t = time.perf_counter()
-    out = run(batched)
-    jax.block_until_ready(out)
+    out = jax.block_until_ready(run(batched))
+    out = jax.block_until_ready(run(out))  # the output's types may differ from put_data's: 2nd trace
     compile_s = time.perf_counter() - t
     t = time.perf_counter()
-    out = run(out)
-    jax.block_until_ready(out)
+    out = jax.block_until_ready(run(out))
     rate = batch * steps / (time.perf_counter() - t)
     contact = d0._impl.contact
     active = int(np.sum(np.asarray(contact.dist) < 0))
