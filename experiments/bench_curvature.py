@@ -41,6 +41,13 @@ def closed_forms(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return gauss, mean
 
 
+def _load() -> str:
+    try:
+        return f"{os.getloadavg()[0]:.1f}"
+    except OSError:
+        return "n/a"
+
+
 def best_time(fn, repeats: int) -> float:
     times = []
     for _ in range(repeats):
@@ -72,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         "curvature benchmark (Meyer et al. 2002, vectorised NumPy, float64, CPU)",
         f"host: {platform.node()} {platform.machine()}, {os.cpu_count()} cores,"
         f" python {platform.python_version()}, numpy {np.__version__}, jax backend {backend};"
-        f" best of {repeats}",
+        f" best of {repeats}; load average {_load()}",
         "",
         f"{'vertices':>9} {'faces':>9} {'ours s':>8} {'s/100k':>7} {'libigl s':>9} {'from_arrays s':>14}"
         f" {'med|dK|/K':>10} {'med|dH|/H':>10}",
