@@ -178,13 +178,17 @@ def plan_and_simulate(
     elif mesh is None:
         raise SimulationError("an explicit optimal grasp needs its mesh")
     grasps = [optimal]
+    ordinary_error = None
     if ordinary:
         from patchtree_jax.sim.ordinary import ordinary_grasp
 
-        pick = ordinary_grasp(
-            mesh, fingers=len(optimal.points), mu=mu, seed=seed, exclude_quality_above=optimal.quality
-        )
-        grasps.append(GraspToTest("ordinary", pick.quality, pick.points, pick.normals, pick.hand))
+        try:
+            pick = ordinary_grasp(
+                mesh, fingers=len(optimal.points), mu=mu, seed=seed, exclude_quality_above=optimal.quality
+            )
+            grasps.append(GraspToTest("ordinary", pick.quality, pick.points, pick.normals, pick.hand))
+        except SimulationError as exc:  # the optimal grasp is still tested; the reason is reported
+            ordinary_error = str(exc)
     run = simulate_grasps(
         mesh,
         grasps,
@@ -195,4 +199,6 @@ def plan_and_simulate(
         devices=devices,
         progress=progress,
     )
+    if ordinary_error is not None:
+        run.result["ordinary_error"] = ordinary_error
     return run, plan_result
