@@ -70,6 +70,9 @@ def _optimal_from_json(path: str):
 
 
 def run(args) -> dict:
+    from patchtree_jax.sim.rollout import import_mjx
+
+    import_mjx()  # mujoco.mjx prints optional-backend notices on stdout at import: send them to stderr
     from patchtree_jax.sim.protocols import ProtocolConfig
     from patchtree_jax.sim.simulate import picture_data, plan_and_simulate
 
