@@ -1,0 +1,233 @@
+"""Ferrari–Canny quality and force closure against independent float64 references.
+
+References: ``scipy.spatial.ConvexHull`` (Qhull) of the k-edge wrench set (quality = least facet offset,
+0 unless the origin is strictly inside) and ``scipy.optimize.linprog`` for the paper's force-closure
+test (rank(G) = 6 and -w_c in the interior of the wrench cone C).  Nothing here compares the kernel
+with itself.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
+
+from patchtree_jax.errors import ParameterError
+from patchtree_jax.grasp import force_closure, grasp_quality, quality_kernel
+
+ELLIPSOID = np.array([0.05, 0.04, 0.03])  # semi-axes, metres
+RHO = float(np.sqrt(2.0 * np.sum(ELLIPSOID**2) / 15.0))  # sqrt(I_avg / mass) of the solid ellipsoid
+
+
+# ----------------------------------------------------------------------------- references (float64)
+def reference_frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """DESIGN.md tangent frame, written independently in NumPy."""
+    a = np.where((np.abs(n[..., 0]) >= 0.9)[..., None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+    s = np.cross(n, a)
+    s /= np.linalg.norm(s, axis=-1, keepdims=True)
+    return s, np.cross(n, s)
+
+
+def reference_edge_wrenches(p: np.ndarray, n: np.ndarray, mu: float, rho: float, k: int) -> np.ndarray:
+    """[m*k, 6] primitive wrenches of the k-edge pyramids (unit normal force, torque / rho)."""
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    s, t = reference_frames(n)
+    th = 2 * np.pi * np.arange(k) / k
+    f = n[:, None, :] + mu * (np.cos(th)[:, None] * s[:, None, :] + np.sin(th)[:, None] * t[:, None, :])
+    tau = np.cross(p[:, None, :], f) / rho
+    return np.concatenate([f, tau], -1).reshape(-1, 6)
+
+
+def reference_quality(p, n, mu, rho, k) -> float:
+    """Qhull: least facet offset of CH(W_k), 0 unless the origin is strictly inside."""
+    try:
+        hull = ConvexHull(reference_edge_wrenches(p, n, mu, rho, k))
+    except QhullError:
+        return 0.0  # flat wrench set: no interior
+    q = float(np.min(-hull.equations[:, -1]))
+    return max(q, 0.0)
+
+
+def reference_lp_force_closure(p, n, mu, rho, k) -> tuple[bool, float]:
+    """Paper's test by LP: rank(G) = 6 and -w_c = sum lambda_j w_j with every lambda_j >= t > 0.
+    Returns (verdict, t*)."""
+    w = reference_edge_wrenches(p, n, mu, rho, k)
+    if np.linalg.matrix_rank(w, tol=1e-9) < 6:
+        return False, 0.0
+    nn = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    w_c = np.concatenate([nn, np.cross(p, nn) / rho], -1).mean(0)
+    nw = w.shape[0]
+    # variables (lambda_1..nw, t): maximise t subject to W^T lambda = -w_c, lambda_j - t >= 0, t <= 1
+    c = np.zeros(nw + 1)
+    c[-1] = -1.0
+    a_eq = np.concatenate([w.T, np.zeros((6, 1))], 1)
+    a_ub = np.concatenate([-np.eye(nw), np.ones((nw, 1))], 1)
+    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(nw), A_eq=a_eq, b_eq=-w_c,
+                  bounds=[(0, None)] * nw + [(None, 1.0)], method="highs")
+    if res.status != 0:
+        return False, -np.inf  # infeasible: -w_c not in C
+    t = float(-res.fun)
+    return t > 0, t
+
+
+def ellipsoid_grasps(rng: np.random.Generator, batch: int, m: int, spread: bool = False):
+    """Contacts on the ellipsoid surface with outward normals; ``spread`` places them around the body
+    (more often force closure)."""
+    if spread:
+        ang = 2 * np.pi * (np.arange(m) / m + rng.uniform(-0.12, 0.12, (batch, m)))
+        z = rng.uniform(-0.5, 0.5, (batch, m))
+        d = np.stack([np.cos(ang), np.sin(ang), z], -1)
+    else:
+        d = rng.normal(size=(batch, m, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    p = d * ELLIPSOID
+    n = p / ELLIPSOID**2
+    return p, n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+# ----------------------------------------------------------------------------- tests
+def test_cone8_matches_qhull_float32():
+    rng = np.random.default_rng(0)
+    p1, n1 = ellipsoid_grasps(rng, 700, 3)
+    p2, n2 = ellipsoid_grasps(rng, 700, 3, spread=True)
+    p, n = np.concatenate([p1, p2]), np.concatenate([n1, n2])
+    info = grasp_quality(p, n, mu=0.5, rho=RHO, cone=8, return_info=True)
+    ref = np.array([reference_quality(p[i], n[i], 0.5, RHO, 8) for i in range(len(p))])
+    assert info.quality.dtype == np.float32
+    assert np.sum(ref > 1e-4) > 300  # the sample has plenty of force-closure grasps
+    np.testing.assert_array_less(np.abs(info.quality - ref), 2e-4 + 1e-3 * ref)
+    sure = ref > 1e-4
+    assert np.all(info.force_closure[sure])
+    assert not np.any(info.force_closure[ref == 0])
+    assert np.all(info.converged)
+    # certified bracket, up to float32 rounding
+    assert np.all(info.lower <= ref + 1e-5 + 1e-4 * ref)
+    assert np.all(np.maximum(info.upper, 0) >= ref - 1e-5 - 1e-4 * ref)
+
+
+_X64_SCRIPT = r"""
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+import test_grasp_quality as T
+from patchtree_jax.grasp import grasp_quality
+rng = np.random.default_rng(1)
+p1, n1 = T.ellipsoid_grasps(rng, 300, 3)
+p2, n2 = T.ellipsoid_grasps(rng, 300, 4, spread=True)
+out = {}
+for name, (p, n) in {"m3": (p1, n1), "m4": (p2, n2)}.items():
+    info = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, tol=1e-10, return_info=True)
+    ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(len(p))])
+    ex = grasp_quality(p[:64], n[:64], mu=0.5, rho=T.RHO, cone="exact", return_info=True)
+    out[name] = dict(dtype=str(info.quality.dtype), err=float(np.max(np.abs(info.quality - ref))),
+                     n_fc=int(np.sum(ref > 1e-4)), fc_ok=bool(np.all(info.force_closure == (ref > 1e-9))),
+                     conv=bool(np.all(info.converged)), exact_dtype=str(ex.quality.dtype),
+                     exact_conv=float(np.mean(ex.converged)))
+print(json.dumps(out))
+"""
+
+
+def test_cone8_matches_qhull_float64():
+    tests_dir = str(Path(__file__).resolve().parent)
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    res = subprocess.run([sys.executable, "-c", _X64_SCRIPT, tests_dir], capture_output=True, text=True,
+                         env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    for r in out.values():
+        assert r["dtype"] == "float64" and r["exact_dtype"] == "float64"
+        assert r["err"] < 1e-6
+        assert r["n_fc"] > 50
+        assert r["fc_ok"] and r["conv"]
+        assert r["exact_conv"] > 0.9
+
+
+@pytest.mark.parametrize("k", [8, 16, 32])
+def test_exact_cone_between_inscribed_and_circumscribed_pyramids(k):
+    rng = np.random.default_rng(10 + k)
+    count = {8: 60, 16: 30, 32: 10}[k]
+    p, n = ellipsoid_grasps(rng, count, 3, spread=True)
+    info = grasp_quality(p, n, mu=0.5, rho=RHO, cone="exact", return_info=True)
+    inner = np.array([reference_quality(p[i], n[i], 0.5, RHO, k) for i in range(count)])
+    outer = np.array([reference_quality(p[i], n[i], 0.5 / np.cos(np.pi / k), RHO, k) for i in range(count)])
+    assert np.sum(inner > 1e-3) > count // 3
+    slack = 2e-4 + 1e-3 * outer
+    assert np.all(info.quality >= inner - slack)  # certified lower bound above the inscribed value
+    assert np.all(np.maximum(info.upper, 0) >= inner - slack)
+    assert np.all(info.lower <= outer + slack)
+    ok = info.converged
+    assert ok.mean() > 0.9
+    assert np.all(info.quality[ok] <= outer[ok] + slack[ok])
+    assert np.all(info.force_closure[inner > 1e-4])
+    assert not np.any(info.force_closure[outer == 0])
+
+
+def test_force_closure_agrees_with_lp():
+    rng = np.random.default_rng(3)
+    p1, n1 = ellipsoid_grasps(rng, 150, 3)
+    p2, n2 = ellipsoid_grasps(rng, 150, 3, spread=True)
+    p, n = np.concatenate([p1, p2]), np.concatenate([n1, n2])
+    verdict = force_closure(p, n, mu=0.4, rho=RHO, cone=8)
+    lp = [reference_lp_force_closure(p[i], n[i], 0.4, RHO, 8) for i in range(len(p))]
+    lp_fc = np.array([v for v, _ in lp])
+    lp_t = np.array([t for _, t in lp])
+    clear = np.abs(lp_t) > 1e-6  # away from the boundary of the cone
+    assert lp_fc[clear].sum() > 50 and (~lp_fc[clear]).sum() > 50
+    np.testing.assert_array_equal(verdict[clear], lp_fc[clear])
+    # the quality kernel's verdict is the same certificate
+    fc_q, _ = grasp_quality(p, n, mu=0.4, rho=RHO, cone=8)
+    np.testing.assert_array_equal(fc_q[clear], lp_fc[clear])
+    # exact cones: inscribed pyramid in force closure => exact cone too; circumscribed not => not
+    fc_exact = force_closure(p, n, mu=0.4, rho=RHO, cone="exact")
+    lp_out = np.array([reference_lp_force_closure(p[i], n[i], 0.4 / np.cos(np.pi / 8), RHO, 8)[1]
+                       for i in range(len(p))])
+    assert np.all(fc_exact[(lp_t > 1e-6)])
+    assert not np.any(fc_exact[lp_out < -1e-6])
+
+
+def test_degenerate_inputs():
+    rng = np.random.default_rng(4)
+    p, n = ellipsoid_grasps(rng, 8, 3, spread=True)
+    bad = p.copy()
+    bad[2, 1, 0] = np.nan
+    with pytest.raises(ParameterError, match="finite"):
+        grasp_quality(bad, n)
+    zero = n.copy()
+    zero[3, 2] = 0.0
+    with pytest.raises(ParameterError, match="zero length"):
+        grasp_quality(p, zero)
+    with pytest.raises(ParameterError):
+        grasp_quality(p[..., :2], n[..., :2])
+    with pytest.raises(ParameterError):
+        grasp_quality(p, n, mu=-1.0)
+    with pytest.raises(ParameterError):
+        grasp_quality(p, n, rho=0.0)
+    with pytest.raises(ParameterError):
+        grasp_quality(p, n, cone=2)
+    # inside a jitted kernel the same inputs give quality 0, not force closure (no exception possible)
+    import jax.numpy as jnp
+
+    pk = np.concatenate([p, bad[2:3], p[3:4]])
+    nk = np.concatenate([n, n[2:3], zero[3:4]])
+    r = quality_kernel(jnp.asarray(pk, jnp.float32), jnp.asarray(nk, jnp.float32), 0.5, RHO)
+    valid_q = np.asarray(r.quality[:8])
+    assert np.all(np.asarray(r.quality[8:]) == 0) and not np.any(np.asarray(r.force_closure[8:]))
+    assert valid_q.max() > 0
+    # coincident contacts: all three fingers at one point; normals that are not unit are normalised
+    same_p = np.repeat(p[:1, :1], 3, axis=1)
+    same_n = np.repeat(n[:1, :1], 3, axis=1)
+    fc, q = grasp_quality(same_p, same_n)
+    assert not fc[0] and q[0] == 0
+    fc1, q1 = grasp_quality(p, n)
+    fc2, q2 = grasp_quality(p, 7.5 * n)
+    np.testing.assert_array_equal(fc1, fc2)
+    np.testing.assert_allclose(q1, q2, rtol=1e-4, atol=1e-6)
