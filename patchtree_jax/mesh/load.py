@@ -180,16 +180,28 @@ def load_mesh(
     extent *= factor
     area_tol *= factor**2
     if repair:
+        n_file_bodies = 0
         if len(vertices) < 3 * len(faces):  # faces share vertices: bodies in the file mean something
             n_file_bodies = int(rp.face_components(faces, len(vertices)).max()) + 1
-            if n_file_bodies > 1:
-                notes.append(f"{n_file_bodies} bodies in the file as stored")
+
+        def count_bodies(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+            n = int(rp.face_components(f, len(v)).max()) + 1
+            if n_file_bodies > 1 and n != n_file_bodies:
+                return (
+                    v,
+                    f,
+                    [f"{n_file_bodies} bodies in the file as stored, {n} after merging duplicate vertices"],
+                )
+            if max(n, n_file_bodies) > 1:
+                return v, f, [f"{max(n, n_file_bodies)} bodies in the file"]
+            return v, f, []
+
         steps = [
             lambda v, f: rp.merge_duplicate_vertices(v, f, tolerance=1e-6 * extent),
             lambda v, f: rp.remove_degenerate_faces(v, f, area_tolerance=area_tol),
             rp.remove_duplicate_faces,
             rp.remove_unreferenced_vertices,
-            _count_bodies,
+            count_bodies,
             lambda v, f: rp.select_bodies(v, f)[:3],
             rp.remove_unreferenced_vertices,
             rp.orient_outward,
@@ -209,11 +221,6 @@ def load_mesh(
     if scale is None and unit_note:
         log.warning("%s: %s", name, unit_note)
     return mesh
-
-
-def _count_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    n = int(rp.face_components(faces, len(vertices)).max()) + 1
-    return vertices, faces, ([f"{n} bodies after merging duplicate vertices"] if n > 1 else [])
 
 
 def _refine(

@@ -297,26 +297,33 @@ def select_bodies(
     face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     total = face_area.sum()
     extent = float(np.ptp(vertices, axis=0).max())
-    info = []
-    for body in bodies:
-        idx = np.nonzero(labels == body)[0]
+    body_area = np.bincount(labels, weights=face_area, minlength=len(bodies))
+    body_faces = np.bincount(labels, minlength=len(bodies))
+    debris = body_area < min_area_fraction * total
+    keep = ~debris
+    notes: Notes = []
+    if debris.any():
+        notes.append(
+            f"dropped {int(debris.sum())} debris bodies ({int(body_faces[debris].sum())} faces, "
+            f"{body_area[debris].sum() * 1e4:.3g} cm², each below 0.1% of the area)"
+        )
+    order = np.argsort(labels, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(body_faces)])
+    info: list[tuple[int, np.ndarray, float, float, bool]] = []
+    for k in range(len(bodies)):  # at most 1/min_area_fraction bodies get here
+        idx = order[starts[k] : starts[k + 1]]
+        if not keep[k]:
+            info.append((k, idx, float(body_area[k]), 0.0, False))
+            continue
         bf = faces[idx]
         cv, cf, _ = cap_boundary_loops(vertices, bf)
-        volume = signed_volume(cv, cf)
-        closed = is_closed(bf, len(vertices))
-        info.append((body, idx, float(face_area[idx].sum()), abs(volume), closed))
-    keep = np.ones(len(bodies), dtype=bool)
-    notes: Notes = []
-    for k, (_, idx, area, volume, _) in enumerate(info):
-        if area < min_area_fraction * total:
+        volume = abs(signed_volume(cv, cf))
+        info.append((k, idx, float(body_area[k]), volume, is_closed(bf, len(vertices))))
+        if volume <= 1e-9 * extent**3:
             keep[k] = False
             notes.append(
-                f"dropped body {k} ({len(idx)} faces, {area * 1e4:.3g} cm²): debris below 0.1% of area"
-            )
-        elif volume <= 1e-9 * extent**3:
-            keep[k] = False
-            notes.append(
-                f"dropped body {k} ({len(idx)} faces, {area * 1e4:.3g} cm²): a sheet enclosing no volume"
+                f"dropped body {k} ({len(idx)} faces, {body_area[k] * 1e4:.3g} cm²):"
+                " a sheet enclosing no volume"
             )
     for k, (_, idx, _, _, _) in enumerate(info):
         if not keep[k]:
@@ -326,9 +333,13 @@ def select_bodies(
             np.linspace(0, len(body_vertices) - 1, min(16, len(body_vertices))).astype(int)
         ]
         pts = vertices[sample]
+        lo, hi = vertices[body_vertices].min(axis=0), vertices[body_vertices].max(axis=0)
         for j, (_, jdx, _, _, jclosed) in enumerate(info):
             if j == k or not keep[j] or not jclosed:
                 continue
+            outer = vertices[faces[jdx].ravel()]
+            if np.any(lo < outer.min(axis=0)) or np.any(hi > outer.max(axis=0)):
+                continue  # not within the other body's bounding box
             on_surface = np.isin(sample, faces[jdx])  # shared vertices are not inside
             if not on_surface.all() and np.all(winding_number(vertices, faces[jdx], pts)[~on_surface] > 0.5):
                 keep[k] = False
