@@ -64,8 +64,14 @@ def test_generator_is_deterministic(tmp_path: Path) -> None:
         timeout=120,
     )
     assert out.returncode == 0, out.stderr
+    import trimesh
+
     for name in ("potato", "pebble"):
-        assert (tmp_path / f"{name}.ply").read_bytes() == asset_path(name).read_bytes()
+        fresh = trimesh.load(tmp_path / f"{name}.ply", process=False)
+        shipped = trimesh.load(asset_path(name), process=False)
+        # same topology; coordinates equal up to libm rounding on another machine
+        assert np.array_equal(fresh.faces, shipped.faces), name
+        assert np.allclose(fresh.vertices, shipped.vertices, rtol=0, atol=1e-12), name
 
 
 def test_inspect_every_asset_json(capsys) -> None:
