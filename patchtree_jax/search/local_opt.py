@@ -33,7 +33,8 @@ def vertex_neighbours(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, n
 @dataclass(frozen=True)
 class LocalOptResult:
     """Outcome of the local moves: final vertices ``[m]``, quality, rounds, moves, kernel evaluations,
-    and the quality after every accepted move (non-decreasing), ``history [moves + 1]``."""
+    the quality after every accepted move (non-decreasing), ``history [moves + 1]``, and the grasp after
+    every accepted move, ``path [moves + 1, m]`` (row 0 is G0)."""
 
     vertices: np.ndarray
     quality: float
@@ -41,6 +42,7 @@ class LocalOptResult:
     moves: int
     evaluations: int
     history: np.ndarray
+    path: np.ndarray
     hand: object = None
 
 
@@ -82,6 +84,7 @@ def local_optimise(
     q_cur = float(start_quality)
     hand = start_hand
     history = [q_cur]
+    path = [cur.copy()]
     evaluations = 0
     rounds = 0
     moves = 0
@@ -121,6 +124,7 @@ def local_optimise(
                 cur = grasps[chosen].copy()
                 q_cur = float(q[chosen])
                 history.append(q_cur)
+                path.append(cur.copy())
                 moves += 1
                 moved = moved_in_round = True
                 pending = pending[pos + 1 :]
@@ -129,4 +133,4 @@ def local_optimise(
                 break
         if not moved_in_round:
             break
-    return LocalOptResult(cur, q_cur, rounds, moves, evaluations, np.array(history), hand)
+    return LocalOptResult(cur, q_cur, rounds, moves, evaluations, np.array(history), np.array(path), hand)

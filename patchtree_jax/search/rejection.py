@@ -34,6 +34,7 @@ SIGN_TOLERANCE_F32 = 1e-6
 PARALLEL_TOLERANCE_F32 = 1e-6
 _MAX_BUCKET = 32768
 _MIN_BUCKET = 256
+_WORK = 1 << 24
 #: Two unit vectors whose cross product is shorter than this are treated as parallel.
 PARALLEL_TOLERANCE = 1e-9
 #: Elements of the [B, P, K] work array per chunk (bounds the memory of one call).
@@ -111,11 +112,15 @@ def _half_space_kernel(k: int):
     return kernel
 
 
-def _bucket(b: int) -> int:
-    """Batch sizes the jitted kernels see (three, so that each kernel compiles at most three times)."""
+def _bucket(b: int, k: int) -> int:
+    """Batch sizes the jitted kernels see for ``k`` vectors per tuple: at most three per ``k`` (so each
+    kernel compiles at most three times), each capped so one call touches about ``_WORK`` pair-vector
+    products."""
+    pairs = max(1, k * (k - 1) // 2)
+    cap = max(16, 1 << int(np.floor(np.log2(max(1.0, _WORK / (pairs * k))))))
     if b <= _MIN_BUCKET:
-        return _MIN_BUCKET
-    return _MAX_BUCKET if b > 4096 else 4096
+        return min(_MIN_BUCKET, cap)
+    return min(_MAX_BUCKET if b > 4096 else 4096, cap)
 
 
 @lru_cache(maxsize=32)
@@ -143,7 +148,7 @@ def _separating_guess_kernel(k: int):
 def _run_bucketed(kernel, u32: np.ndarray, ok: np.ndarray, tol: float) -> np.ndarray:
     b, k, _ = u32.shape
     out = np.zeros(b, dtype=bool)
-    size = _bucket(b)
+    size = _bucket(b, k)
     for s in range(0, b, size):
         u = u32[s : s + size]
         m = ok[s : s + size]
@@ -314,7 +319,8 @@ class QuickRejection:
     def _normal_side(self, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Unit float32 normal-side test vectors ``[B, m*k, 3]`` and their mask of node tuples."""
         b, m = tuples.shape
-        k = 3 if np.all(self.stage[tuples] >= 2) else int(self._normal_ok[tuples].sum(axis=2).max())
+        # a fixed width per group (3, or the widest stage-1 node) so that each kernel compiles once
+        k = 3 if np.all(self.stage[tuples] >= 2) else self._normal_unit.shape[1]
         v = self._normal_unit[tuples][:, :, :k].reshape(b, m * k, 3)
         mk = self._normal_ok[tuples][:, :, :k].reshape(b, m * k)
         return v, mk

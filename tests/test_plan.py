@@ -1,0 +1,261 @@
+"""The planner end to end: against brute force and random sampling, local moves, determinism, JSON, CLI.
+
+Most tests use an independent float64 reference evaluator (SciPy Qhull convex hull of the linearised
+primitive wrenches, Ferrari–Canny as the least facet offset) in place of the JAX kernels, so that they
+are fast; the kernel path is exercised by the tests marked slow.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import ConvexHull, QhullError
+
+from patchtree_jax.cli import main
+from patchtree_jax.mesh import ObjectMesh
+from patchtree_jax.search import (
+    auto_tree,
+    brute_force_best,
+    local_optimise,
+    plan,
+    random_vertex_sampling,
+    vertex_neighbours,
+)
+
+
+class QhullQuality:
+    """Reference (float64, SciPy Qhull): wrenches (f, p x f / rho) of k cone edges per contact; force
+    closure iff the origin is strictly inside their convex hull; quality = least facet distance."""
+
+    def __init__(self, mu: float, rho: float, edges: int = 4):
+        self.mu, self.rho, self.edges = mu, rho, edges
+        self.calls = 0
+
+    def wrenches(self, p: np.ndarray, n: np.ndarray) -> np.ndarray:
+        th = 2 * np.pi * np.arange(self.edges) / self.edges
+        out = []
+        for pi, ni in zip(p, n, strict=True):
+            ni = ni / np.linalg.norm(ni)
+            a = np.array([0.0, 1, 0]) if abs(ni[0]) >= 0.9 else np.array([1.0, 0, 0])
+            s = np.cross(ni, a)
+            s /= np.linalg.norm(s)
+            t = np.cross(ni, s)
+            f = ni + self.mu * (np.cos(th)[:, None] * s + np.sin(th)[:, None] * t)
+            out.append(np.concatenate([f, np.cross(pi, f) / self.rho], axis=1))
+        return np.concatenate(out)
+
+    def __call__(self, points: np.ndarray, normals: np.ndarray):
+        b = points.shape[0]
+        fc = np.zeros(b, bool)
+        q = np.zeros(b)
+        for i in range(b):
+            try:
+                hull = ConvexHull(self.wrenches(points[i], normals[i]))
+            except QhullError:
+                continue
+            offsets = -hull.equations[:, -1]  # a.x + c <= 0 inside; distance of 0 to facet = -c
+            if offsets.min() > 1e-9:
+                fc[i], q[i] = True, offsets.min()
+        self.calls += b
+        return fc, q
+
+
+@pytest.fixture(scope="module")
+def small_mesh() -> ObjectMesh:
+    s = trimesh.creation.icosphere(subdivisions=2)
+    return ObjectMesh.from_arrays(s.vertices * np.array([0.05, 0.035, 0.025]), s.faces)
+
+
+@pytest.fixture(scope="module")
+def small_tree(small_mesh):
+    tree, _, _ = auto_tree(small_mesh, 3, leaf_budget=30)
+    return tree
+
+
+@pytest.fixture(scope="module")
+def small_plan(small_mesh, small_tree):
+    ev = QhullQuality(0.5, small_mesh.rho)
+    return plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev), ev
+
+
+def test_plan_finds_within_one_percent_of_brute_force(small_mesh, small_tree, small_plan):
+    result, _ = small_plan
+    brute = brute_force_best(small_tree, small_mesh, 3, QhullQuality(0.5, small_mesh.rho))
+    print(f"t={result.n_leaves} tested={result.tuples_tested}/{result.tuples_total} "
+          f"G0={result.quality_g0:.4f} G*={result.quality_gstar:.4f} brute={brute.quality:.4f}")  # fmt: skip
+    assert brute.evaluations == math.comb(small_tree.n_leaves, 3) == result.tuples_total
+    assert result.tuples_tested < result.tuples_total
+    assert result.quality_gstar >= 0.99 * brute.quality
+
+
+def test_plan_beats_random_sampling_at_equal_budget(small_mesh, small_plan):
+    result, _ = small_plan
+    budget = result.kernel_evaluations
+    rnd = random_vertex_sampling(small_mesh, 3, budget, QhullQuality(0.5, small_mesh.rho), seed=1)
+    print(f"planner G*={result.quality_gstar:.4f} random({budget})={rnd.quality:.4f}")
+    assert rnd.evaluations == budget
+    assert result.quality_gstar > rnd.quality
+
+
+def test_local_optimisation_monotone_and_inside_eregions(small_mesh, small_tree):
+    ev = QhullQuality(0.5, small_mesh.rho)
+    region = small_tree.leaf_of_vertex
+    ptr, idx = vertex_neighbours(small_mesh.faces, small_mesh.n_vertices)
+    # start from the worst force-closure grasp among some random leaf-innermost triples
+    rng = np.random.default_rng(0)
+    inner = small_tree.innermost_vertex[small_tree.leaves]
+    starts = inner[np.stack([rng.choice(inner.size, 3, replace=False) for _ in range(300)])]
+    fc, q = ev(small_mesh.vertices[starts], small_mesh.vertex_normals[starts])
+    worst = int(np.argmin(np.where(fc, q, np.inf)))
+
+    def evaluate(rows):
+        return ev(small_mesh.vertices[rows], small_mesh.vertex_normals[rows])
+
+    res = local_optimise(starts[worst], q[worst], region_of_vertex=region, neighbours=(ptr, idx),
+                         evaluate=evaluate, seed=3)  # fmt: skip
+    assert res.moves > 0
+    assert np.all(np.diff(res.history) > 0)
+    assert res.quality >= q[worst]
+    # recompute independently: qualities along the path are what the evaluator says
+    fc_path, q_path = evaluate(res.path)
+    assert np.all(fc_path)
+    np.testing.assert_allclose(q_path, res.history, rtol=1e-12)
+    # every move changes one finger to a 1-ring neighbour in the same e-region
+    for a, b in zip(res.path[:-1], res.path[1:], strict=True):
+        changed = np.flatnonzero(a != b)
+        assert changed.size == 1
+        j = changed[0]
+        assert b[j] in idx[ptr[a[j]] : ptr[a[j] + 1]]
+        assert region[b[j]] == region[starts[worst][j]]
+    # the end is a local optimum: no single in-region neighbour move improves
+    end = res.path[-1]
+    for j in range(3):
+        nb = idx[ptr[end[j]] : ptr[end[j] + 1]]
+        nb = nb[region[nb] == region[end[j]]]
+        rows = np.repeat(end[None], nb.size, 0)
+        rows[:, j] = nb
+        f2, q2 = evaluate(rows)
+        assert not np.any(f2 & (q2 > res.quality))
+
+
+def test_plan_deterministic_by_seed(small_mesh, small_tree, small_plan):
+    a, _ = small_plan
+    b = plan(small_mesh, fingers=3, tree=small_tree, evaluator=QhullQuality(0.5, small_mesh.rho), seed=0)
+    ja, jb = a.to_json(), b.to_json()
+    ja.pop("timings"), jb.pop("timings")
+    assert ja == jb
+
+
+def test_plan_json_fields(small_mesh, small_plan):
+    result, _ = small_plan
+    out = json.loads(json.dumps(result.to_json()))
+    for key in ("n_leaves", "tuples_total", "tuples_tested", "fraction_tested", "quality_g0", "quality_gstar",
+                "rho", "contacts", "hand", "timings"):  # fmt: skip
+        assert key in out
+    assert out["hand"] is None
+    assert len(out["contacts"]) == 3
+    assert out["fraction_tested"] == pytest.approx(out["tuples_tested"] / out["tuples_total"])
+    assert out["quality_gstar"] >= out["quality_g0"] > 0
+    assert out["rho"] == pytest.approx(small_mesh.rho)
+    for c in out["contacts"]:
+        v = c["vertex"]
+        np.testing.assert_allclose(c["point"], small_mesh.vertices[v])
+        np.testing.assert_allclose(c["normal"], small_mesh.vertex_normals[v])
+        assert c["leaf"] == result.tree.leaf_of_vertex[v]
+    assert len({c["leaf"] for c in out["contacts"]}) == 3
+    # G0 lies on the innermost vertices of distinct leaves
+    g0 = np.array(out["g0_vertices"])
+    assert set(g0.tolist()) <= set(result.tree.innermost_vertex[result.tree.leaves].tolist())
+    for stage in ("load", "tree", "search", "kernels", "optimise", "total"):
+        assert out["timings"][stage] >= 0
+
+
+@pytest.mark.parametrize("m", [4, 5])
+def test_plan_more_fingers(small_mesh, m):
+    tree, _, _ = auto_tree(small_mesh, m, leaf_budget=12)
+    res = plan(
+        small_mesh, fingers=m, tree=tree, evaluator=QhullQuality(0.5, small_mesh.rho), max_evaluations=300
+    )
+    assert res.tuples_tested <= 300
+    assert res.params["truncated"] == (res.tuples_tested == 300)
+    assert res.contact_vertex.shape == (m,)
+    assert res.tuples_total == math.comb(tree.n_leaves, m)
+    assert res.quality_gstar >= res.quality_g0 > 0
+
+
+def test_plan_png(small_plan, tmp_path):
+    from patchtree_jax.viz.contacts_plot import friction_cone_lines, plot_grasp
+
+    result, _ = small_plan
+    out = tmp_path / "grasp.png"
+    plot_grasp(result.mesh, result.tree, result.contact_point, result.contact_normal, 0.5, out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # cone generators make the angle atan(mu) with the normal
+    n = np.array([0.0, 0.0, 1.0])
+    segs, rim = friction_cone_lines(np.zeros(3), n, 0.5, 1.0)
+    d = segs[:, 1] - segs[:, 0]
+    np.testing.assert_allclose(np.arccos(d @ n / np.linalg.norm(d, axis=1)), np.arctan(0.5), atol=1e-12)
+
+
+def test_plan_bad_parameters(small_mesh):
+    from patchtree_jax.errors import MeshError, ParameterError
+
+    with pytest.raises(ParameterError):
+        plan(small_mesh, fingers=2)
+    with pytest.raises(ParameterError):
+        plan(small_mesh, mu=-0.1)
+    with pytest.raises(ParameterError):
+        plan(small_mesh, hand="robotiq")
+    with pytest.raises(ParameterError):
+        plan(small_mesh, delta_tau=0.0)
+    with pytest.raises(MeshError):
+        plan("/nonexistent/thing.obj")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["plan", "/nonexistent/mesh.obj", "--json"],
+        ["plan", "no_such_asset", "--json"],
+        ["plan", "pebble", "--mu", "-1", "--json"],
+        ["plan", "pebble", "--delta-tau", "-0.01", "--json"],
+    ],
+)
+def test_cli_bad_input_one_line_exit_2(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "error" in err[0]
+
+
+@pytest.mark.parametrize("argv", [["plan", "pebble", "--fingers", "2"], ["plan", "pebble", "--cone", "2"]])
+def test_cli_argparse_rejects(argv):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+
+
+@pytest.mark.slow
+def test_cli_plan_json_with_kernels(tmp_path, capsys):
+    out = tmp_path / "plan.json"
+    png = tmp_path / "plan.png"
+    code = main(["plan", "cube", "--fingers", "3", "--leaf-budget", "30", "--json", "--out", str(out),
+                 "--png", str(png)])  # fmt: skip
+    assert code == 0
+    printed = json.loads(capsys.readouterr().out)
+    saved = json.loads(out.read_text())
+    assert printed["quality_gstar"] == saved["quality_gstar"] >= saved["quality_g0"] > 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert len(saved["contacts"]) == 3
+
+
+@pytest.mark.slow
+def test_kernel_planner_matches_brute_force_with_kernels(small_mesh, small_tree):
+    from patchtree_jax.search import QualityEvaluator
+
+    res = plan(small_mesh, fingers=3, tree=small_tree)
+    brute = brute_force_best(small_tree, small_mesh, 3, QualityEvaluator(mu=0.5, rho=small_mesh.rho))
+    assert res.quality_gstar >= 0.99 * brute.quality
