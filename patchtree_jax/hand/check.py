@@ -28,7 +28,7 @@ from patchtree_jax.hand.assignment import finger_assignments
 from patchtree_jax.hand.ik_jax import IKOptions, solve_batch, solver_arrays, start_postures
 from patchtree_jax.hand.kinematics import forward_kinematics
 from patchtree_jax.hand.model import DISTAL_BODIES, hand_info, load_shadow_hand
-from patchtree_jax.hand.penetration import hand_surface_samples, penetration_depth
+from patchtree_jax.hand.penetration import hand_surface_samples, object_distance, penetration_depth
 
 POSITION_TOL_M = 0.002
 NORMAL_TOL_DEG = 20.0
@@ -166,6 +166,7 @@ def check_grasps(
     options: IKOptions | None = None,
     chunk: int | None = None,
     max_penetration_checks: int = 4,
+    penalize_penetration: bool = True,
 ) -> list[HandSolution]:
     """Check grasps for Shadow Hand feasibility with batched IK (JAX), one ``HandSolution`` per grasp.
 
@@ -180,6 +181,8 @@ def check_grasps(
         options: LM settings.
         chunk: candidates per compiled IK call (default 64 on CPU, 512 on accelerators).
         max_penetration_checks: contact-feasible IK solutions (best first) tested for penetration per grasp.
+        penalize_penetration: keep the proximal/middle links out of the object during the IK (signed
+            distance grid penalty); the exact check afterwards is always done.
 
     Returns:
         ``B`` solutions; for each grasp the first feasible one found, else the best attempt.
@@ -203,7 +206,9 @@ def check_grasps(
     starts = start_postures(n_starts, seed)
     if chunk is None:
         chunk = 64 if jax.default_backend() == "cpu" else 512
-    sol = solve_batch(pts, nrm, table, starts, options=options, chunk=chunk, progress=progress)
+    tm = _as_trimesh(mesh)
+    sdf = object_distance(tm.vertices, tm.faces).sdf_grid() if penalize_penetration else None
+    sol = solve_batch(pts, nrm, table, starts, options=options, chunk=chunk, progress=progress, sdf=sdf)
     n_a, n_s = table.shape[0], starts.shape[0]
     kk = n_a * n_s
     dist = sol.dist.reshape(b, kk, m)
@@ -217,7 +222,6 @@ def check_grasps(
     contact_ok = (dist.max(-1) <= POSITION_TOL_M) & (ang.max(-1) <= NORMAL_TOL_DEG) & in_limits
     order = np.lexsort((np.where(np.isfinite(cost), cost, np.inf), ~contact_ok), axis=-1)  # [b, kk]
 
-    tm = _as_trimesh(mesh)
     radius = float(np.linalg.norm(tm.vertices, axis=1).max())
     rows = np.arange(b)
     chosen = order[:, 0].copy()

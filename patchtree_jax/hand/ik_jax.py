@@ -7,13 +7,17 @@ angles ``q [nq]`` (wrist held at zero, the rest within their limits) and the obj
 
 * ``r_p,i = p_{f_i}(q) - (R c_i + t)``                 fingertip pad point on its contact point,
 * ``r_n,i = w_n (nu_{f_i}(q) + R n_i)``                 pad normal opposed to the surface normal,
+* ``r_c,k = w_c relu(rho_k - sdf(R^T (x_k(q) - t)))`` keeps proxy spheres (centres ``x_k``, radii
+  ``rho_k``) of the proximal/middle links out of the object (``sdf``: trilinear signed-distance grid);
 * ``r_q   = w_q (q - q0)`` on the active joints         optional pull to the start (default w_q = 0:
   the LM damping alone keeps null-space motion small).
 
-LM with a fixed number of iterations: step ``(J^T J + lam (diag J^T J + eps)) d = -J^T r``, joints
-projected onto their limits, rotation updated on the manifold ``R <- Exp(d_w) R``, the step kept only
-if the cost drops (then ``lam /= 3``, else ``lam *= 4``). All problems of a batch run in lockstep under
-``vmap``; candidates x assignments x starts are flattened into one batch.
+LM with a fixed number of iterations: step ``(J^T J + lam I) d = -J^T r`` (Levenberg; ``"marquardt"``
+scales the damping by ``diag J^T J`` instead), joints on a bound whose step points outward frozen
+(active set) and the others projected onto their limits, rotation updated on the manifold
+``R <- Exp(d_w) R``. A step is kept only if the cost drops; the damping then follows the gain ratio
+(Fletcher: ``/3`` above 0.75, ``*2`` below 0.25); a rejected step multiplies it by 4. All problems
+of a batch run in lockstep under ``vmap``; candidates x assignments x starts form one batch.
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from patchtree_jax.hand.kinematics import KinematicTree, kinematic_tree, pad_fra
 from patchtree_jax.hand.model import hand_info, load_shadow_hand
 
 #: Default weights and schedule (shared with the CPU reference so that both solve the same problem).
-NORMAL_WEIGHT_M = 0.005  # metres of residual per unit of normal mismatch (~5 mm per radian)
+NORMAL_WEIGHT_M = 0.01  # metres of residual per unit of normal mismatch (~10 mm per radian)
 KABSCH_DEPTH_M = 0.02  # depth of the extra inward/outward points used to align normals at the start
 
 
@@ -38,12 +42,14 @@ KABSCH_DEPTH_M = 0.02  # depth of the extra inward/outward points used to align 
 class IKOptions:
     """Solver settings (hashable: part of the jit cache key)."""
 
-    iterations: int = 40
+    iterations: int = 60
     normal_weight: float = NORMAL_WEIGHT_M
     reg_weight: float = 0.0
-    lam0: float = 1e-2
-    lam_min: float = 1e-7
-    lam_max: float = 1e7
+    lam0: float = 1e-4
+    lam_min: float = 1e-9
+    lam_max: float = 1e3
+    damping: str = "levenberg"
+    penetration_weight: float = 1.0
 
 
 def skew(v: jnp.ndarray) -> jnp.ndarray:
@@ -85,27 +91,96 @@ def kabsch(src: jnp.ndarray, dst: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray
 class SolverArrays:
     """Model constants the solver closes over (NumPy)."""
 
-    tree: KinematicTree
+    tree: KinematicTree  # tracks the 5 pad sites, then the proxy sphere centres
     lower: np.ndarray  # [nq] rad (wrist: 0)
     upper: np.ndarray  # [nq] rad (wrist: 0)
     active: np.ndarray  # [nq] bool
+    proxy_radius: np.ndarray  # [K] m, radii of the proxy spheres of the proximal/middle links
 
 
 @functools.lru_cache(maxsize=1)
 def solver_arrays() -> SolverArrays:
     """Constants of the Shadow Hand for the solvers (cached)."""
     info = hand_info()
-    tree = kinematic_tree(load_shadow_hand(), info.pad_site)
+    model = load_shadow_hand()
+    bodies, centres, radii = link_proxies(model)
+    tree = kinematic_tree(model, info.pad_site, bodies, centres)
     lower = np.where(info.active, info.joint_range[:, 0], 0.0)
     upper = np.where(info.active, info.joint_range[:, 1], 0.0)
-    return SolverArrays(tree=tree, lower=lower, upper=upper, active=info.active)
+    return SolverArrays(tree=tree, lower=lower, upper=upper, active=info.active, proxy_radius=radii)
 
 
-def _residual_and_jacobian(arrs: SolverArrays, opts: IKOptions, q, rot, t, q_ref, pts, nrm, fingers):
-    """Residual ``[6m + nq]`` and Jacobian ``[6m + nq, nq + 6]`` (columns: q, t, w) of one problem."""
+def link_proxies(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Spheres covering the capsule/sphere collision geoms of the proximal, middle and hub links.
+
+    A capsule of radius r and half-length h becomes spheres of radius r at ``ceil(2h / (r/2)) + 1``
+    evenly spaced points of its axis. Returns bodies ``[K]``, centres ``[K, 3]`` (body frame, m) and
+    radii ``[K]`` (m). The IK keeps these spheres out of the object (``sdf >= r``).
+    """
+    import mujoco
+
+    bodies, centres, radii = [], [], []
+    for g in range(model.ngeom):
+        name = model.body(model.geom_bodyid[g]).name
+        if model.geom_group[g] != 3 or not any(k in name for k in ("proximal", "middle", "thhub")):
+            continue
+        kind, size = model.geom_type[g], model.geom_size[g]
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, model.geom_quat[g])
+        axis = mat.reshape(3, 3)[:, 2]
+        if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            n = int(np.ceil(2 * size[1] / (0.5 * size[0]))) + 1
+            offsets = np.linspace(-size[1], size[1], n)
+        elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+            offsets = np.zeros(1)
+        else:
+            continue
+        for z in offsets:
+            bodies.append(model.geom_bodyid[g])
+            centres.append(model.geom_pos[g] + z * axis)
+            radii.append(size[0])
+    return np.asarray(bodies), np.asarray(centres), np.asarray(radii)
+
+
+def sdf_trilinear(values: jnp.ndarray, origin: jnp.ndarray, spacing, x: jnp.ndarray):
+    """Signed distance and its gradient at points ``x [k, 3]`` from a grid ``values [G, G, G]``.
+
+    Trilinear interpolation; points outside the grid take the value of the nearest boundary cell.
+    Returns ``(sdf [k], grad [k, 3])``.
+    """
+    g = values.shape[0]
+    u = (x - origin) / spacing
+    i0 = jnp.clip(jnp.floor(u), 0, g - 2).astype(jnp.int32)
+    f = jnp.clip(u - i0, 0.0, 1.0)
+    ix, iy, iz = i0[:, 0], i0[:, 1], i0[:, 2]
+    fx, fy, fz = f[:, 0], f[:, 1], f[:, 2]
+    c = [[[values[ix + a, iy + b, iz + cc] for cc in (0, 1)] for b in (0, 1)] for a in (0, 1)]
+    c00 = c[0][0][0] * (1 - fz) + c[0][0][1] * fz
+    c01 = c[0][1][0] * (1 - fz) + c[0][1][1] * fz
+    c10 = c[1][0][0] * (1 - fz) + c[1][0][1] * fz
+    c11 = c[1][1][0] * (1 - fz) + c[1][1][1] * fz
+    c0 = c00 * (1 - fy) + c01 * fy
+    c1 = c10 * (1 - fy) + c11 * fy
+    val = c0 * (1 - fx) + c1 * fx
+    dx = c1 - c0
+    dy = (c01 - c00) * (1 - fx) + (c11 - c10) * fx
+    dz_ = [[c[a][b][1] - c[a][b][0] for b in (0, 1)] for a in (0, 1)]
+    dz = (dz_[0][0] * (1 - fy) + dz_[0][1] * fy) * (1 - fx) + (dz_[1][0] * (1 - fy) + dz_[1][1] * fy) * fx
+    return val, jnp.stack([dx, dy, dz], axis=-1) / spacing
+
+
+def empty_sdf(dtype=np.float32) -> tuple[np.ndarray, np.ndarray, float]:
+    """A grid far from everything (no penetration penalty)."""
+    return np.full((2, 2, 2), 1.0, dtype=dtype), np.full(3, -1e3), 1.0
+
+
+def _residual_and_jacobian(arrs: SolverArrays, opts: IKOptions, q, rot, t, q_ref, pts, nrm, fingers, sdf):
+    """Residual ``[6m + nq + K]`` and Jacobian ``[6m + nq + K, nq + 6]`` (columns: q, t, w) of one problem."""
     dtype = q.dtype
     p_all, n_all, jp_all, jn_all = pad_frames_and_jacobians(arrs.tree, q)
+    npad = 5
     p, nu, jp, jn = p_all[fingers], n_all[fingers], jp_all[fingers], jn_all[fingers]
+    x, jx = p_all[npad:], jp_all[npad:]  # proxy centres [K, 3] and their Jacobians [K, 3, nq]
     m = pts.shape[0]
     nq = q.shape[0]
     rc = pts @ rot.T  # [m, 3]
@@ -119,8 +194,23 @@ def _residual_and_jacobian(arrs: SolverArrays, opts: IKOptions, q, rot, t, q_ref
     j_p = jnp.concatenate([jp * active, -eye, skew(rc)], axis=-1)  # [m, 3, nq+6]
     j_n = jnp.concatenate([wn * jn * active, jnp.zeros_like(eye), -wn * skew(rn)], axis=-1)
     j_q = jnp.concatenate([wq * jnp.diag(active), jnp.zeros((nq, 6), dtype)], axis=-1)
-    res = jnp.concatenate([r_p.reshape(-1), r_n.reshape(-1), r_q])
-    jac = jnp.concatenate([j_p.reshape(3 * m, -1), j_n.reshape(3 * m, -1), j_q], axis=0)
+    # Penetration penalty: r_c = w_c relu(radius - sdf(R^T (x - t))) per proxy sphere.
+    rel = x - t
+    s_val, s_grad = sdf_trilinear(sdf[0], sdf[1], sdf[2], rel @ rot)
+    g_world = s_grad @ rot.T
+    viol = jnp.asarray(arrs.proxy_radius, dtype) - s_val
+    on = (viol > 0).astype(dtype) * opts.penetration_weight
+    r_c = on * viol
+    j_c = jnp.concatenate(
+        [
+            -on[:, None] * jnp.einsum("ki,kij->kj", g_world, jx) * active,
+            on[:, None] * g_world,
+            -on[:, None] * jnp.cross(g_world, rel),
+        ],
+        axis=-1,
+    )
+    res = jnp.concatenate([r_p.reshape(-1), r_n.reshape(-1), r_q, r_c])
+    jac = jnp.concatenate([j_p.reshape(3 * m, -1), j_n.reshape(3 * m, -1), j_q, j_c], axis=0)
     return res, jac
 
 
@@ -133,13 +223,14 @@ def _initial_pose(arrs: SolverArrays, q0, pts, nrm, fingers):
     return kabsch(src, dst)
 
 
-def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, rot0=None, t0=None):
+def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, rot0=None, t0=None):
     """Solve one problem with LM; returns (q [nq], R [3,3], t [3], cost).
 
     Args:
         pts, nrm: ``[m, 3]`` object-frame contacts (m) and unit outward normals.
         fingers: ``[m]`` int finger index per contact (FINGERS order).
         q0: ``[nq]`` start joint angles (rad); clipped to the limits.
+        sdf: ``(values [G, G, G], origin [3], spacing)`` of the object (``empty_sdf()``: no penalty).
         rot0, t0: start object pose; by default the Kabsch alignment at ``q0``.
     """
     lower = jnp.asarray(arrs.lower, q0.dtype)
@@ -148,14 +239,18 @@ def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, rot0=N
     if rot0 is None:
         rot0, t0 = _initial_pose(arrs, q0, pts, nrm, fingers)
     nq = q0.shape[0]
-    res0, jac0 = _residual_and_jacobian(arrs, opts, q0, rot0, t0, q0, pts, nrm, fingers)
+    res0, jac0 = _residual_and_jacobian(arrs, opts, q0, rot0, t0, q0, pts, nrm, fingers, sdf)
     state = (q0, rot0, t0, res0, jac0, jnp.sum(res0 * res0), jnp.asarray(opts.lam0, q0.dtype))
 
     def step(_, s):
         q, rot, t, res, jac, cost, lam = s
         g = jac.T @ res
         h = jac.T @ jac
-        a = h + lam * (jnp.diag(jnp.diag(h)) + 1e-9 * jnp.eye(h.shape[0], dtype=h.dtype))
+        eye = jnp.eye(h.shape[0], dtype=h.dtype)
+        if opts.damping == "marquardt":
+            a = h + lam * (jnp.diag(jnp.diag(h)) + 1e-9 * eye)
+        else:
+            a = h + lam * eye
         d = -jnp.linalg.solve(a, g)
         # Active set: joints on a bound whose step points outward are frozen and the step re-solved.
         blocked = ((q <= lower) & (d[:nq] < 0)) | ((q >= upper) & (d[:nq] > 0))
@@ -165,11 +260,16 @@ def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, rot0=N
         q_new = jnp.clip(q + d[:nq], lower, upper)
         t_new = t + d[nq : nq + 3]
         rot_new = so3_exp(d[nq + 3 :]) @ rot
-        res_new, jac_new = _residual_and_jacobian(arrs, opts, q_new, rot_new, t_new, q0, pts, nrm, fingers)
+        res_new, jac_new = _residual_and_jacobian(
+            arrs, opts, q_new, rot_new, t_new, q0, pts, nrm, fingers, sdf
+        )
         cost_new = jnp.sum(res_new * res_new)
         ok = jnp.isfinite(cost_new) & (cost_new < cost)
         pick = lambda new, old: jnp.where(ok, new, old)  # noqa: E731
-        lam = jnp.clip(jnp.where(ok, lam / 3.0, lam * 4.0), opts.lam_min, opts.lam_max)
+        predicted = -2.0 * (g @ d) - d @ (h @ d)
+        ratio = (cost - cost_new) / jnp.maximum(predicted, 1e-30)
+        factor = jnp.where(ok, jnp.where(ratio > 0.75, 1.0 / 3.0, jnp.where(ratio < 0.25, 2.0, 1.0)), 4.0)
+        lam = jnp.clip(lam * factor, opts.lam_min, opts.lam_max)
         return (
             pick(q_new, q),
             pick(rot_new, rot),
@@ -194,11 +294,11 @@ def contact_errors(arrs: SolverArrays, q, rot, t, pts, nrm, fingers):
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
-def _solve_batch(arrs: SolverArrays, opts: IKOptions, pts, nrm, assignments, q_starts):
+def _solve_batch(arrs: SolverArrays, opts: IKOptions, pts, nrm, assignments, q_starts, sdf):
     """Candidates ``[C, m, 3]`` x assignments ``[A, m]`` x starts ``[S, nq]`` -> ``[C, A, S, ...]``."""
 
     def one(p, n, f, q0):
-        q, rot, t, cost = solve_one(arrs, opts, p, n, f, q0)
+        q, rot, t, cost = solve_one(arrs, opts, p, n, f, q0, sdf)
         dist, ang = contact_errors(arrs, q, rot, t, p, n, f)
         return q, rot, t, cost, dist, ang
 
@@ -246,6 +346,7 @@ def solve_batch(
     chunk: int = 64,
     dtype: np.dtype | type = np.float32,
     progress: bool = False,
+    sdf: tuple[np.ndarray, np.ndarray, float] | None = None,
 ) -> BatchSolution:
     """Solve every candidate under every assignment from every start (batched JAX LM).
 
@@ -256,6 +357,8 @@ def solve_batch(
         chunk: candidates per compiled call (the last chunk is padded: one compilation per chunk size).
         dtype: float32 (default) or float64 (needs ``jax_enable_x64``).
         progress: tqdm bar on stderr over the chunks.
+        sdf: the object's signed-distance grid (``ObjectDistance.sdf_grid()``) for the penetration
+            penalty of the proxy spheres; None: no penalty.
     """
     arrs = solver_arrays()
     opts = options or IKOptions()
@@ -265,13 +368,15 @@ def solve_batch(
     chunk = max(1, min(chunk, b))
     outs = []
     a_j = jnp.asarray(assignments, jnp.int32)
+    grid, origin, spacing = sdf if sdf is not None else empty_sdf()
+    sdf_j = (jnp.asarray(grid, dtype), jnp.asarray(origin, dtype), jnp.asarray(spacing, dtype))
     s_j = jnp.asarray(q_starts, dtype)
     for lo in tqdm(range(0, b, chunk), desc="hand IK", unit="chunk", disable=not progress):
         hi = min(lo + chunk, b)
         pad = chunk - (hi - lo)
         p = np.concatenate([points[lo:hi], np.repeat(points[hi - 1 : hi], pad, axis=0)], axis=0)
         n = np.concatenate([normals[lo:hi], np.repeat(normals[hi - 1 : hi], pad, axis=0)], axis=0)
-        res = _solve_batch(arrs, opts, jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j)
+        res = _solve_batch(arrs, opts, jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j, sdf_j)
         outs.append([np.asarray(x, dtype=np.float64)[: hi - lo] for x in res])
     cat = [np.concatenate([o[k] for o in outs], axis=0) for k in range(6)]
     return BatchSolution(qpos=cat[0], rot=cat[1], pos=cat[2], cost=cat[3], dist=cat[4], angle=cat[5])

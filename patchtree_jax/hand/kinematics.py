@@ -55,8 +55,14 @@ def _rot(quat: np.ndarray) -> np.ndarray:
     return mat.reshape(3, 3)
 
 
-def kinematic_tree(model: mujoco.MjModel, site_ids: np.ndarray) -> KinematicTree:
-    """Extract the body tree of ``model`` and the sites ``site_ids`` ``[k]`` to track."""
+def kinematic_tree(
+    model: mujoco.MjModel,
+    site_ids: np.ndarray,
+    extra_bodies: np.ndarray | None = None,
+    extra_points: np.ndarray | None = None,
+) -> KinematicTree:
+    """Extract the body tree of ``model`` and the points to track: the sites ``site_ids [k]``, then
+    optional extra points ``extra_points [e, 3]`` (m, identity frames) fixed in ``extra_bodies [e]``."""
     if model.nq != model.njnt or np.any(model.jnt_type != mujoco.mjtJoint.mjJNT_HINGE):
         raise HandError("forward kinematics here supports hinge-only models (nq == njnt)")
     nb = model.nbody
@@ -74,7 +80,14 @@ def kinematic_tree(model: mujoco.MjModel, site_ids: np.ndarray) -> KinematicTree
     parent[0] = -1
     site_ids = np.asarray(site_ids, dtype=np.int64)
     site_body = np.asarray(model.site_bodyid[site_ids], dtype=np.int64)
-    ancestor = np.zeros((len(site_ids), model.nq), dtype=bool)
+    site_pos = np.asarray(model.site_pos[site_ids], dtype=np.float64).reshape(-1, 3)
+    site_rot = np.stack([_rot(model.site_quat[s]) for s in site_ids]).reshape(-1, 3, 3)
+    if extra_bodies is not None:
+        extra_bodies = np.asarray(extra_bodies, dtype=np.int64)
+        site_body = np.concatenate([site_body, extra_bodies])
+        site_pos = np.concatenate([site_pos, np.asarray(extra_points, dtype=np.float64).reshape(-1, 3)])
+        site_rot = np.concatenate([site_rot, np.broadcast_to(np.eye(3), (len(extra_bodies), 3, 3))])
+    ancestor = np.zeros((len(site_body), model.nq), dtype=bool)
     for i, b in enumerate(site_body):
         while b > 0:
             if joint_qadr[b] >= 0:
@@ -89,8 +102,8 @@ def kinematic_tree(model: mujoco.MjModel, site_ids: np.ndarray) -> KinematicTree
         joint_axis=joint_axis,
         joint_pos=joint_pos,
         site_body=site_body,
-        site_pos=np.asarray(model.site_pos[site_ids], dtype=np.float64).copy(),
-        site_rot=np.stack([_rot(model.site_quat[s]) for s in site_ids]),
+        site_pos=site_pos,
+        site_rot=site_rot,
         ancestor_joint=ancestor,
         joint_body=joint_body,
         nq=int(model.nq),

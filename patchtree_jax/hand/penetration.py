@@ -106,6 +106,8 @@ def samples_in_world(samples: HandSurfaceSamples, xpos: np.ndarray, xmat: np.nda
 
 
 SURFACE_EDGE_M = 0.0005
+SDF_RESOLUTION = 40
+SDF_CAP_M = 0.02
 FINE_DEPTH_M = 0.003
 
 
@@ -120,6 +122,7 @@ class ObjectDistance:
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, surface_edge: float = SURFACE_EDGE_M):
         self.vertices = np.asarray(vertices, dtype=np.float64)
         self.faces = np.asarray(faces, dtype=np.int64)
+        self._sdf_cache: dict = {}
         tri = self.vertices[self.faces]
         self.lo, self.hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
         area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
@@ -183,6 +186,31 @@ class ObjectDistance:
         crosses = valid & inside_xy & (z > p[:, None, 2])
         result[idx] = (crosses.sum(axis=1) % 2) == 1
         return result
+
+    def sdf_grid(
+        self, resolution: int = SDF_RESOLUTION, margin: float = SDF_CAP_M, cap: float = SDF_CAP_M
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Signed distance on a regular grid (for the IK's smooth penetration penalty).
+
+        Returns ``(values [G, G, G], origin [3], spacing)``: metres, positive outside, negative inside,
+        clamped to ``[-cap, cap]``; the cube spans the bounding box plus ``margin``; ``G = resolution``.
+        Distances come from the dense surface samples (within ``edge / sqrt(3)`` of the exact one).
+        """
+        key = (resolution, margin, cap)
+        if key in self._sdf_cache:
+            return self._sdf_cache[key]
+        centre = 0.5 * (self.lo + self.hi)
+        half = 0.5 * float(np.max(self.hi - self.lo)) + margin
+        spacing = 2.0 * half / (resolution - 1)
+        origin = centre - half
+        axis = np.arange(resolution) * spacing
+        grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3) + origin
+        dist = self.tree.query(grid, distance_upper_bound=cap)[0]
+        dist = np.minimum(dist, cap)
+        inside = np.concatenate([self.inside(grid[i : i + 8192]) for i in range(0, len(grid), 8192)])
+        values = np.where(inside, -dist, dist).reshape(resolution, resolution, resolution)
+        self._sdf_cache[key] = (values, origin, spacing)
+        return values, origin, spacing
 
     def depth(self, points: np.ndarray) -> np.ndarray:
         """``[k]`` m >= 0: conservative depth of points inside the mesh (0 outside)."""
