@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
                 say(
                     f"{name:14s} {run:3d} {res.mesh.n_vertices:7d} {res.n_leaves:4d} {res.tuples_tested:8d} "
                     f"{100 * res.fraction_tested:6.2f}% {res.quality_gstar:7.4f} | "
-                    f"{tm['load']:6.2f} {tm['tree']:6.2f} {tm['search']:7.2f} {tm['kernels']:8.2f} {tm['optimise']:6.2f} {wall:7.2f}"
+                    f"{tm['load']:6.2f} {tm['tree']:6.2f} {tm['search']:7.2f} "
+                    f"{tm['kernels']:8.2f} {tm['optimise']:6.2f} {wall:7.2f}"
                 )
     say()
     say("run 0 includes JIT compilation of the kernels; run 1 is warm (same process).")

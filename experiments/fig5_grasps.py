@@ -93,12 +93,14 @@ def main(argv: list[str] | None = None) -> int:
                 "delta_g": dg, "delta_tau": dt, "n_leaves": res.n_leaves, "tuples_total": total,
                 "tuples_tested": res.tuples_tested, "fraction_tested": res.fraction_tested,
                 "quality_g0": res.quality_g0, "quality_gstar": res.quality_gstar,
-                "brute_force_best": b, "random_best": rnd.quality, "kernel_evaluations": res.kernel_evaluations,
+                "brute_force_best": b, "random_best": rnd.quality,
+                "kernel_evaluations": res.kernel_evaluations,
                 "paper": paper, "timings": res.timings,
             })  # fmt: skip
     say()
     say("frac = valid leaf triples (distinct leaves) that reached the force-closure test / C(t,3).")
-    say("brute = best leaf triple over all C(t,3) on the innermost vertices, same kernels; random = best of")
+    say("brute = best leaf triple over all C(t,3) on the innermost vertices, same kernels;")
+    say("random = best of")
     say(
         "uniform random vertex triples with the planner's number of kernel evaluations (search + local moves)."
     )
