@@ -100,10 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     say()
     say("frac = valid leaf triples (distinct leaves) that reached the force-closure test / C(t,3).")
     say("brute = best leaf triple over all C(t,3) on the innermost vertices, same kernels;")
-    say("random = best of")
-    say(
-        "uniform random vertex triples with the planner's number of kernel evaluations (search + local moves)."
-    )
+    say("random = best of uniform random vertex triples with the planner's number of kernel")
+    say("evaluations (search + local moves).")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")
