@@ -1,0 +1,85 @@
+"""Batched JAX IK: forward-kinematics round trip, agreement with the MuJoCo reference solver."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from patchtree_jax.hand.ik_cpu import solve_ik_cpu
+from patchtree_jax.hand.ik_jax import solve_batch, solver_arrays, start_postures
+from patchtree_jax.hand.model import hand_info, load_shadow_hand
+
+FINGERS = np.array([0, 1, 2])  # thumb, first and middle finger
+N_REACHABLE = 6
+
+
+def _targets() -> tuple[np.ndarray, np.ndarray]:
+    """Pad points and opposed normals of random joint configurations (MuJoCo C forward kinematics),
+    expressed in a random object frame; then two target sets too far apart for any hand."""
+    model = load_shadow_hand()
+    info = hand_info()
+    arrs = solver_arrays()
+    rng = np.random.default_rng(7)
+    lo, hi = arrs.lower, arrs.upper
+    data = mujoco.MjData(model)
+    pts, nrm = [], []
+    for _ in range(N_REACHABLE):
+        data.qpos[:] = rng.uniform(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
+        mujoco.mj_kinematics(model, data)
+        sites = info.pad_site[FINGERS]
+        p = data.site_xpos[sites]
+        n = data.site_xmat[sites].reshape(-1, 3, 3)[:, :, 2]
+        rot = Rotation.from_rotvec(rng.normal(size=3)).as_matrix()
+        t = rng.normal(size=3) * 0.1
+        pts.append((p - t) @ rot)  # object frame: x_obj = R^T (x_world - t)
+        nrm.append(-n @ rot)
+    far = np.array([[0.0, 0.0, 0.15], [0.0, 0.0, -0.15], [0.02, 0.0, -0.15]])
+    far_n = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, -1.0]])
+    pts += [far, 2.0 * far]
+    nrm += [far_n, far_n]
+    return np.asarray(pts), np.asarray(nrm)
+
+
+@pytest.fixture(scope="module")
+def problem():
+    pts, nrm = _targets()
+    starts = start_postures(4, seed=0)
+    sol = solve_batch(pts, nrm, FINGERS[None], starts, chunk=len(pts))
+    return pts, nrm, starts, sol
+
+
+def test_round_trip_recovers_targets(problem):
+    """Random configurations -> fingertip targets -> IK reaches them within 1 mm (best of 4 starts)."""
+    _, _, _, sol = problem
+    best = sol.cost[:N_REACHABLE, 0].argmin(axis=1)
+    rows = np.arange(N_REACHABLE)
+    dist = sol.dist[:N_REACHABLE, 0][rows, best]
+    angle = np.degrees(sol.angle[:N_REACHABLE, 0][rows, best])
+    assert dist.max() < 1e-3
+    assert angle.max() < 5.0
+    arrs = solver_arrays()
+    q = sol.qpos[:N_REACHABLE, 0][rows, best]
+    assert np.all(q >= arrs.lower - 1e-6) and np.all(q <= arrs.upper + 1e-6)
+
+
+def test_far_targets_not_forced(problem):
+    _, _, _, sol = problem
+    assert sol.dist[N_REACHABLE:].min(axis=(1, 2)).max(axis=-1).min() > 0.02
+
+
+def test_jax_agrees_with_mujoco_reference(problem):
+    """Same targets and starts: MuJoCo least_squares + mj_jacSite and the JAX LM reach the same verdict
+    (contact criteria: 2 mm, 20 degrees) and, where reachable, both reach the targets."""
+    pts, nrm, starts, sol = problem
+    for i in range(len(pts)):
+        cpu = [solve_ik_cpu(pts[i], nrm[i], FINGERS, q0) for q0 in starts]
+        cpu_ok = [r.dist.max() <= 2e-3 and np.degrees(r.angle.max()) <= 20.0 for r in cpu]
+        jax_ok = (sol.dist[i, 0].max(-1) <= 2e-3) & (np.degrees(sol.angle[i, 0].max(-1)) <= 20.0)
+        assert any(cpu_ok) == bool(jax_ok.any()), i
+        if i < N_REACHABLE:
+            assert min(r.dist.max() for r in cpu) < 1e-3
+            assert sol.dist[i, 0].max(-1).min() < 1e-3
+        else:
+            assert min(r.dist.max() for r in cpu) > 0.02
