@@ -7,8 +7,8 @@ several active contacts (printed). Two contact configurations:
 
 * ``full``: every hand collision geom beyond the wrist paired with the object (the protocols' scene);
 * ``fingertips``: only the five distal geoms paired with the object;
-* ``tips-lite``: fingertips, a 32-vertex object hull and 4 Newton / 4 line-search iterations
-  (a speed setting: coarser hull and solver).
+* ``tips-lite``: fingertips, 32-vertex hulls for the object and the fingertips, and 4 Newton /
+  4 line-search iterations (a speed setting: coarser hulls and solver).
 
 MJX: ``jax.vmap`` over the batch, ``lax.scan`` over steps, one compiled call of ``--steps`` steps
 (timed after a warm-up call; ``block_until_ready``). MuJoCo C: ``mujoco.rollout`` with one thread
@@ -142,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             "tips-lite": {
                 "contact_bodies": FINGER_DISTALS,
                 "max_hull_vertices": 32,
+                "fingertip_hull_vertices": 32,
                 "solver_iterations": 4,
                 "ls_iterations": 4,
             },

@@ -172,6 +172,7 @@ def build_scene(
     max_geom_pairs: int = 6,
     hand_self_collision: bool = False,
     contact_bodies: tuple[str, ...] | None = None,
+    fingertip_hull_vertices: int | None = None,
     pieces: list[np.ndarray] | None = None,
     use_cache: bool = True,
 ) -> SimScene:
@@ -193,6 +194,8 @@ def build_scene(
             default: the tests only concern hand–object contacts, and every pair costs MJX time).
         contact_bodies: hand bodies whose collision geoms touch the object (default: all beyond
             the wrist: palm, phalanges, thumb); e.g. ``FINGER_DISTALS`` for fingertips only.
+        fingertip_hull_vertices: ``maxhullvert`` of the distal collision meshes (hulls of 66 and 78
+            vertices as shipped); fewer vertices make MJX's separating-axis test cheaper (speed knob).
         pieces: convex point sets to use instead of computing them.
         use_cache: use the on-disk decomposition cache.
     """
@@ -224,6 +227,10 @@ def build_scene(
             numeric.data = [float(max_contact_points)]
         if numeric.name == "max_geom_pairs":
             numeric.data = [float(max_geom_pairs)]
+    if fingertip_hull_vertices is not None:
+        for mesh in spec.meshes:
+            if mesh.name in ("f_distal_pst_214", "th_distal_pst_190"):
+                mesh.maxhullvert = int(fingertip_hull_vertices)
     hand_geoms = []
     for i, geom in enumerate(spec.geoms):
         if not (geom.contype or geom.conaffinity):
