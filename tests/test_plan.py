@@ -242,14 +242,29 @@ def test_cli_argparse_rejects(argv):
 def test_cli_plan_json_with_kernels(tmp_path, capsys):
     out = tmp_path / "plan.json"
     png = tmp_path / "plan.png"
-    code = main(["plan", "cube", "--fingers", "3", "--leaf-budget", "30", "--json", "--out", str(out),
-                 "--png", str(png)])  # fmt: skip
+    argv = ["plan", "cube", "--fingers", "3", "--hand", "none", "--leaf-budget", "30", "--json"]
+    code = main([*argv, "--out", str(out), "--png", str(png)])
     assert code == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads(out.read_text())
     assert printed["quality_gstar"] == saved["quality_gstar"] >= saved["quality_g0"] > 0
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert len(saved["contacts"]) == 3
+
+
+@pytest.mark.slow
+def test_plan_with_shadow_hand_keeps_feasibility(small_mesh, small_tree):
+    """hand="shadow": G0 and G* are feasible; re-check G* independently with a fresh check_grasps call."""
+    from patchtree_jax.hand import check_grasps
+
+    ev = QhullQuality(0.5, small_mesh.rho)
+    res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, hand="shadow", hand_candidates=64)
+    assert res.hand is not None and res.hand.feasible
+    assert res.quality_gstar >= res.quality_g0 > 0
+    sol = check_grasps(small_mesh, res.contact_point[None], res.contact_normal[None], seed=0)[0]
+    assert sol.feasible
+    out = res.to_json()["hand"]
+    assert out["feasible"] and len(out["fingers"]) == 3 and "qpos" in out and "object_pose" in out
 
 
 @pytest.mark.slow

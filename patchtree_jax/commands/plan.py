@@ -51,8 +51,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument(
         "--hand",
         choices=("none", "shadow"),
-        default="none",
-        help="'shadow': only grasps the Shadow Hand reaches (batched IK); 'none': any (default)",
+        default="shadow",
+        help="'shadow' (default): only grasps the Shadow Hand reaches (batched IK, best first); "
+        "'none': any force-closure grasp (kernels only, much faster)",
     )
     parser.add_argument("--delta-g", type=_float_expr, default=None, help="tree threshold, sr (default pi/5)")
     parser.add_argument(

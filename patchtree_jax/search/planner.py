@@ -345,7 +345,7 @@ def plan(
         from patchtree_jax.hand import check_grasps
 
         def check(vid_rows: np.ndarray) -> list:
-            return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed)
+            return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=progress)
 
         t0 = time.perf_counter()
         chosen = None
