@@ -81,7 +81,12 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument(
         "--max-evaluations", type=_positive_int, default=None, help="stop after this many leaf tuples"
     )
-    parser.add_argument("--png", default=None, help="save the mesh with contacts and friction cones (PNG)")
+    parser.add_argument(
+        "--png",
+        default=None,
+        help="PNG of the patch-coloured mesh with contacts, normals and friction cones; with --hand shadow "
+        "the hand holding the object (the contacts picture then goes to <name>_contacts.png)",
+    )
     parser.add_argument("--out", default=None, help="write the plan as JSON to this file")
     return parser
 
@@ -110,18 +115,33 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     )
     out = result.to_json()
     if args.png:
+        from pathlib import Path
+
         from patchtree_jax.viz.contacts_plot import plot_grasp
 
+        png = Path(args.png)
+        written = []
+        contacts_png = png
+        if result.hand is not None:
+            # the hand holding the object (issue 6) goes to --png, the contacts picture beside it
+            from patchtree_jax.viz.hand_render import render_hand_grasp
+
+            render_hand_grasp(
+                result.hand, result.mesh.vertices, result.mesh.faces, png, contacts=result.contact_point
+            )
+            written.append(str(png))
+            contacts_png = png.with_name(f"{png.stem}_contacts{png.suffix or '.png'}")
         plot_grasp(
             result.mesh,
             result.tree,
             result.contact_point,
             result.contact_normal,
             result.mu,
-            args.png,
+            contacts_png,
             title=f"G*: d = {result.quality_gstar:.4f} ({result.fingers} fingers)",
         )
-        out["png"] = str(args.png)
+        written.append(str(contacts_png))
+        out["png"] = written
     if args.out:
         with atomic_output(args.out) as tmp:
             tmp.write_text(json.dumps(to_jsonable(out), indent=1))
