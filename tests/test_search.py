@@ -246,3 +246,30 @@ def test_rejected_leaf_tuples_really_fail_at_some_ancestor():
     out = np.concatenate(list(fs.leaf_tuples()))
     assert not np.any(QuickRejection(tree).rejects(out))
     assert fs.n_elements == rej.n_tested
+
+
+def test_quick_rejection_uses_the_paper_vectors_per_case():
+    """All torque-stage: rectangles B_N; mixed: torque nodes replaced by the triangle of the nearest
+    normal-stage ancestor (found here by walking up the parents, not from the stored field)."""
+    tree = synthetic_tree(11, n_mono=2, facets_per_mono=4, max_depth=5, p_split=0.8)
+    rej = QuickRejection(tree)
+    rng = np.random.default_rng(0)
+    stage = tree.stage
+
+    def ancestor_triangle(node):
+        while stage[node] == 3:
+            node = tree.parent[node]
+        return tree.triangle[node]
+
+    torque = np.flatnonzero(stage == 3)
+    normal = np.flatnonzero(stage == 2)
+    assert torque.size > 10 and normal.size > 10
+    all_torque = rng.choice(torque, size=(200, 3))
+    mixed = np.concatenate([rng.choice(torque, size=(200, 2)), rng.choice(normal, size=(200, 1))], axis=1)
+    want_t = half_space_rejects(tree.rect[all_torque].reshape(200, 12, 3))
+    want_m = half_space_rejects(
+        np.array([[ancestor_triangle(n) for n in row] for row in mixed]).reshape(200, 9, 3)
+    )
+    np.testing.assert_array_equal(rej.rejects(all_torque), want_t)
+    np.testing.assert_array_equal(rej.rejects(mixed), want_m)
+    assert 0 < want_t.mean() < 1 and 0 < want_m.mean() < 1
