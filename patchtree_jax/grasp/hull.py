@@ -54,6 +54,17 @@ class HullResult(NamedTuple):
     max_horizon: jnp.ndarray  # int32 most horizon ridges of one insertion (capacity sizing)
 
 
+def _dot(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+    """``sum_c a[..., c] b[..., c]`` over the last axis, as a fixed left-to-right sum of products.
+
+    Used instead of ``@``/``einsum`` for the tiny 6-vectors so that the rounding is the same however XLA
+    partitions or tiles the batch (sharded and one-device runs give identical bits)."""
+    acc = a[..., 0] * b[..., 0]
+    for c in range(1, a.shape[-1]):
+        acc = acc + a[..., c] * b[..., c]
+    return acc
+
+
 def _facet_normal(edges: jnp.ndarray) -> jnp.ndarray:
     """Unit vector ``[..., 6]`` orthogonal to the 5 rows of ``edges [..., 5, 6]`` (modified Gram–Schmidt).
 
@@ -141,18 +152,19 @@ class _State(NamedTuple):
 def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     """7 points ``[7, 6]`` of ``pool [P, 6]`` chosen greedily (each the farthest from the affine hull of the
     previous ones) and whether they are affinely independent (each distance above ``eps``)."""
-    first = jnp.argmax(jnp.sum((pool - jnp.mean(pool, 0)) ** 2, -1))
+    centred = pool - jnp.mean(pool, 0)
+    first = jnp.argmax(_dot(centred, centred))
     x0 = pool[first]
     resid = pool - x0
     chosen = [x0]
     ok = jnp.array(True)
     for _ in range(DIM):
-        d2 = jnp.sum(resid * resid, -1)
+        d2 = _dot(resid, resid)
         i = jnp.argmax(d2)
         ok = ok & (d2[i] > eps * eps)
         chosen.append(pool[i])
         q = resid[i] * jax.lax.rsqrt(jnp.maximum(d2[i], jnp.finfo(pool.dtype).tiny))
-        resid = resid - (resid @ q)[:, None] * q[None, :]
+        resid = resid - _dot(resid, q)[:, None] * q[None, :]
     return jnp.stack(chosen), ok
 
 
@@ -180,13 +192,13 @@ class HullState(NamedTuple):
 def _support(problem: _Problem, u: jnp.ndarray, exact: bool) -> tuple[jnp.ndarray, jnp.ndarray]:
     """Support value ``h(u) = max_{w in W} u.w`` and a maximiser ``[6]``."""
     if exact:
-        au = jnp.einsum("mij,i->mj", problem.axes, u)  # [m, 2]
-        anorm = jnp.sqrt(jnp.sum(au * au, -1))
-        hs = problem.centres @ u + problem.mu * anorm
+        au = _dot(jnp.swapaxes(problem.axes, -1, -2), u)  # [m, 2]
+        anorm = jnp.sqrt(au[..., 0] * au[..., 0] + au[..., 1] * au[..., 1])
+        hs = _dot(problem.centres, u) + problem.mu * anorm
         i = jnp.argmax(hs)
         dirn = au[i] / jnp.maximum(anorm[i], jnp.finfo(u.dtype).tiny)
-        return hs[i], problem.centres[i] + problem.mu * (problem.axes[i] @ dirn)
-    hs = problem.pool @ u
+        return hs[i], problem.centres[i] + problem.mu * _dot(problem.axes[i], dirn)
+    hs = _dot(problem.pool, u)
     i = jnp.argmax(hs)
     return hs[i], problem.pool[i]
 
@@ -235,8 +247,8 @@ def hull_init(
     simplex_facets = jnp.stack([jnp.concatenate([base[:j], base[j + 1 :]]) for j in range(7)])  # [7, 6]
     sv = simplex[simplex_facets]  # [7, 6, 6]
     n0 = _facet_normal(sv[:, :5] - sv[:, 5:6])
-    b0 = jnp.sum(n0 * sv[:, 5], -1)
-    flip = jnp.sum(n0 * interior, -1) > b0
+    b0 = _dot(n0, sv[:, 5])
+    flip = _dot(n0, interior) > b0
     n0 = jnp.where(flip[:, None], -n0, n0)
     b0 = jnp.where(flip, -b0, b0)
 
@@ -294,7 +306,7 @@ def hull_advance(
 
         # --- beneath-beyond insertion of s ---
         nv = st.n_vertices
-        dist = st.facet_normals @ s - st.facet_offsets
+        dist = _dot(st.facet_normals, s) - st.facet_offsets
         visible = st.facet_valid & (dist > atol)
         vis_idx, n_vis = _compact_indices(visible, caps.visible)
         vis_ok = jnp.arange(caps.visible) < n_vis
@@ -312,8 +324,8 @@ def hull_advance(
         verts = st.vertices.at[nv].set(s)
         ridge_pts = verts[new_facets[:, :5]]  # [H, 5, 6]
         nn = _facet_normal(ridge_pts - s)
-        nb = nn @ s
-        flipn = nn @ interior > nb
+        nb = _dot(nn, s)
+        flipn = _dot(nn, interior) > nb
         nn = jnp.where(flipn[:, None], -nn, nn)
         nb = jnp.where(flipn, -nb, nb)
         free = ~(st.facet_valid & ~visible)

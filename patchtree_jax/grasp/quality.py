@@ -11,8 +11,11 @@ need very different numbers of iterations:
 * capacity tiers: grasps whose polytope outgrows the small capacities (rare) are recomputed with larger
   ones; only when the largest tier overflows is a grasp reported ``converged = False``.
 
-``devices=N`` shards every bucket over the first ``N`` devices (``jax.sharding.Mesh`` + ``shard_map``),
-each device running its own loop.
+``devices=N`` splits every bucket into N equal pieces, one per device, each running the same compiled
+one-device program with its own loop and compaction (asynchronous dispatch keeps the devices busy at
+once).  An SPMD-partitioned program (``jax.sharding`` Mesh/NamedSharding) was tried first: XLA fuses it
+differently, which changes float rounding (contracted multiply-adds), and the support-query path of a grasp
+can then differ in the last bits from a one-device run; per-device dispatch gives bit-identical results.
 """
 
 from __future__ import annotations
@@ -24,8 +27,6 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding
-from jax.sharding import PartitionSpec as P
 
 from patchtree_jax.errors import ParameterError
 from patchtree_jax.grasp.hull import (
@@ -40,6 +41,7 @@ from patchtree_jax.grasp.hull import (
 DEFAULT_TOL = 1e-4
 _STEP = 4  # support queries between compaction checks
 _MIN_BUCKET = 64
+_MIN_COMPACT = 4096  # smaller buckets run to the end without compaction
 
 
 @dataclass(frozen=True)
@@ -62,7 +64,7 @@ def capacity_tiers(m: int, cone: str | int) -> tuple[Capacities, ...]:
     if cone == "exact":
         first = Capacities(384, 48, 96) if m <= 3 else Capacities(768, 64, 128)
         return first, Capacities(1024, 128, 256), Capacities(2048, 512, 1024)
-    first = Capacities(256, 32, 64) if m * int(cone) <= 24 else Capacities(1024, 64, 128)
+    first = Capacities(384, 48, 96) if m * int(cone) <= 24 else Capacities(1024, 64, 128)
     return first, Capacities(2048, 256, 512), Capacities(4096, 1024, 2048)
 
 
@@ -83,69 +85,67 @@ def _bucket(n: int, multiple: int) -> int:
 
 
 @functools.lru_cache(maxsize=64)
-def _kernels(cone: str | int, caps: Capacities, sign_only: bool, n_devices: int):
+def _kernels(cone: str | int, caps: Capacities, sign_only: bool):
     """Jitted batched init / advance / result / gather for one configuration (cached)."""
     init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
     adv = jax.vmap(
         functools.partial(hull_advance, cone=cone, caps=caps, sign_only=sign_only), in_axes=(0, None)
     )
     res = jax.vmap(hull_result)
-    if n_devices <= 1:
-        gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state))
-        return jax.jit(init), jax.jit(adv), jax.jit(res), gather, None
-    mesh = Mesh(np.array(jax.devices()[:n_devices]), ("batch",))
-    spec = P("batch")
-    sharding = NamedSharding(mesh, spec)
-    init_s = jax.jit(jax.shard_map(init, mesh=mesh, in_specs=(spec, spec, spec, spec, P()), out_specs=spec))
-    adv_s = jax.jit(jax.shard_map(adv, mesh=mesh, in_specs=(spec, P()), out_specs=spec))
-    res_s = jax.jit(jax.shard_map(res, mesh=mesh, in_specs=(spec,), out_specs=spec))
-    gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state), out_shardings=sharding)
-    return init_s, adv_s, res_s, gather, sharding
+    gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state))
+    return jax.jit(init), jax.jit(adv), jax.jit(res), gather
 
 
-def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, caps, sign_only, n_devices) -> dict:
-    """Evaluate one padded bucket; returns host arrays of HullResult fields for its lanes."""
-    init, adv, res, gather, sharding = _kernels(cone, caps, sign_only, n_devices)
+def _empty_out(size: int, dtype) -> dict:
+    kinds = {"force_closure": bool, "converged": bool, "overflow": bool}
+    ints = ("iterations", "n_facets", "max_visible", "max_horizon")
+    return {f: np.zeros(size, kinds.get(f, np.int32 if f in ints else dtype)) for f in HullResult._fields}
+
+
+def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, caps, sign_only, devices) -> dict:
+    """Evaluate one padded bucket (host arrays) split into equal contiguous pieces, one per device in
+    ``devices``; every piece runs the same compiled one-device program (JAX dispatches the pieces
+    asynchronously, so the devices work concurrently).  Returns host arrays of HullResult fields."""
+    init, adv, res, gather = _kernels(cone, caps, sign_only)
     dtype = _dtype()
-    args = [jnp.asarray(a, dtype) for a in (points, normals, mu, rho)]
-    if sharding is not None:
-        args = [jax.device_put(a, sharding) for a in args]
-    state = init(*args, jnp.asarray(tol, dtype))
     size = points.shape[0]
-    out = {
-        f: np.zeros(
-            size,
-            bool
-            if f in ("force_closure", "converged", "overflow")
-            else (np.int32 if f in ("iterations", "n_facets", "max_visible", "max_horizon") else dtype),
-        )
-        for f in HullResult._fields
-    }
-    lanes = np.arange(size)
+    n_dev = len(devices)
+    piece = size // n_dev
+    out = _empty_out(size, dtype)
+    states, lanes = [], []
+    for d, dev in enumerate(devices):
+        sl = slice(d * piece, (d + 1) * piece)
+        args = [jax.device_put(jnp.asarray(a[sl], dtype), dev) for a in (points, normals, mu, rho)]
+        states.append(init(*args, jax.device_put(jnp.asarray(tol, dtype), dev)))
+        lanes.append(np.arange(d * piece, (d + 1) * piece))
+    active = list(range(n_dev))
     done_iter = 0
-    while True:
-        target = min(done_iter + _STEP, max_iter)
-        state = adv(state, jnp.int32(target))
-        done_iter = target
-        done = np.asarray(state.poly.done)
-        if done.all() or done_iter >= max_iter:
-            break
-        n_active = int((~done).sum())
-        new_size = _bucket(n_active, n_devices)
-        if 4 * new_size <= len(lanes):  # shrink by 4x or more: few distinct compiled sizes
-            r = jax.tree.map(np.asarray, res(state))
-            for f in HullResult._fields:
-                out[f][lanes[done]] = getattr(r, f)[done]
-            keep = np.flatnonzero(~done)
-            idx = np.concatenate([keep, np.full(new_size - keep.size, keep[0])])
-            idx_dev = jnp.asarray(idx, jnp.int32)
-            if sharding is not None:
-                idx_dev = jax.device_put(idx_dev, sharding)
-            state = gather(state, idx_dev)
-            lanes = lanes[idx]
-    r = jax.tree.map(np.asarray, res(state))
-    for f in HullResult._fields:
-        out[f][lanes] = getattr(r, f)
+    while active:
+        target = jnp.int32(min(done_iter + _STEP, max_iter))
+        for d in active:
+            states[d] = adv(states[d], target)
+        done_iter = min(done_iter + _STEP, max_iter)
+        still = []
+        for d in active:
+            done = np.asarray(states[d].poly.done)
+            if done.all() or done_iter >= max_iter:
+                continue
+            still.append(d)
+            new_size = _bucket(int((~done).sum()), 1)
+            # Shrink by 4x or more, and only large buckets: few distinct compiled sizes.
+            if len(lanes[d]) >= _MIN_COMPACT and 4 * new_size <= len(lanes[d]):
+                r = jax.tree.map(np.asarray, res(states[d]))
+                for f in HullResult._fields:
+                    out[f][lanes[d][done]] = getattr(r, f)[done]
+                keep = np.flatnonzero(~done)
+                idx = np.concatenate([keep, np.full(new_size - keep.size, keep[0])])
+                states[d] = gather(states[d], jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
+                lanes[d] = lanes[d][idx]
+        active = still
+    for d in range(n_dev):
+        r = jax.tree.map(np.asarray, res(states[d]))
+        for f in HullResult._fields:
+            out[f][lanes[d]] = getattr(r, f)
     return out
 
 
@@ -210,15 +210,8 @@ def evaluate(
         chunk = 1 << 14 if jax.default_backend() == "cpu" else 1 << 18
     chunk = _bucket(chunk, n_devices)
     dtype = _dtype()
-    out = {
-        f: np.zeros(
-            batch,
-            bool
-            if f in ("force_closure", "converged", "overflow")
-            else (np.int32 if f in ("iterations", "n_facets", "max_visible", "max_horizon") else dtype),
-        )
-        for f in HullResult._fields
-    }
+    out = _empty_out(batch, dtype)
+    devs = tuple(jax.devices()[:n_devices])
     tiers = capacity_tiers(m, cone)
     todo = np.arange(batch)
     for level, caps in enumerate(tiers):
@@ -227,7 +220,7 @@ def evaluate(
             size = _bucket(sel.size, n_devices)
             pad = np.concatenate([sel, np.full(size - sel.size, sel[0])])
             r = _run_bucket(
-                points[pad], normals[pad], mu[pad], rho[pad], tol, max_iter, cone, caps, sign_only, n_devices
+                points[pad], normals[pad], mu[pad], rho[pad], tol, max_iter, cone, caps, sign_only, devs
             )
             for f in HullResult._fields:
                 out[f][sel] = r[f][: sel.size]
