@@ -113,9 +113,10 @@ def solver_arrays() -> SolverArrays:
 def link_proxies(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Spheres covering the capsule/sphere collision geoms of the proximal, middle and hub links.
 
-    A capsule of radius r and half-length h becomes spheres of radius r at ``ceil(2h / (r/2)) + 1``
-    evenly spaced points of its axis. Returns bodies ``[K]``, centres ``[K, 3]`` (body frame, m) and
-    radii ``[K]`` (m). The IK keeps these spheres out of the object (``sdf >= r``).
+    A capsule of radius r and half-length h becomes spheres of radius r at ``ceil(2h / (0.75 r)) + 1``
+    evenly spaced points of its axis (the union misses at most 0.07 r of the capsule's depth).
+    Returns bodies ``[K]``, centres ``[K, 3]`` (body frame, m) and radii ``[K]`` (m). The IK keeps
+    these spheres out of the object (``sdf >= r``).
     """
     import mujoco
 
@@ -129,7 +130,7 @@ def link_proxies(model) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         mujoco.mju_quat2Mat(mat, model.geom_quat[g])
         axis = mat.reshape(3, 3)[:, 2]
         if kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            n = int(np.ceil(2 * size[1] / (0.5 * size[0]))) + 1
+            n = int(np.ceil(2 * size[1] / (0.75 * size[0]))) + 1
             offsets = np.linspace(-size[1], size[1], n)
         elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
             offsets = np.zeros(1)
