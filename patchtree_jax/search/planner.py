@@ -344,13 +344,13 @@ def plan(
     if hand == "shadow":
         from patchtree_jax.hand import check_grasps
 
-        def check(vid_rows: np.ndarray) -> list:
-            return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=progress)
+        def check(vid_rows: np.ndarray, show: bool = False) -> list:
+            return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=show)
 
         t0 = time.perf_counter()
         chosen = None
         for s in range(0, cand_rows.shape[0], int(hand_batch)):
-            sols = check(cand_rows[s : s + int(hand_batch)])
+            sols = check(cand_rows[s : s + int(hand_batch)], progress)
             for r, sol in enumerate(sols):
                 if sol.feasible:
                     chosen = s + r
