@@ -47,6 +47,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--leaf-budget", type=int, default=None, help="override the leaf budget")
     ap.add_argument("--brute-limit", type=int, default=3_000_000, help="largest C(t,3) brute-forced")
+    ap.add_argument("--modes", default="paper,friction", help="quick tests to run, comma-separated")
+    ap.add_argument("--objects", default=None, help="comma-separated subset of object names")
     ap.add_argument("--out", default="experiments/results/fig5_grasps.txt")
     args = ap.parse_args(argv)
     budget = args.leaf_budget if args.leaf_budget is not None else (40 if args.quick else None)
@@ -66,7 +68,10 @@ def main(argv: list[str] | None = None) -> int:
     say(head)
     say("-" * len(head))
     rows = []
+    wanted = None if args.objects is None else set(args.objects.split(","))
     for name, path in objects(include_real=not args.quick):
+        if wanted is not None and name not in wanted:
+            continue
         mesh = load_mesh(path)
         tree, dg, dt = auto_tree(mesh, 3, leaf_budget=budget)
         evaluator = QualityEvaluator(mu=0.5, rho=mesh.rho)
@@ -75,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         if total <= args.brute_limit:
             brute = brute_force_best(tree, mesh, 3, evaluator)
         paper = PAPER.get(name, (math.nan,) * 3)
-        for mode in ("paper", "friction"):
+        for mode in args.modes.split(","):
             t0 = time.perf_counter()
             res = plan(mesh, fingers=3, mu=0.5, tree=tree, rejection=mode, seed=0)
             wall = time.perf_counter() - t0
