@@ -355,7 +355,8 @@ def solve_batch(
         points, normals: ``[B, m, 3]`` object-frame contacts (m) and unit outward normals.
         assignments: ``[A, m]`` finger index per contact.
         q_starts: ``[S, nq]`` start joint angles (rad).
-        chunk: candidates per compiled call (the last chunk is padded: one compilation per chunk size).
+        chunk: candidates per compiled call at most; smaller batches are padded to a power of two
+            (>= 4) and the last chunk to the chunk size, so that few shapes are ever compiled.
         dtype: float32 (default) or float64 (needs ``jax_enable_x64``).
         progress: tqdm bar on stderr over the chunks.
         sdf: the object's signed-distance grid (``ObjectDistance.sdf_grid()``) for the penetration
@@ -366,7 +367,8 @@ def solve_batch(
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     b = points.shape[0]
-    chunk = max(1, min(chunk, b))
+    # Pad small batches up to a power of two (at least 4): few distinct shapes, few compilations.
+    chunk = max(1, min(chunk, max(4, 1 << int(np.ceil(np.log2(max(b, 1)))))))
     outs = []
     a_j = jnp.asarray(assignments, jnp.int32)
     grid, origin, spacing = sdf if sdf is not None else empty_sdf()
