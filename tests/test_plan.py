@@ -274,3 +274,40 @@ def test_kernel_planner_matches_brute_force_with_kernels(small_mesh, small_tree)
     res = plan(small_mesh, fingers=3, tree=small_tree)
     brute = brute_force_best(small_tree, small_mesh, 3, QualityEvaluator(mu=0.5, rho=small_mesh.rho))
     assert res.quality_gstar >= 0.99 * brute.quality
+
+
+class BoundedQhull(QhullQuality):
+    """The reference evaluator with the two-phase interface the planner's bound uses."""
+
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        self.quality_rows = 0
+
+    def force_closure_only(self, points, normals):
+        return self(points, normals)[0]
+
+    def quality_only(self, points, normals):
+        self.quality_rows += points.shape[0]
+        return self(points, normals)
+
+
+def test_support_upper_bound_is_an_upper_bound(small_mesh):
+    from patchtree_jax.search.evaluate import support_upper_bound
+
+    rng = np.random.default_rng(4)
+    rows = rng.integers(0, small_mesh.n_vertices, size=(150, 3))
+    fc, q = QhullQuality(0.5, small_mesh.rho, edges=16)(
+        small_mesh.vertices[rows], small_mesh.vertex_normals[rows]
+    )
+    ub = support_upper_bound(rows, small_mesh.vertices, small_mesh.vertex_normals, mu=0.5, rho=small_mesh.rho)
+    assert fc.sum() > 10
+    assert np.all(ub[fc] >= q[fc])
+
+
+def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan):
+    full, _ = small_plan
+    ev = BoundedQhull(0.5, small_mesh.rho)
+    res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True)
+    assert res.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
+    assert res.tuples_tested == full.tuples_tested
+    assert ev.quality_rows + res.params["quality_skipped_by_bound"] == res.tuples_force_closure

@@ -67,6 +67,91 @@ class QualityEvaluator:
         self.evaluations += b
         return fc_out, q_out
 
+    def force_closure_only(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """``[B]`` bool verdicts of the sign-only force-closure kernel (no quality)."""
+        from patchtree_jax.grasp import force_closure
+
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        out = np.zeros(points.shape[0], dtype=bool)
+        t0 = time.perf_counter()
+        for s in range(0, points.shape[0], self.batch):
+            p, n = points[s : s + self.batch], normals[s : s + self.batch]
+            out[s : s + p.shape[0]] = np.asarray(
+                force_closure(p, n, mu=self.mu, rho=self.rho, cone=self.cone), dtype=bool
+            )
+        self.seconds += time.perf_counter() - t0
+        self.force_closure_evaluations += points.shape[0]
+        self.evaluations += points.shape[0]
+        return out
+
+    def quality_only(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(force_closure [B], quality [B])`` of the quality kernel alone (for grasps already found
+        force closure by :meth:`force_closure_only`)."""
+        from patchtree_jax.grasp import grasp_quality
+
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        fc_out = np.zeros(points.shape[0], dtype=bool)
+        q_out = np.zeros(points.shape[0])
+        t0 = time.perf_counter()
+        for s in range(0, points.shape[0], self.batch):
+            p, n = points[s : s + self.batch], normals[s : s + self.batch]
+            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone)
+            q = np.asarray(q, dtype=np.float64)
+            ok = np.asarray(fc, dtype=bool) & np.isfinite(q) & (q > 0)
+            fc_out[s : s + p.shape[0]] = ok
+            q_out[s : s + p.shape[0]] = np.where(ok, q, 0.0)
+        self.seconds += time.perf_counter() - t0
+        self.quality_evaluations += points.shape[0]
+        return fc_out, q_out
+
+
+def support_upper_bound(
+    vertex_rows: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    *,
+    mu: float,
+    rho: float,
+    n_directions: int = 256,
+    seed: int = 0,
+) -> np.ndarray:
+    """Certified upper bound ``[B]`` on the Ferrari–Canny quality of grasps on mesh vertices.
+
+    For every unit ``u`` in R^6, ``d(G) = min_|u|=1 max_{w in W} u.w <= h(u) = max_i (u.c_i + mu |A_i^T u|)``,
+    the support of the union of the contacts' wrench disks (centre ``c_i = (n; p x n / rho)``, axes
+    ``A_i``; a linearised cone's support is smaller still). The bound is the least ``h(u)`` over the
+    12 axis directions and ``n_directions`` fixed random ones; per-vertex supports are computed once.
+
+    Args:
+        vertex_rows: ``[B, m]`` vertex ids of each grasp. points, normals: ``[n, 3]`` mesh vertices (m)
+            and unit outward normals. mu, rho: friction coefficient and torque scale (m).
+    """
+    rows = np.asarray(vertex_rows, dtype=np.int64)
+    if rows.size == 0:
+        return np.zeros(rows.shape[0])
+    uniq, inv = np.unique(rows, return_inverse=True)
+    inv = inv.reshape(rows.shape)
+    p = np.asarray(points, dtype=np.float64)[uniq]
+    n = np.asarray(normals, dtype=np.float64)[uniq]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    a = np.where(np.abs(n[:, :1]) >= 0.9, np.array([[0.0, 1.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))
+    s = np.cross(n, a)
+    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    t = np.cross(n, s)
+    c = np.concatenate([n, np.cross(p, n) / rho], axis=1)
+    a0 = np.concatenate([s, np.cross(p, s) / rho], axis=1)
+    a1 = np.concatenate([t, np.cross(p, t) / rho], axis=1)
+    rand = np.random.default_rng(seed).normal(size=(int(n_directions), 6))
+    u = np.concatenate([np.eye(6), -np.eye(6), rand / np.linalg.norm(rand, axis=1, keepdims=True)])
+    h = c @ u.T + mu * np.sqrt((a0 @ u.T) ** 2 + (a1 @ u.T) ** 2)  # [unique vertices, D]
+    out = np.empty(rows.shape[0])
+    step = max(1, 20_000_000 // (rows.shape[1] * u.shape[0]))
+    for k in range(0, rows.shape[0], step):
+        out[k : k + step] = h[inv[k : k + step]].max(axis=1).min(axis=1)
+    return out
+
 
 class TopK:
     """Running best-k rows by quality (ties broken by arrival order, so results are deterministic)."""
@@ -90,6 +175,11 @@ class TopK:
         all_o = np.concatenate([self.order, arrival])
         keep = np.lexsort((all_o, -all_q))[: self.k]
         self.rows, self.quality, self.order = all_rows[keep], all_q[keep], all_o[keep]
+
+    @property
+    def threshold(self) -> float:
+        """Quality a new row must exceed to enter (-inf while fewer than k rows are kept)."""
+        return float(self.quality.min()) if self.quality.size >= self.k else -np.inf
 
     def best_first(self) -> tuple[np.ndarray, np.ndarray]:
         """``(rows [k', m], quality [k'])`` sorted best first."""

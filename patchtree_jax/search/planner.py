@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
-from patchtree_jax.search.evaluate import QualityEvaluator, TopK
+from patchtree_jax.search.evaluate import QualityEvaluator, TopK, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
 from patchtree_jax.search.rejection import QuickRejection
@@ -225,6 +225,7 @@ def plan(
     max_evaluations: int | None = None,
     leaf_budget: int | None = None,
     evaluator=None,
+    bound: bool = True,
 ) -> PlanResult:
     """Plan the best m-finger grasp of a mesh (paper Section V).
 
@@ -237,6 +238,9 @@ def plan(
         leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
         evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
             JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
+        bound: with the default kernels, run the force-closure kernel on every surviving tuple and the
+            quality kernel only in decreasing order of :func:`support_upper_bound`, stopping once no
+            remaining tuple can enter the best ``k`` (same G0 as evaluating all, fewer quality calls).
         cone: "exact" circular friction cones or an edge count.
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bar on stderr during the search.
@@ -300,9 +304,16 @@ def plan(
     tested = n_fc = 0
     truncated = False
     t0 = time.perf_counter()
-    kernel_s0 = evaluator.seconds
+    outer_s0, inner_s0 = evaluator.seconds, float(getattr(evaluator.inner, "seconds", 0.0))
     buffer: list[np.ndarray] = []
     buffered = 0
+
+    bounded = (
+        bool(bound)
+        and hasattr(evaluator.inner, "force_closure_only")
+        and hasattr(evaluator.inner, "quality_only")
+    )
+    fc_rows: list[np.ndarray] = []
 
     def flush() -> None:
         nonlocal tested, n_fc, buffered
@@ -312,8 +323,12 @@ def plan(
         buffer.clear()
         buffered = 0
         vid = innermost[rows]
-        fc, q = evaluator(vertices[vid], normals[vid])
-        keep.update(vid, q, fc)
+        if bounded:  # force closure now, the quality later in bound order
+            fc = evaluator.inner.force_closure_only(vertices[vid], normals[vid])
+            fc_rows.append(vid[fc])
+        else:
+            fc, q = evaluator(vertices[vid], normals[vid])
+            keep.update(vid, q, fc)
         tested += rows.shape[0]
         n_fc += int(fc.sum())
         if bar is not None:
@@ -332,8 +347,28 @@ def plan(
     flush()
     if bar is not None:
         bar.close()
+    skipped_by_bound = 0
+    if bounded and fc_rows:
+        # Ferrari–Canny only where it can matter: in decreasing order of a certified upper bound,
+        # until the k-th best quality found is at least the bound of every remaining grasp.
+        rows = np.concatenate(fc_rows)
+        ub = support_upper_bound(rows, vertices, normals, mu=float(mu), rho=float(mesh.rho))
+        order = np.argsort(-ub, kind="stable")
+        rows, ub = rows[order], ub[order]
+        step = evaluator.batch
+        done = 0
+        while done < rows.shape[0] and not keep.threshold >= ub[done]:
+            stop = min(rows.shape[0], done + step)
+            fc, q = evaluator.inner.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
+            keep.update(rows[done:stop], q, fc)
+            done = stop
+        skipped_by_bound = int(rows.shape[0] - done)
     elapsed = time.perf_counter() - t0
-    timings["kernels"] = evaluator.seconds - kernel_s0
+    timings["kernels"] = (
+        (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
+        if bounded
+        else (evaluator.seconds - outer_s0)
+    )
     timings["search"] = elapsed - timings["kernels"]
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
@@ -432,10 +467,11 @@ def plan(
             "truncated": truncated,
             "force_closure_evaluations": int(evaluator.force_closure_evaluations),
             "quality_evaluations": int(evaluator.quality_evaluations),
+            "quality_skipped_by_bound": skipped_by_bound,
             "tree_height": int(getattr(tree, "height", 0)),
             "search_elements_tested": int(search.n_elements),
         },
         optimisation=optimisation,
-        kernel_evaluations=int(evaluator.evaluations),
+        kernel_evaluations=int(evaluator.evaluations + (tested if bounded else 0)),
         found=found,
     )
