@@ -69,8 +69,15 @@ def reference_lp_force_closure(p, n, mu, rho, k) -> tuple[bool, float]:
     c[-1] = -1.0
     a_eq = np.concatenate([w.T, np.zeros((6, 1))], 1)
     a_ub = np.concatenate([-np.eye(nw), np.ones((nw, 1))], 1)
-    res = linprog(c, A_ub=a_ub, b_ub=np.zeros(nw), A_eq=a_eq, b_eq=-w_c,
-                  bounds=[(0, None)] * nw + [(None, 1.0)], method="highs")
+    res = linprog(
+        c,
+        A_ub=a_ub,
+        b_ub=np.zeros(nw),
+        A_eq=a_eq,
+        b_eq=-w_c,
+        bounds=[(0, None)] * nw + [(None, 1.0)],
+        method="highs",
+    )
     if res.status != 0:
         return False, -np.inf  # infeasible: -w_c not in C
     t = float(-res.fun)
@@ -139,8 +146,9 @@ print(json.dumps(out))
 def test_cone8_matches_qhull_float64():
     tests_dir = str(Path(__file__).resolve().parent)
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    res = subprocess.run([sys.executable, "-c", _X64_SCRIPT, tests_dir], capture_output=True, text=True,
-                         env=env, timeout=600)
+    res = subprocess.run(
+        [sys.executable, "-c", _X64_SCRIPT, tests_dir], capture_output=True, text=True, env=env, timeout=600
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     for r in out.values():
@@ -188,8 +196,9 @@ def test_force_closure_agrees_with_lp():
     np.testing.assert_array_equal(fc_q[clear], lp_fc[clear])
     # exact cones: inscribed pyramid in force closure => exact cone too; circumscribed not => not
     fc_exact = force_closure(p, n, mu=0.4, rho=RHO, cone="exact")
-    lp_out = np.array([reference_lp_force_closure(p[i], n[i], 0.4 / np.cos(np.pi / 8), RHO, 8)[1]
-                       for i in range(len(p))])
+    lp_out = np.array(
+        [reference_lp_force_closure(p[i], n[i], 0.4 / np.cos(np.pi / 8), RHO, 8)[1] for i in range(len(p))]
+    )
     assert np.all(fc_exact[(lp_t > 1e-6)])
     assert not np.any(fc_exact[lp_out < -1e-6])
 

@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 _SCRIPT = r"""
 import json
 import jax
@@ -30,9 +32,12 @@ print(json.dumps(dict(same=same, refused=refused, n_fc=int(one.force_closure.sum
 """
 
 
+@pytest.mark.slow  # compiles the kernel once per simulated device (several minutes on 2 cores)
 def test_sharded_results_identical_to_one_device():
     env = dict(os.environ, JAX_PLATFORMS="cpu", XLA_FLAGS="--xla_force_host_platform_device_count=4")
-    res = subprocess.run([sys.executable, "-c", _SCRIPT], capture_output=True, text=True, env=env, timeout=600)
+    res = subprocess.run(
+        [sys.executable, "-c", _SCRIPT], capture_output=True, text=True, env=env, timeout=600
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["same"] and out["refused"] and out["n_fc"] > 10
