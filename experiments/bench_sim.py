@@ -130,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     threads = os.cpu_count() or 1
     lines = [
         f"bench_sim: JAX backend {backend} ({jax.devices()[0].device_kind}), {threads} CPU threads, "
-        f"mujoco {mujoco.__version__}",
+        f"mujoco {mujoco.__version__}, load average {os.getloadavg()[0]:.1f}",
         f"{'config':<11} {'contacts':>8} {'engine':<22} {'batch':>6} {'steps':>6} "
         f"{'env-steps/s':>13} {'compile s':>9}",
     ]
