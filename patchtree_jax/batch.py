@@ -91,6 +91,7 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         from patchtree_jax.search import plan
 
         mesh = load_mesh(path, scale=options.scale)
+        extra = {} if options.devices is None else {"devices": options.devices}
         result = plan(
             mesh,
             fingers=options.fingers,
@@ -98,7 +99,7 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
             hand=options.hand,
             cone=options.cone,
             seed=options.seed,
-            devices=options.devices,
+            **extra,
         )
         record["plan"] = result.to_json()
         if options.shake:
@@ -154,7 +155,9 @@ def _run_ray(
     try:
         import ray
     except ImportError as error:
-        raise ParameterError("--ray needs the optional 'ray' extra: pip install 'patchtree-jax[ray]'") from error
+        raise ParameterError(
+            "--ray needs the optional 'ray' extra: pip install 'patchtree-jax[ray]'"
+        ) from error
     started_here = not ray.is_initialized()
     if started_here:
         kwargs = dict(ray_init_kwargs or {})

@@ -86,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from patchtree_jax._jax_config import enable_persistent_cache
+
+    enable_persistent_cache()
     try:
         result = args._run(args)
     except PatchTreeError as error:

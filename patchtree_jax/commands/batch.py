@@ -23,7 +23,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="results file (JSON lines), appended to")
     parser.add_argument("--fingers", type=int, default=3, help="number of fingers m (3 to 5)")
     parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient")
-    parser.add_argument("--hand", choices=("none", "shadow"), default="none", help="kinematic feasibility check")
+    parser.add_argument(
+        "--hand", choices=("none", "shadow"), default="none", help="kinematic feasibility check"
+    )
     parser.add_argument("--cone", default="exact", help="'exact' or the number of cone edges k")
     parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
     parser.add_argument("--shake", action="store_true", help="also run the (quick) shake test per object")

@@ -1,0 +1,30 @@
+"""JAX settings the command line applies: a persistent compilation cache.
+
+The kernels (hull-based quality, batched IK, MJX rollouts) take seconds to tens of seconds to
+compile on a CPU; every ``patchtree`` run would pay that again. The cache keeps compiled programs on
+disk between runs, keyed by JAX on the program and the backend, so it is always safe to reuse.
+``PATCHTREE_JAX_CACHE`` names the folder (default ``~/.cache/patchtree-jax/jax``); ``off`` disables it.
+A cache already configured through JAX's own ``JAX_COMPILATION_CACHE_DIR`` is left alone.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def enable_persistent_cache(min_compile_seconds: float = 1.0) -> str | None:
+    """Point JAX's persistent compilation cache at the project's folder; returns the folder or None."""
+    setting = os.environ.get("PATCHTREE_JAX_CACHE", "")
+    if setting.lower() in {"off", "0", "none"} or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+        return None
+    folder = Path(setting) if setting else Path.home() / ".cache" / "patchtree-jax" / "jax"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None  # a read-only home: run without the cache
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", str(folder))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_seconds)
+    return str(folder)
