@@ -21,7 +21,7 @@ import numpy as np
 
 from patchtree_jax.errors import PatchTreeError
 
-COMMANDS = ("inspect", "tree", "plan", "shake", "batch")
+COMMANDS = ("inspect", "tree", "plan", "shake", "batch", "report")
 
 
 def add_common_flags(parser: argparse.ArgumentParser) -> None:
