@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -107,6 +108,42 @@ class QualityEvaluator:
         return fc_out, q_out
 
 
+@lru_cache(maxsize=8)
+def _refine_kernel(steps: int):
+    """Jitted projected-subgradient descent of ``h(u)`` on the unit sphere, tracking the least value."""
+    import jax
+    import jax.numpy as jnp
+
+    @jax.jit
+    def refine(c, a0, a1, u, mu):
+        def body(k, carry):
+            u, best = carry
+            x0 = jnp.einsum("bmk,bk->bm", a0, u)
+            x1 = jnp.einsum("bmk,bk->bm", a1, u)
+            r = jnp.sqrt(x0 * x0 + x1 * x1)
+            h = jnp.einsum("bmk,bk->bm", c, u) + mu * r
+            i = jnp.argmax(h, axis=1)
+            best = jnp.minimum(best, jnp.max(h, axis=1))
+            take = lambda arr: jnp.take_along_axis(arr, i[:, None, None], axis=1)[:, 0]  # noqa: E731
+            rr = jnp.maximum(jnp.take_along_axis(r, i[:, None], axis=1), 1e-12)
+            g = take(c) + mu * (
+                take(a0) * jnp.take_along_axis(x0, i[:, None], axis=1) / rr
+                + take(a1) * jnp.take_along_axis(x1, i[:, None], axis=1) / rr
+            )
+            g = g - jnp.sum(g * u, axis=1, keepdims=True) * u
+            u = u - 0.3 * (0.93**k) * g
+            u = u / jnp.linalg.norm(u, axis=1, keepdims=True)
+            return u, best
+
+        u, best = jax.lax.fori_loop(0, steps, body, (u, jnp.full(u.shape[0], jnp.inf, u.dtype)))
+        x0 = jnp.einsum("bmk,bk->bm", a0, u)
+        x1 = jnp.einsum("bmk,bk->bm", a1, u)
+        h = jnp.einsum("bmk,bk->bm", c, u) + mu * jnp.sqrt(x0 * x0 + x1 * x1)
+        return jnp.minimum(best, jnp.max(h, axis=1))
+
+    return refine
+
+
 def support_upper_bound(
     vertex_rows: np.ndarray,
     points: np.ndarray,
@@ -115,14 +152,18 @@ def support_upper_bound(
     mu: float,
     rho: float,
     n_directions: int = 256,
+    refine_steps: int = 60,
     seed: int = 0,
 ) -> np.ndarray:
     """Certified upper bound ``[B]`` on the Ferrari–Canny quality of grasps on mesh vertices.
 
     For every unit ``u`` in R^6, ``d(G) = min_|u|=1 max_{w in W} u.w <= h(u) = max_i (u.c_i + mu |A_i^T u|)``,
     the support of the union of the contacts' wrench disks (centre ``c_i = (n; p x n / rho)``, axes
-    ``A_i``; a linearised cone's support is smaller still). The bound is the least ``h(u)`` over the
-    12 axis directions and ``n_directions`` fixed random ones; per-vertex supports are computed once.
+    ``A_i``; a linearised cone's support is smaller still, so the bound holds for it too). The bound
+    is the least ``h(u)`` seen: over the 12 axis directions and ``n_directions`` fixed random ones
+    (per-vertex supports computed once), then along ``refine_steps`` projected-subgradient steps on
+    the sphere from the best of them (a jitted JAX loop, float64 host values, float32 or float64
+    in the loop; every ``h(u)`` it reports is a valid bound up to rounding, so 1e-5 relative is added).
 
     Args:
         vertex_rows: ``[B, m]`` vertex ids of each grasp. points, normals: ``[n, 3]`` mesh vertices (m)
@@ -147,9 +188,21 @@ def support_upper_bound(
     u = np.concatenate([np.eye(6), -np.eye(6), rand / np.linalg.norm(rand, axis=1, keepdims=True)])
     h = c @ u.T + mu * np.sqrt((a0 @ u.T) ** 2 + (a1 @ u.T) ** 2)  # [unique vertices, D]
     out = np.empty(rows.shape[0])
-    step = max(1, 20_000_000 // (rows.shape[1] * u.shape[0]))
+    refine = _refine_kernel(int(refine_steps)) if refine_steps > 0 else None
+    step = 16384
     for k in range(0, rows.shape[0], step):
-        out[k : k + step] = h[inv[k : k + step]].max(axis=1).min(axis=1)
+        sel = inv[k : k + step]
+        hmax = h[sel].max(axis=1)  # [b, D]
+        bound = hmax.min(axis=1)
+        if refine is not None:
+            b = sel.shape[0]
+            pad = step if rows.shape[0] > step else max(64, 1 << int(np.ceil(np.log2(b))))
+            idx = np.concatenate([sel, np.repeat(sel[:1], pad - b, axis=0)])
+            u0 = u[np.argmin(hmax, axis=1)]
+            u0 = np.concatenate([u0, np.repeat(u0[:1], pad - b, axis=0)])
+            refined = np.asarray(refine(c[idx], a0[idx], a1[idx], u0, mu), dtype=np.float64)[:b]
+            bound = np.minimum(bound, refined * (1 + 1e-5) + 1e-7)
+        out[k : k + step] = bound
     return out
 
 

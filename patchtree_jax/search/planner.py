@@ -355,9 +355,9 @@ def plan(
         ub = support_upper_bound(rows, vertices, normals, mu=float(mu), rho=float(mesh.rho))
         order = np.argsort(-ub, kind="stable")
         rows, ub = rows[order], ub[order]
-        step = evaluator.batch
         done = 0
         while done < rows.shape[0] and not keep.threshold >= ub[done]:
+            step = min(evaluator.batch, max(64, done))  # small first batches, then doubling
             stop = min(rows.shape[0], done + step)
             fc, q = evaluator.inner.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
             keep.update(rows[done:stop], q, fc)
