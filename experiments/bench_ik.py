@@ -1,12 +1,12 @@
 """Benchmark: Shadow Hand feasibility checks per second, batched JAX IK vs the per-candidate CPU solver.
 
 Candidates are three-finger grasps on a 7 cm sphere (a thumb contact at a random direction, two
-finger contacts near the antipode, 30-45 degrees apart, with random jitter), so that some are
-feasible and some are not. Every candidate is solved for every finger assignment (``--assignments``)
+finger contacts around the antipode, 20-120 degrees apart, with random jitter), so that some
+are feasible and some are not. Every candidate is solved for every finger assignment (``--assignments``)
 from every start (``--starts``):
 
-* ``jax IK``: ``solve_batch`` (IK only, penetration penalty on), batched over candidates x
-  assignments x starts;
+* ``jax IK``: ``solve_batch`` (IK only), batched over candidates x assignments x starts, without and
+  with the penetration penalty (the CPU reference solves the problem without it);
 * ``jax check_grasps``: the full check (IK + exact penetration test of the best solutions);
 * ``cpu reference IK``: ``solve_ik_cpu`` (MuJoCo C kinematics, ``mj_jacSite``,
   ``mujoco.minimize.least_squares``) for the same assignments and starts, one problem at a time.
@@ -42,10 +42,10 @@ def sphere_candidates(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     helper = np.where(np.abs(thumb[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     side = np.cross(thumb, helper)
     side /= np.linalg.norm(side, axis=1, keepdims=True)
-    half = np.radians(rng.uniform(15.0, 22.5, size=(n, 1)))
+    half = np.radians(rng.uniform(10.0, 60.0, size=(n, 1)))
     dirs = [thumb]
     for sign in (1.0, -1.0):
-        d = -thumb * np.cos(half) + sign * side * np.sin(half) + 0.08 * rng.normal(size=(n, 3))
+        d = -thumb * np.cos(half) + sign * side * np.sin(half) + 0.15 * rng.normal(size=(n, 3))
         dirs.append(d / np.linalg.norm(d, axis=1, keepdims=True))
     normals = np.stack(dirs, axis=1)
     return RADIUS * normals, normals
@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     backend = jax.default_backend()
     on_cpu = backend == "cpu"
-    n_jax = args.candidates or (32 if args.quick else (64 if on_cpu else 8192))
+    n_jax = args.candidates or (32 if args.quick else (32 if on_cpu else 8192))
     n_cpu = args.cpu_candidates or (2 if args.quick else 8)
     table = finger_assignments(3, args.assignments)
     starts = start_postures(args.starts, args.seed)
@@ -107,6 +107,14 @@ def main(argv: list[str] | None = None) -> int:
     ok = (sol.dist.max(-1) <= POSITION_TOL_M) & (np.degrees(sol.angle.max(-1)) <= NORMAL_TOL_DEG)
     jax_contact_ok = ok.reshape(n_jax, -1).any(axis=1)
 
+    # The same without the penetration penalty: the problem the CPU reference solves.
+    solve_batch(points[:chunk], normals[:chunk], table, starts, chunk=chunk)
+    t0 = time.perf_counter()
+    plain = solve_batch(points, normals, table, starts, chunk=chunk)
+    plain_s = time.perf_counter() - t0
+    ok = (plain.dist.max(-1) <= POSITION_TOL_M) & (np.degrees(plain.angle.max(-1)) <= NORMAL_TOL_DEG)
+    plain_ok = ok.reshape(n_jax, -1).any(axis=1)
+
     # Full check (IK + penetration), same candidates.
     check_grasps(sphere, points[:chunk], normals[:chunk], n_starts=args.starts, chunk=chunk)
     t0 = time.perf_counter()
@@ -138,19 +146,23 @@ def main(argv: list[str] | None = None) -> int:
         rate = n * per_cand / secs
         emit(f"{name:<24}{n:>11d}{n * per_cand:>13d}{secs:>10.3f}{n / secs:>11.1f}{rate:>13.0f}{frac:>11.2f}")
 
-    row("jax IK (batched)", n_jax, jax_s, jax_contact_ok.mean())
+    row("jax IK, no penalty", n_jax, plain_s, plain_ok.mean())
+    row("jax IK + penalty", n_jax, jax_s, jax_contact_ok.mean())
     row("jax check_grasps", n_jax, check_s, feasible.mean())
     row("cpu reference IK", n_cpu, cpu_s, float(np.mean(cpu_ok)))
     emit()
     emit(f"jax compile (first chunk, excluded above): {compile_s:.1f} s")
-    emit(f"speed-up, IK candidates/s, jax batched vs cpu reference: {(n_jax / jax_s) / (n_cpu / cpu_s):.1f}x")
+    emit(
+        f"speed-up, IK candidates/s, jax (no penalty) vs cpu reference: {(n_jax / plain_s) / (n_cpu / cpu_s):.1f}x"
+    )
     emit(f"speed-up, full check vs cpu reference IK alone: {(n_jax / check_s) / (n_cpu / cpu_s):.1f}x")
     emit(
         "reachable = fraction with some assignment/start within 2 mm and 20 deg at all contacts "
         "(check_grasps row: feasible incl. the 2 mm penetration test)"
     )
-    agree = np.mean(np.asarray(cpu_ok) == jax_contact_ok[:n_cpu])
-    emit(f"jax/cpu reachability agreement on the first {n_cpu} candidates: {agree:.2f}")
+    agree = np.mean(np.asarray(cpu_ok) == plain_ok[:n_cpu])
+    emit(f"jax (no penalty) / cpu reachability agreement on the first {n_cpu} candidates: {agree:.2f}")
+    emit("the penalty row keeps proximal/middle links out of the object, so it reaches fewer grasps")
     if args.out:
         os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as fh:
