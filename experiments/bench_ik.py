@@ -152,9 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     row("cpu reference IK", n_cpu, cpu_s, float(np.mean(cpu_ok)))
     emit()
     emit(f"jax compile (first chunk, excluded above): {compile_s:.1f} s")
-    emit(
-        f"speed-up, IK candidates/s, jax (no penalty) vs cpu reference: {(n_jax / plain_s) / (n_cpu / cpu_s):.1f}x"
-    )
+    speedup = (n_jax / plain_s) / (n_cpu / cpu_s)
+    emit(f"speed-up, IK candidates/s, jax (no penalty) vs cpu reference: {speedup:.1f}x")
     emit(f"speed-up, full check vs cpu reference IK alone: {(n_jax / check_s) / (n_cpu / cpu_s):.1f}x")
     emit(
         "reachable = fraction with some assignment/start within 2 mm and 20 deg at all contacts "
