@@ -123,14 +123,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         written = []
         contacts_png = png
         if result.hand is not None:
-            # the hand holding the object (issue 6) goes to --png, the contacts picture beside it
-            from patchtree_jax.viz.hand_render import render_hand_grasp
+            # the hand holding the object (issue 6) goes to --png, the contacts picture beside it; when
+            # offscreen GL is unavailable the contacts picture takes --png and the reason is reported
+            try:
+                from patchtree_jax.viz.hand_render import render_hand_grasp
 
-            render_hand_grasp(
-                result.hand, result.mesh.vertices, result.mesh.faces, png, contacts=result.contact_point
-            )
-            written.append(str(png))
-            contacts_png = png.with_name(f"{png.stem}_contacts{png.suffix or '.png'}")
+                render_hand_grasp(
+                    result.hand, result.mesh.vertices, result.mesh.faces, png, contacts=result.contact_point
+                )
+                written.append(str(png))
+                contacts_png = png.with_name(f"{png.stem}_contacts{png.suffix or '.png'}")
+            except Exception as exc:  # GL backends fail in many ways (import, context, driver)
+                out["hand_png_error"] = f"{type(exc).__name__}: {exc}"
         plot_grasp(
             result.mesh,
             result.tree,
