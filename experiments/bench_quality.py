@@ -120,8 +120,8 @@ def main(argv: list[str] | None = None) -> int:
             batch = 100
             while batch <= max_batch:
                 p, n = make_grasps(rng, batch, m)
-                warm = min(batch, 1 << 14 if backend == "cpu" else 1 << 18)
-                evaluate(p[:warm], n[:warm], mu=MU, rho=RHO, cone=cone, devices=args.devices)  # compile
+                # Compile every bucket size this batch needs (tiers, compaction) outside the timing.
+                evaluate(p, n, mu=MU, rho=RHO, cone=cone, devices=args.devices)
                 t0 = time.perf_counter()
                 out = evaluate(p, n, mu=MU, rho=RHO, cone=cone, devices=args.devices)
                 dt = time.perf_counter() - t0

@@ -59,13 +59,15 @@ class QualityInfo:
 
 
 def capacity_tiers(m: int, cone: str | int) -> tuple[Capacities, ...]:
-    """Facet / visible / horizon capacities tried in turn (measured with ``experiments/bench_quality.py``:
-    the first tier holds >= 99 % of random grasps on ellipsoids for m <= 5)."""
+    """Facet / visible / horizon capacities tried in turn.  Measured on random grasps on an ellipsoid
+    (mu = 0.5, float32): the first tier holds ~95 % (exact, m = 3) to > 99.9 % (k = 8, m = 3) of grasps,
+    the second ~99 % (exact); grasps that overflow the last tier keep their certified bracket and are
+    reported ``converged = False`` (quality = the certified lower bound)."""
     if cone == "exact":
         first = Capacities(384, 48, 96) if m <= 3 else Capacities(768, 64, 128)
-        return first, Capacities(1024, 128, 256), Capacities(2048, 512, 1024)
+        return first, Capacities(1024, 128, 256)
     first = Capacities(384, 48, 96) if m * int(cone) <= 24 else Capacities(1024, 64, 128)
-    return first, Capacities(2048, 256, 512), Capacities(4096, 1024, 2048)
+    return first, Capacities(2048, 256, 512)
 
 
 def default_max_iter(m: int, cone: str | int) -> int:
