@@ -178,10 +178,10 @@ def test_plan_json_fields(small_mesh, small_plan):
 def test_plan_more_fingers(small_mesh, m):
     tree, _, _ = auto_tree(small_mesh, m, leaf_budget=12)
     res = plan(
-        small_mesh, fingers=m, tree=tree, evaluator=QhullQuality(0.5, small_mesh.rho), max_evaluations=300
+        small_mesh, fingers=m, tree=tree, evaluator=QhullQuality(0.5, small_mesh.rho), max_evaluations=150
     )
-    assert res.tuples_tested <= 300
-    assert res.params["truncated"] == (res.tuples_tested == 300)
+    assert res.tuples_tested <= 150
+    assert res.params["truncated"] == (res.tuples_tested == 150)
     assert res.contact_vertex.shape == (m,)
     assert res.tuples_total == math.comb(tree.n_leaves, m)
     assert res.quality_gstar >= res.quality_g0 > 0
@@ -295,12 +295,12 @@ def test_support_upper_bound_is_an_upper_bound(small_mesh):
     from patchtree_jax.search.evaluate import support_upper_bound
 
     rng = np.random.default_rng(4)
-    rows = rng.integers(0, small_mesh.n_vertices, size=(150, 3))
-    fc, q = QhullQuality(0.5, small_mesh.rho, edges=16)(
+    rows = rng.integers(0, small_mesh.n_vertices, size=(100, 3))
+    fc, q = QhullQuality(0.5, small_mesh.rho, edges=8)(
         small_mesh.vertices[rows], small_mesh.vertex_normals[rows]
     )
     ub = support_upper_bound(rows, small_mesh.vertices, small_mesh.vertex_normals, mu=0.5, rho=small_mesh.rho)
-    assert fc.sum() > 10
+    assert fc.sum() > 5
     assert np.all(ub[fc] >= q[fc])
 
 

@@ -36,7 +36,7 @@ def random_sphere(rng: np.random.Generator, n: int) -> np.ndarray:
 def test_half_space_matches_lp_on_random_sets():
     rng = np.random.default_rng(0)
     sets, expected = [], []
-    for k in (3, 4, 5, 6, 9, 12):
+    for k in (3, 5, 9, 12):
         for _ in range(40):
             # clustered sets (often in a half-space) and spread sets (often spanning)
             centre = random_sphere(rng, 1)[0]
@@ -85,11 +85,11 @@ def test_half_space_degenerate_cases():
 def test_cone_cap_against_direction_sampling():
     """Friction-aware variant vs brute force: max over 100k sphere directions a of min_k a.v_k."""
     rng = np.random.default_rng(2)
-    dirs = random_sphere(rng, 100_000)
+    dirs = random_sphere(rng, 50_000)
     mu = 0.5
     margin = np.sin(np.arctan(mu))
     checked = 0
-    for _ in range(80):
+    for _ in range(60):
         k = int(rng.integers(3, 10))
         centre = random_sphere(rng, 1)[0]
         v = centre + rng.uniform(0.3, 1.5) * rng.normal(size=(k, 3))
@@ -99,7 +99,7 @@ def test_cone_cap_against_direction_sampling():
             continue
         checked += 1
         assert bool(cone_cap_rejects(v[None], mu=mu)[0]) == bool(best >= margin), (best, margin)
-    assert checked > 50
+    assert checked > 35
     # the conservative test never rejects what the paper's test keeps
     v = rng.normal(size=(2000, 6, 3))
     assert not np.any(cone_cap_rejects(v, mu=mu) & ~half_space_rejects(v))

@@ -18,7 +18,7 @@ from patchtree_jax.search import QuickRejection, auto_tree, frontier_search, sta
         ("mouse", 3, "paper", 40),
         ("torus", 3, "paper", 50),
         pytest.param("pebble", 4, "paper", 20, marks=pytest.mark.slow),
-        ("mouse", 3, "friction", 40),
+        ("pebble", 3, "friction", 20),
     ],
 )
 def test_stack_equals_frontier_on_bundled_objects(name, m, mode, budget):
