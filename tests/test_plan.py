@@ -279,6 +279,8 @@ def test_kernel_planner_matches_brute_force_with_kernels(small_mesh, small_tree)
 class BoundedQhull(QhullQuality):
     """The reference evaluator with the two-phase interface the planner's bound uses."""
 
+    batch = 4096
+
     def __init__(self, *a, **k):
         super().__init__(*a, **k)
         self.quality_rows = 0
@@ -311,3 +313,14 @@ def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan
     assert res.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
     assert res.tuples_tested == full.tuples_tested
     assert ev.quality_rows + res.params["quality_skipped_by_bound"] == res.tuples_force_closure
+
+
+def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree):
+    ev = BoundedQhull(0.5, small_mesh.rho)
+    a = brute_force_best(small_tree, small_mesh, 3, ev)
+    b = brute_force_best(small_tree, small_mesh, 3, QhullQuality(0.5, small_mesh.rho))
+    assert a.quality == pytest.approx(b.quality, rel=1e-12) and a.force_closure == b.force_closure
+    assert ev.quality_rows < a.force_closure  # the bound skipped some
+    ra = random_vertex_sampling(small_mesh, 3, 400, BoundedQhull(0.5, small_mesh.rho), seed=2)
+    rb = random_vertex_sampling(small_mesh, 3, 400, QhullQuality(0.5, small_mesh.rho), seed=2)
+    assert ra.quality == pytest.approx(rb.quality, rel=1e-12)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from patchtree_jax.search.evaluate import QualityEvaluator
+from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best
 
 
 @dataclass(frozen=True)
@@ -49,6 +49,18 @@ def brute_force_best(
     v = np.asarray(mesh.vertices, dtype=np.float64)
     n = np.asarray(mesh.vertex_normals, dtype=np.float64)
     best_q, best, n_fc = 0.0, np.zeros(0, np.int64), 0
+    if _can_bound(evaluator):
+        keep, fc_rows = TopK(1, fingers), []
+        for comb in _leaf_combinations(t, fingers, chunk):
+            vid = inner[comb]
+            fc = evaluator.force_closure_only(v[vid], n[vid])
+            n_fc += int(fc.sum())
+            fc_rows.append(vid[fc])
+        bounded_best(np.concatenate(fc_rows), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
+        rows, q = keep.best_first()
+        if rows.shape[0]:
+            best, best_q = rows[0], float(q[0])
+        return BaselineResult(best, best_q, total, n_fc)
     for comb in _leaf_combinations(t, fingers, chunk):
         vid = inner[comb]
         fc, q = evaluator(v[vid], n[vid])
@@ -69,6 +81,8 @@ def random_vertex_sampling(
     n = np.asarray(mesh.vertex_normals, dtype=np.float64)
     nv = v.shape[0]
     best_q, best, n_fc, done = 0.0, np.zeros(0, np.int64), 0, 0
+    bound = _can_bound(evaluator)
+    fc_rows: list[np.ndarray] = []
     while done < evaluations:
         b = min(chunk, evaluations - done)
         # distinct vertices per row: sample by sorting random keys would be O(n); rejection-resample instead
@@ -79,11 +93,25 @@ def random_vertex_sampling(
             if not dup.any():
                 break
             vid[dup] = rng.integers(0, nv, size=(int(dup.sum()), fingers))
-        fc, q = evaluator(v[vid], n[vid])
+        if bound:
+            fc = evaluator.force_closure_only(v[vid], n[vid])
+            fc_rows.append(vid[fc])
+        else:
+            fc, q = evaluator(v[vid], n[vid])
+            if fc.any():
+                i = int(np.argmax(np.where(fc, q, -np.inf)))
+                if q[i] > best_q:
+                    best_q, best = float(q[i]), vid[i]
         n_fc += int(fc.sum())
-        if fc.any():
-            i = int(np.argmax(np.where(fc, q, -np.inf)))
-            if q[i] > best_q:
-                best_q, best = float(q[i]), vid[i]
         done += b
+    if bound and fc_rows:
+        keep = TopK(1, fingers)
+        bounded_best(np.concatenate(fc_rows), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
+        rows, q = keep.best_first()
+        if rows.shape[0]:
+            best, best_q = rows[0], float(q[0])
     return BaselineResult(best, best_q, int(evaluations), n_fc)
+
+
+def _can_bound(evaluator) -> bool:
+    return all(hasattr(evaluator, a) for a in ("force_closure_only", "quality_only", "mu", "rho", "batch"))

@@ -237,3 +237,32 @@ class TopK:
     def best_first(self) -> tuple[np.ndarray, np.ndarray]:
         """``(rows [k', m], quality [k'])`` sorted best first."""
         return self.rows, self.quality
+
+
+def bounded_best(
+    rows: np.ndarray,
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    evaluator: QualityEvaluator,
+    keep: TopK,
+    *,
+    mu: float,
+    rho: float,
+) -> int:
+    """Offer force-closure grasps ``rows [B, m]`` (vertex ids) to ``keep`` exactly as evaluating them all
+    would, running the quality kernel only in decreasing order of :func:`support_upper_bound` until the
+    k-th best quality found is at least the bound of every remaining grasp. Returns how many were skipped.
+    """
+    if rows.shape[0] == 0:
+        return 0
+    ub = support_upper_bound(rows, vertices, normals, mu=mu, rho=rho)
+    order = np.argsort(-ub, kind="stable")
+    rows, ub = rows[order], ub[order]
+    done = 0
+    while done < rows.shape[0] and not keep.threshold >= ub[done]:
+        step = min(evaluator.batch, max(64, done))  # small first batches, then doubling
+        stop = min(rows.shape[0], done + step)
+        fc, q = evaluator.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
+        keep.update(rows[done:stop], q, fc)
+        done = stop
+    return int(rows.shape[0] - done)

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
-from patchtree_jax.search.evaluate import QualityEvaluator, TopK, support_upper_bound
+from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
 from patchtree_jax.search.rejection import QuickRejection
@@ -349,20 +349,16 @@ def plan(
         bar.close()
     skipped_by_bound = 0
     if bounded and fc_rows:
-        # Ferrari–Canny only where it can matter: in decreasing order of a certified upper bound,
-        # until the k-th best quality found is at least the bound of every remaining grasp.
-        rows = np.concatenate(fc_rows)
-        ub = support_upper_bound(rows, vertices, normals, mu=float(mu), rho=float(mesh.rho))
-        order = np.argsort(-ub, kind="stable")
-        rows, ub = rows[order], ub[order]
-        done = 0
-        while done < rows.shape[0] and not keep.threshold >= ub[done]:
-            step = min(evaluator.batch, max(64, done))  # small first batches, then doubling
-            stop = min(rows.shape[0], done + step)
-            fc, q = evaluator.inner.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
-            keep.update(rows[done:stop], q, fc)
-            done = stop
-        skipped_by_bound = int(rows.shape[0] - done)
+        # Ferrari–Canny only where it can matter (same best k as evaluating every force-closure grasp)
+        skipped_by_bound = bounded_best(
+            np.concatenate(fc_rows),
+            vertices,
+            normals,
+            evaluator.inner,
+            keep,
+            mu=float(mu),
+            rho=float(mesh.rho),
+        )
     elapsed = time.perf_counter() - t0
     timings["kernels"] = (
         (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
