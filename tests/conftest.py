@@ -8,8 +8,21 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-os.environ.setdefault("MUJOCO_GL", "osmesa")
-os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+
+def _offscreen_gl() -> str | None:
+    """OSMesa where its library is installed (CI installs libosmesa6), else EGL, else none."""
+    import ctypes.util
+
+    if ctypes.util.find_library("OSMesa"):
+        return "osmesa"
+    if ctypes.util.find_library("EGL"):
+        return "egl"
+    return None
+
+
+if "MUJOCO_GL" not in os.environ and (_gl := _offscreen_gl()) is not None:
+    os.environ["MUJOCO_GL"] = _gl
+    os.environ.setdefault("PYOPENGL_PLATFORM", _gl)
 # Compiled kernels are shared between the test process and the CLI subprocesses it starts.
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
