@@ -41,7 +41,7 @@ from patchtree_jax.grasp.hull import (
 DEFAULT_TOL = 1e-4
 _STEP = 4  # support queries between compaction checks
 _MIN_BUCKET = 64
-_MIN_COMPACT = 4096  # smaller buckets run to the end without compaction
+_MIN_COMPACT = 512  # smaller buckets run to the end without compaction
 
 
 @dataclass(frozen=True)
