@@ -9,6 +9,7 @@ This module only parses, dispatches, prints (human text or one JSON object with
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import importlib.util
 import json
@@ -90,7 +91,10 @@ def main(argv: list[str] | None = None) -> int:
 
     enable_persistent_cache()
     try:
-        result = args._run(args)
+        # Library chatter (e.g. mujoco.mjx's notices about optional backends) goes to stderr, so
+        # that stdout holds only the result (one JSON object with --json).
+        with contextlib.redirect_stdout(sys.stderr):
+            result = args._run(args)
     except PatchTreeError as error:
         if args.debug:
             traceback.print_exc()
