@@ -31,7 +31,14 @@ def command(scene, grasp, squeeze=2.0):
     hand = grasp.hand
     q = np.array([hand.qpos[n] for n in scene.hand_joint_names])
     return grasp_command(
-        scene, q, hand.object_pos, hand.object_quat_wxyz, grasp.points, grasp.normals, hand.fingers, squeeze=squeeze
+        scene,
+        q,
+        hand.object_pos,
+        hand.object_quat_wxyz,
+        grasp.points,
+        grasp.normals,
+        hand.fingers,
+        squeeze=squeeze,
     )
 
 
