@@ -41,6 +41,7 @@ class BatchOptions:
     scale: float | None = None
     seed: int = 0
     devices: int | None = None
+    leaf_budget: int | None = None
 
 
 def discover_meshes(folder: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
@@ -91,7 +92,11 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         from patchtree_jax.search import plan
 
         mesh = load_mesh(path, scale=options.scale)
-        extra = {} if options.devices is None else {"devices": options.devices}
+        extra: dict[str, Any] = {}
+        if options.devices is not None:
+            extra["devices"] = options.devices
+        if options.leaf_budget is not None:
+            extra["leaf_budget"] = options.leaf_budget
         result = plan(
             mesh,
             fingers=options.fingers,
@@ -103,9 +108,24 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         )
         record["plan"] = result.to_json()
         if options.shake:
-            from patchtree_jax.sim import shake_report
+            from patchtree_jax.sim import GraspToTest, ProtocolConfig, plan_and_simulate
 
-            record["shake"] = shake_report(result, quick=options.shake_quick, seed=options.seed)
+            if result.hand is None or not result.hand.feasible:
+                raise PatchTreeError(
+                    f"{path}: no grasp feasible for the Shadow Hand to shake (use --hand shadow)"
+                )
+            optimal = GraspToTest(
+                "optimal",
+                float(result.quality_gstar),
+                result.contact_point,
+                result.contact_normal,
+                result.hand,
+            )
+            config = ProtocolConfig.quick() if options.shake_quick else ProtocolConfig()
+            run, _ = plan_and_simulate(
+                path, mu=options.mu, seed=options.seed, config=config, optimal=optimal, mesh=result.mesh
+            )
+            record["shake"] = run.result
         record["status"] = "ok"
     except PatchTreeError as error:
         record["status"] = "error"

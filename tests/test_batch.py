@@ -13,6 +13,9 @@ import pytest
 from patchtree_jax.batch import BatchOptions, read_done, run_batch
 from patchtree_jax.mesh import asset_path
 
+# A coarse tree (at most 30 leaves) keeps each plan to a few hundred kernel evaluations.
+FAST = BatchOptions(fingers=3, leaf_budget=30)
+
 
 @pytest.fixture
 def folder(tmp_path: Path) -> Path:
@@ -30,7 +33,7 @@ def _lines(path: Path) -> list[dict]:
 
 def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "results.jsonl"
-    summary = run_batch(folder, out, BatchOptions(fingers=3), workers=1)
+    summary = run_batch(folder, out, FAST, workers=1)
     assert (summary.total, summary.skipped, summary.ok, summary.failed) == (2, 0, 1, 1)
     records = {r["object"]: r for r in _lines(out)}
     assert set(records) == {"pebble.ply", "broken.obj"}
@@ -42,7 +45,7 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
     assert good["plan"]["quality_gstar"] >= good["plan"]["quality_g0"] > 0
 
     # A second run skips everything already recorded, and adds nothing.
-    again = run_batch(folder, out, BatchOptions(fingers=3), workers=1)
+    again = run_batch(folder, out, FAST, workers=1)
     assert (again.skipped, again.ok, again.failed) == (2, 0, 0)
     assert len(_lines(out)) == 2
 
@@ -53,7 +56,7 @@ def test_torn_last_line_is_dropped_and_redone(folder: Path, tmp_path: Path) -> N
     done = read_done(out)
     assert set(done) == {"broken.obj"}
     assert out.read_text().endswith("\n")  # the torn tail was cut off
-    summary = run_batch(folder, out, BatchOptions(fingers=3), workers=1)
+    summary = run_batch(folder, out, FAST, workers=1)
     assert (summary.skipped, summary.ok) == (1, 1)
     assert [r["object"] for r in _lines(out)] == ["broken.obj", "pebble.ply"]
 
@@ -92,7 +95,7 @@ def test_batch_on_a_local_ray_instance(folder: Path, tmp_path: Path) -> None:
     summary = run_batch(
         folder,
         out,
-        BatchOptions(fingers=3),
+        FAST,
         ray_address="local",
         ray_init_kwargs={"num_cpus": 1, "include_dashboard": False, "log_to_driver": False},
     )

@@ -30,6 +30,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
     parser.add_argument("--shake", action="store_true", help="also run the (quick) shake test per object")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--leaf-budget", type=int, default=None, help="leaves the default tree thresholds aim at"
+    )
     parser.add_argument("--workers", type=int, default=None, help="local worker processes (1: in-process)")
     parser.add_argument("--devices", type=int, default=None, help="JAX devices to shard kernel batches over")
     parser.add_argument("--recursive", action="store_true", help="search FOLDER recursively")
@@ -63,6 +66,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         scale=args.scale,
         seed=args.seed,
         devices=args.devices,
+        leaf_budget=args.leaf_budget,
     )
     summary = run_batch(
         args.folder,
