@@ -170,7 +170,13 @@ def write_report(
         try:
             from patchtree_jax.viz.hand_render import render_hand_grasp
 
-            render_hand_grasp(plan_result.mesh, plan_result.hand, work / "hand.png")
+            render_hand_grasp(
+                plan_result.hand,
+                plan_result.mesh.vertices,
+                plan_result.mesh.faces,
+                work / "hand.png",
+                contacts=plan_result.contact_point,
+            )
             pictures.append(("hand.png", "the Shadow Hand holding the object at the IK solution"))
         except (ImportError, PatchTreeError, RuntimeError) as error:  # no OpenGL library here
             notes.append(f"hand picture skipped: {error}")
