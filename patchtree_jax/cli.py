@@ -85,6 +85,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from patchtree_jax._gl import choose_offscreen_gl
+
+    choose_offscreen_gl()  # before any command imports mujoco
     parser = build_parser()
     args = parser.parse_args(argv)
     from patchtree_jax._jax_config import enable_persistent_cache
