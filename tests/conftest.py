@@ -9,6 +9,7 @@ import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
+
 def _offscreen_gl() -> str | None:
     """OSMesa where its library is installed (CI installs libosmesa6), else EGL, else none."""
     import ctypes.util
