@@ -38,34 +38,16 @@ class QualityEvaluator:
     def __call__(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``points, normals [B, m, 3]`` -> ``(force_closure [B] bool, quality [B] float64)``.
 
-        Two passes per chunk: the sign-only force-closure kernel on every grasp, then the quality
+        Two passes: the sign-only force-closure kernel on every grasp, then the quality
         kernel on the force-closure ones only (the quality of a non-force-closure grasp is 0).
         """
-        from patchtree_jax.grasp import force_closure, grasp_quality
-
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
-        b = points.shape[0]
-        fc_out = np.zeros(b, dtype=bool)
-        q_out = np.zeros(b, dtype=np.float64)
-        if b == 0:
-            return fc_out, q_out
-        t0 = time.perf_counter()
-        for s in range(0, b, self.batch):
-            p = points[s : s + self.batch]
-            n = normals[s : s + self.batch]
-            fc = np.asarray(force_closure(p, n, mu=self.mu, rho=self.rho, cone=self.cone), dtype=bool)
-            rows = np.flatnonzero(fc)
-            self.force_closure_evaluations += p.shape[0]
-            if rows.size:
-                fc2, q = grasp_quality(p[rows], n[rows], mu=self.mu, rho=self.rho, cone=self.cone)
-                q = np.asarray(q, dtype=np.float64)
-                ok = np.asarray(fc2, dtype=bool) & np.isfinite(q) & (q > 0)
-                fc_out[s + rows] = ok
-                q_out[s + rows] = np.where(ok, q, 0.0)
-                self.quality_evaluations += rows.size
-        self.seconds += time.perf_counter() - t0
-        self.evaluations += b
+        fc_out = np.zeros(points.shape[0], dtype=bool)
+        q_out = np.zeros(points.shape[0], dtype=np.float64)
+        rows = np.flatnonzero(self.force_closure_only(points, normals))
+        if rows.size:
+            fc_out[rows], q_out[rows] = self.quality_only(points[rows], normals[rows])
         return fc_out, q_out
 
     def force_closure_only(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
