@@ -337,15 +337,15 @@ def hull_advance(
 
         insert = ~stop_ok & fits
         fail = ~stop_ok & ~fits
-        valid_new = (st.facet_valid & ~visible).at[slots].set(True, mode="drop")
-        sel = lambda new, old: jnp.where(insert, new, old)  # noqa: E731
+        slots = jnp.where(insert, slots, nf)  # a masked insertion updates nothing (in place)
+        valid_new = (st.facet_valid & ~(visible & insert)).at[slots].set(True, mode="drop")
         return _State(
-            vertices=sel(verts, st.vertices),
+            vertices=st.vertices.at[jnp.where(insert, nv, MAX_VERTICES)].set(s, mode="drop"),
             n_vertices=jnp.where(insert, nv + 1, nv),
-            facet_vertices=sel(st.facet_vertices.at[slots].set(new_facets, mode="drop"), st.facet_vertices),
-            facet_normals=sel(st.facet_normals.at[slots].set(nn, mode="drop"), st.facet_normals),
-            facet_offsets=sel(st.facet_offsets.at[slots].set(nb, mode="drop"), st.facet_offsets),
-            facet_valid=sel(valid_new, st.facet_valid),
+            facet_vertices=st.facet_vertices.at[slots].set(new_facets, mode="drop"),
+            facet_normals=st.facet_normals.at[slots].set(nn, mode="drop"),
+            facet_offsets=st.facet_offsets.at[slots].set(nb, mode="drop"),
+            facet_valid=valid_new,
             lower=lower,
             upper=upper,
             iterations=st.iterations + 1,
