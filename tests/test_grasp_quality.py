@@ -240,3 +240,23 @@ def test_degenerate_inputs():
     fc2, q2 = grasp_quality(p, 7.5 * n)
     np.testing.assert_array_equal(fc1, fc2)
     np.testing.assert_allclose(q1, q2, rtol=1e-4, atol=1e-6)
+
+
+def test_capacity_promotion_continues_the_same_run(monkeypatch):
+    """A grasp whose polytope outgrows a small first tier moves to the next with its polytope; the bracket
+    and the number of support queries must equal a run that had the large capacities from the start."""
+    import patchtree_jax.grasp.quality as gq
+    from patchtree_jax.grasp.hull import Capacities
+
+    rng = np.random.default_rng(11)
+    p, n = ellipsoid_grasps(rng, 96, 3, spread=True)
+    big = Capacities(1024, 128, 256)
+    monkeypatch.setattr(gq, "capacity_tiers", lambda m, cone: (big,))
+    one = gq.evaluate(p, n, mu=0.5, rho=RHO)
+    monkeypatch.setattr(
+        gq, "capacity_tiers", lambda m, cone: (Capacities(16, 8, 16), Capacities(64, 16, 32), big)
+    )
+    staged = gq.evaluate(p, n, mu=0.5, rho=RHO)
+    assert np.mean(staged["n_facets"] > 16) > 0.5  # most grasps were promoted at least once
+    for field in ("force_closure", "quality", "lower", "upper", "converged", "iterations", "n_facets"):
+        np.testing.assert_array_equal(staged[field], one[field], err_msg=field)

@@ -348,7 +348,7 @@ def hull_advance(
             facet_valid=valid_new,
             lower=lower,
             upper=upper,
-            iterations=st.iterations + 1,
+            iterations=jnp.where(fail, st.iterations, st.iterations + 1),  # a failed fit is retried
             done=stop_ok | fail | (st.iterations + 1 >= until),
             converged=stop_ok,
             overflow=fail,
@@ -360,6 +360,27 @@ def hull_advance(
     # "done" by the budget of this call only is not final: a later call may resume.
     poly = poly._replace(done=poly.converged | poly.overflow | state.poly.done)
     return HullState(pb, poly)
+
+
+def hull_promote(state: HullState, facets: int) -> HullState:
+    """The state of ONE grasp moved to a facet capacity ``facets`` (not smaller than its own): the facet
+    arrays are padded with free slots and an overflow stop is cleared, so that ``hull_advance`` with the
+    larger capacities continues exactly where the smaller ones ran out (the facets keep their slots, so the
+    continued run is the one a run with the larger capacities from the start would have made)."""
+    st = state.poly
+    pad = facets - st.facet_valid.shape[0]
+    if pad < 0:
+        raise ValueError(f"cannot shrink a polytope of capacity {st.facet_valid.shape[0]} to {facets}")
+    grow = lambda a: jnp.concatenate([a, jnp.zeros((pad,) + a.shape[1:], a.dtype)])  # noqa: E731
+    poly = st._replace(
+        facet_vertices=grow(st.facet_vertices),
+        facet_normals=grow(st.facet_normals),
+        facet_offsets=grow(st.facet_offsets),
+        facet_valid=grow(st.facet_valid),
+        done=st.done & ~st.overflow,
+        overflow=jnp.zeros_like(st.overflow),
+    )
+    return HullState(state.problem, poly)
 
 
 def hull_result(state: HullState) -> HullResult:

@@ -35,6 +35,7 @@ from patchtree_jax.grasp.hull import (
     HullResult,
     hull_advance,
     hull_init,
+    hull_promote,
     hull_result,
 )
 
@@ -59,15 +60,16 @@ class QualityInfo:
 
 
 def capacity_tiers(m: int, cone: str | int) -> tuple[Capacities, ...]:
-    """Facet / visible / horizon capacities tried in turn.  Measured on random grasps on an ellipsoid
-    (mu = 0.5, float32): the first tier holds ~95 % (exact, m = 3) to > 99.9 % (k = 8, m = 3) of grasps,
-    the second ~99 % (exact); grasps that overflow the last tier keep their certified bracket and are
-    reported ``converged = False`` (quality = the certified lower bound)."""
-    if cone == "exact":
-        first = Capacities(384, 48, 96) if m <= 3 else Capacities(768, 64, 128)
-        return first, Capacities(1024, 128, 256)
-    first = Capacities(384, 48, 96) if m * int(cone) <= 24 else Capacities(1024, 64, 128)
-    return first, Capacities(2048, 256, 512)
+    """Facet / visible / horizon capacities, smallest first.  Every grasp starts in the first tier; a grasp
+    whose polytope outgrows it is moved, polytope and all, to the next (``hull_promote``) and continues
+    there, so a grasp costs what its own polytope needs.  Measured on random grasps on an ellipsoid
+    (mu = 0.5, float32, m = 3, exact cones): median 102 facets at the end, 90th percentile 296, 99th 781;
+    most facets visible from one point 43 (90th percentile), new facets 84.  A grasp that outgrows the last
+    tier keeps its certified bracket and is reported ``converged = False``."""
+    small = m <= 3 if cone == "exact" else m * int(cone) <= 24
+    if small:
+        return Capacities(128, 24, 48), Capacities(384, 64, 128), Capacities(1024, 128, 256)
+    return Capacities(256, 48, 96), Capacities(768, 96, 192), Capacities(2048, 256, 512)
 
 
 def default_max_iter(m: int, cone: str | int) -> int:
@@ -88,14 +90,24 @@ def _bucket(n: int, multiple: int) -> int:
 
 @functools.lru_cache(maxsize=64)
 def _kernels(cone: str | int, caps: Capacities, sign_only: bool):
-    """Jitted batched init / advance / result / gather for one configuration (cached)."""
+    """Jitted batched init / advance / result / promote-to-``caps`` for one configuration (cached)."""
     init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
     adv = jax.vmap(
         functools.partial(hull_advance, cone=cone, caps=caps, sign_only=sign_only), in_axes=(0, None)
     )
     res = jax.vmap(hull_result)
-    gather = jax.jit(lambda state, idx: jax.tree.map(lambda x: x[idx], state))
-    return jax.jit(init), jax.jit(adv), jax.jit(res), gather
+    promote = jax.vmap(functools.partial(hull_promote, facets=caps.facets))
+    return jax.jit(init), jax.jit(adv), jax.jit(res), jax.jit(promote)
+
+
+@jax.jit
+def _take(state, idx):
+    """Lanes ``idx`` of a batched state (a pytree gather)."""
+    return jax.tree.map(lambda x: x[idx], state)
+
+
+def _concat(states: list):
+    return states[0] if len(states) == 1 else jax.tree.map(lambda *xs: jnp.concatenate(xs), *states)
 
 
 def _empty_out(size: int, dtype) -> dict:
@@ -104,50 +116,88 @@ def _empty_out(size: int, dtype) -> dict:
     return {f: np.zeros(size, kinds.get(f, np.int32 if f in ints else dtype)) for f in HullResult._fields}
 
 
-def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, caps, sign_only, devices) -> dict:
+@dataclass
+class _Job:
+    """Lanes of one device at one capacity tier: their batched state, the output row of each lane, the
+    support-query target reached so far, and the states of lanes parked for the next tier."""
+
+    tier: int
+    state: object
+    lanes: np.ndarray
+    target: int
+    parked: list  # batched states of lanes to continue at the next tier
+    parked_lanes: list  # their output rows
+
+
+def _padded(n: int) -> np.ndarray:
+    """Indices ``[bucket(n)]`` of ``n`` lanes padded by repeating lane 0 (its copies compute the same)."""
+    size = _bucket(n, 1)
+    return np.concatenate([np.arange(n), np.zeros(size - n, np.int64)]).astype(np.int32)
+
+
+def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only, devices) -> dict:
     """Evaluate one padded bucket (host arrays) split into equal contiguous pieces, one per device in
-    ``devices``; every piece runs the same compiled one-device program (JAX dispatches the pieces
-    asynchronously, so the devices work concurrently).  Returns host arrays of HullResult fields."""
-    init, adv, res, gather = _kernels(cone, caps, sign_only)
+    ``devices``; every piece runs the same compiled one-device programs (JAX dispatches the pieces
+    asynchronously, so the devices work concurrently).  Each device advances its lanes ``_STEP`` support
+    queries at a time; finished lanes are written out and dropped once enough of them are done (lane
+    compaction), and lanes whose polytope outgrew the tier's capacities are parked and continue, with
+    their polytope, at the next tier.  Returns host arrays of HullResult fields."""
     dtype = _dtype()
     size = points.shape[0]
     n_dev = len(devices)
     piece = size // n_dev
     out = _empty_out(size, dtype)
-    states, lanes = [], []
+    queues: list[list[_Job]] = []
     for d, dev in enumerate(devices):
         sl = slice(d * piece, (d + 1) * piece)
         args = [jax.device_put(jnp.asarray(a[sl], dtype), dev) for a in (points, normals, mu, rho)]
-        states.append(init(*args, jax.device_put(jnp.asarray(tol, dtype), dev)))
-        lanes.append(np.arange(d * piece, (d + 1) * piece))
-    active = list(range(n_dev))
-    done_iter = 0
-    while active:
-        target = jnp.int32(min(done_iter + _STEP, max_iter))
-        for d in active:
-            states[d] = adv(states[d], target)
-        done_iter = min(done_iter + _STEP, max_iter)
-        still = []
-        for d in active:
-            done = np.asarray(states[d].poly.done)
-            if done.all() or done_iter >= max_iter:
+        init = _kernels(cone, tiers[0], sign_only)[0]
+        state = init(*args, jax.device_put(jnp.asarray(tol, dtype), dev))
+        queues.append([_Job(0, state, np.arange(d * piece, (d + 1) * piece), 0, [], [])])
+
+    def write(job: _Job, rows: np.ndarray) -> None:
+        r = jax.tree.map(np.asarray, _kernels(cone, tiers[job.tier], sign_only)[2](job.state))
+        for f in HullResult._fields:
+            out[f][job.lanes[rows]] = getattr(r, f)[rows]
+
+    def park(job: _Job, rows: np.ndarray, device) -> None:
+        if rows.size:
+            job.parked.append(_take(job.state, jax.device_put(jnp.asarray(rows, jnp.int32), device)))
+            job.parked_lanes.append(job.lanes[rows])
+
+    while any(queues):
+        for q in queues:  # dispatch every device's step before waiting on any
+            if q:
+                job = q[0]
+                job.target = min(job.target + _STEP, max_iter)
+                job.state = _kernels(cone, tiers[job.tier], sign_only)[1](job.state, jnp.int32(job.target))
+        for d, q in enumerate(queues):
+            if not q:
                 continue
-            still.append(d)
+            job = q[0]
+            done = np.asarray(job.state.poly.done)
+            grow = np.asarray(job.state.poly.overflow) & (job.tier + 1 < len(tiers))
+            if done.all() or job.target >= max_iter:
+                write(job, np.flatnonzero(~grow))
+                park(job, np.flatnonzero(grow), devices[d])
+                q.pop(0)
+                if job.parked:
+                    lanes = np.concatenate(job.parked_lanes)
+                    idx = jax.device_put(jnp.asarray(_padded(lanes.size)), devices[d])
+                    state = _take(_concat(job.parked), idx)
+                    state = _kernels(cone, tiers[job.tier + 1], sign_only)[3](state)
+                    start = int(np.asarray(state.poly.iterations).min())
+                    q.append(_Job(job.tier + 1, state, lanes[np.asarray(idx)], start, [], []))
+                continue
             new_size = _bucket(int((~done).sum()), 1)
             # Shrink by 4x or more, and only large buckets: few distinct compiled sizes.
-            if len(lanes[d]) >= _MIN_COMPACT and 4 * new_size <= len(lanes[d]):
-                r = jax.tree.map(np.asarray, res(states[d]))
-                for f in HullResult._fields:
-                    out[f][lanes[d][done]] = getattr(r, f)[done]
+            if len(job.lanes) >= _MIN_COMPACT and 4 * new_size <= len(job.lanes):
+                write(job, np.flatnonzero(done & ~grow))
+                park(job, np.flatnonzero(grow), devices[d])
                 keep = np.flatnonzero(~done)
                 idx = np.concatenate([keep, np.full(new_size - keep.size, keep[0])])
-                states[d] = gather(states[d], jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
-                lanes[d] = lanes[d][idx]
-        active = still
-    for d in range(n_dev):
-        r = jax.tree.map(np.asarray, res(states[d]))
-        for f in HullResult._fields:
-            out[f][lanes[d]] = getattr(r, f)
+                job.state = _take(job.state, jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
+                job.lanes = job.lanes[idx]
     return out
 
 
@@ -215,21 +265,14 @@ def evaluate(
     out = _empty_out(batch, dtype)
     devs = tuple(jax.devices()[:n_devices])
     tiers = capacity_tiers(m, cone)
-    todo = np.arange(batch)
-    for level, caps in enumerate(tiers):
-        for start in range(0, todo.size, chunk):
-            sel = todo[start : start + chunk]
-            size = _bucket(sel.size, n_devices)
-            pad = np.concatenate([sel, np.full(size - sel.size, sel[0])])
-            r = _run_bucket(
-                points[pad], normals[pad], mu[pad], rho[pad], tol, max_iter, cone, caps, sign_only, devs
-            )
-            for f in HullResult._fields:
-                out[f][sel] = r[f][: sel.size]
-        if level + 1 < len(tiers):
-            todo = todo[out["overflow"][todo]]
-            if todo.size == 0:
-                break
+    for start in range(0, batch, chunk):
+        sel = np.arange(start, min(start + chunk, batch))
+        size = _bucket(sel.size, n_devices)
+        pad = np.concatenate([sel, np.full(size - sel.size, sel[0])])
+        args = (points[pad], normals[pad], mu[pad], rho[pad])
+        r = _run_bucket(*args, tol, max_iter, cone, tiers, sign_only, devs)
+        for f in HullResult._fields:
+            out[f][sel] = r[f][: sel.size]
     return out
 
 
@@ -295,11 +338,12 @@ def quality_kernel(
     caps: Capacities | None = None,
 ) -> HullResult:
     """Traceable batched kernel (no host work): ``points, normals [B, m, 3]`` jax arrays, ``mu, rho``
-    scalars or ``[B]``.  One capacity tier, no compaction: use inside ``jax.jit`` (e.g. a planner's own
-    jitted step); overflowing grasps come back with ``overflow = True`` and ``converged = False``.
+    scalars or ``[B]``.  One capacity tier (the middle one by default), no compaction: use inside
+    ``jax.jit`` (e.g. a planner's own jitted step); overflowing grasps come back with
+    ``overflow = True`` and ``converged = False``.
     Invalid grasps (NaN, zero normals) give quality 0 and ``force_closure = False`` instead of an error."""
     m = points.shape[-2]
-    caps = caps or capacity_tiers(m, cone)[0]
+    caps = caps or capacity_tiers(m, cone)[1]
     max_iter = default_max_iter(m, cone) if max_iter is None else max_iter
     batch = points.shape[0]
     mu = jnp.broadcast_to(jnp.asarray(mu, points.dtype), (batch,))
