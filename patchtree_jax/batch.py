@@ -2,22 +2,33 @@
 
 The run is resumable: results are appended to a JSON-lines file, one object per line,
 flushed and fsynced as each object finishes, so a crash loses at most the objects in
-flight. On restart, objects that already have a line are skipped (failed ones too,
-unless ``retry_failed``); a torn last line left by a crash is dropped.
+flight. On restart, objects that already have a line are skipped (failed and timed-out
+ones too, unless ``retry_failed``); a torn last line left by a crash is dropped.
 
 Objects fan out over local worker processes (``spawn``, since JAX does not survive
 ``fork``) or, with ``ray_address``, over a Ray cluster. A failure of one object is
 recorded in its line (``status: "error"``) and never stops the run.
+
+With a per-object time limit (``time_limit``), an object that runs past it is recorded
+as ``status: "timeout"`` (with ``time_limit`` and the seconds it ran) and the run goes
+on. Locally, the worker process running it is terminated (SIGTERM, then SIGKILL),
+reaped, and replaced by a fresh one, so nothing keeps computing in the background. On
+Ray the task is cancelled with ``ray.cancel(force=True)``, which kills the Ray worker
+process running it; Ray starts a new worker for the next task. See ``run_batch`` for
+how the limit is measured in each case.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
+import math
 import multiprocessing as mp
+import multiprocessing.connection as mp_connection
 import os
+import sys
 import time
 import traceback
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -26,6 +37,13 @@ from typing import Any
 from patchtree_jax.errors import ParameterError, PatchTreeError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
+
+#: Seconds a terminated worker gets to exit on SIGTERM before it is killed with SIGKILL.
+TERMINATE_GRACE_S = 5.0
+#: Workers that die in a row before they are ready (an import failure, say) before the run gives up.
+MAX_START_FAILURES = 3
+
+ProcessFn = Callable[[str, str, "BatchOptions"], dict[str, Any]]
 
 
 @dataclass(frozen=True)
@@ -148,21 +166,219 @@ def _append(out_path: Path, record: dict[str, Any]) -> None:
         os.fsync(handle.fileno())
 
 
+def timeout_record(key: str, path: str | None, time_limit: float, seconds: float, how: str) -> dict[str, Any]:
+    """The line of an object that ran past the time limit (``how``: what was done to its worker)."""
+    record: dict[str, Any] = {"object": key}
+    if path is not None:
+        record["path"] = path
+    record["status"] = "timeout"
+    record["time_limit"] = time_limit
+    record["error"] = f"ran past the time limit of {time_limit:g} s; {how}"
+    record["seconds"] = round(seconds, 3)
+    return record
+
+
+def _jax_cache_settings() -> dict[str, Any]:
+    """This process's persistent-compilation-cache settings, for spawned workers to reuse.
+
+    Workers are fresh interpreters: settings made with ``jax.config.update`` (the CLI's cache, see
+    ``patchtree_jax._jax_config``) are not inherited, unlike environment variables.
+    """
+    jax = sys.modules.get("jax")
+    if jax is None:
+        return {}
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        return {}
+    return {
+        "jax_compilation_cache_dir": folder,
+        "jax_persistent_cache_min_compile_time_secs": jax.config.jax_persistent_cache_min_compile_time_secs,
+    }
+
+
+def _worker_main(conn: Any, process_fn: ProcessFn, jax_settings: dict[str, Any]) -> None:
+    """A local worker: import the planner, say ready, then run one object per message."""
+    try:
+        if jax_settings:
+            import jax
+
+            for name, value in jax_settings.items():
+                jax.config.update(name, value)
+        if process_fn is process_object:  # imported before "ready", so not charged to an object
+            import patchtree_jax.mesh  # noqa: F401
+            import patchtree_jax.search  # noqa: F401
+    except Exception:  # an import problem shows up, with its message, in every object's record
+        pass
+    conn.send(("ready", os.getpid()))
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return  # the parent went away
+        if job is None:
+            return
+        path, key, options = job
+        try:
+            record = process_fn(path, key, options)
+        except Exception as error:  # process_object never raises; a substitute might
+            record = {"object": key, "path": path, "status": "error", "error": f"internal: {error!r}"}
+        conn.send(("done", record))
+
+
+class _LocalWorker:
+    """One spawned worker process, its pipe, and the object it is running (if any)."""
+
+    def __init__(self, context: Any, process_fn: ProcessFn, jax_settings: dict[str, Any]) -> None:
+        parent_end, child_end = context.Pipe()
+        self.process = context.Process(
+            target=_worker_main, args=(child_end, process_fn, jax_settings), name="patchtree-batch-worker"
+        )
+        self.process.start()
+        child_end.close()
+        self.conn = parent_end
+        self.ready = False
+        self.job: tuple[str, str] | None = None
+        self.started = 0.0
+
+    def dispatch(self, job: tuple[str, str], options: BatchOptions) -> None:
+        self.conn.send((job[0], job[1], options))
+        self.job = job
+        self.started = time.monotonic()
+
+    def stop(self, grace: float = TERMINATE_GRACE_S) -> None:
+        """Terminate the process (SIGTERM, then SIGKILL after ``grace`` seconds) and reap it."""
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(grace)
+            if self.process.is_alive():
+                self.process.kill()
+        self.process.join()
+        self.conn.close()
+
+    def close(self) -> None:
+        """Ask an idle worker to exit, then make sure it did."""
+        try:
+            self.conn.send(None)
+        except OSError:
+            pass
+        self.process.join(TERMINATE_GRACE_S)
+        self.stop()
+
+
 def _run_local(
-    jobs: list[tuple[str, str]], options: BatchOptions, workers: int, sink: Callable[[dict[str, Any]], None]
+    jobs: list[tuple[str, str]],
+    options: BatchOptions,
+    workers: int,
+    sink: Callable[[dict[str, Any]], None],
+    time_limit: float | None = None,
+    process_fn: ProcessFn | None = None,
 ) -> None:
-    if workers <= 1:
+    """Run ``jobs`` (path, key) in ``workers`` spawned processes; one record per job goes to ``sink``.
+
+    With ``time_limit``, a worker whose object runs longer (timed from when the object is handed to
+    an already started worker, so interpreter start and imports are not charged) is terminated and
+    replaced. Without a limit and with one worker, objects run in this process.
+    """
+    process_fn = process_fn or process_object
+    if workers <= 1 and time_limit is None:
         for path, key in jobs:
-            sink(process_object(path, key, options))
+            sink(process_fn(path, key, options))
+        return
+    if not jobs:
         return
     context = mp.get_context("spawn")
-    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        futures = {pool.submit(process_object, path, key, options): key for path, key in jobs}
-        for future in cf.as_completed(futures):
-            try:
-                sink(future.result())
-            except Exception as error:  # a worker process died (killed, out of memory)
-                sink({"object": futures[future], "status": "error", "error": f"worker died: {error}"})
+    jax_settings = _jax_cache_settings()
+    pending = deque(jobs)
+    pool: list[_LocalWorker] = []
+    start_failures = 0
+
+    def replace(worker: _LocalWorker) -> None:
+        pool.remove(worker)
+        if len(pool) < min(workers, len(pending) + sum(w.job is not None for w in pool)):
+            pool.append(_LocalWorker(context, process_fn, jax_settings))
+
+    try:
+        for _ in range(min(max(workers, 1), len(jobs))):
+            pool.append(_LocalWorker(context, process_fn, jax_settings))
+        while pool:
+            for worker in pool:
+                if worker.ready and worker.job is None and pending:
+                    worker.dispatch(pending.popleft(), options)
+            # Idle workers with nothing left to do exit now rather than at the end of the run.
+            for worker in [w for w in pool if w.ready and w.job is None and not pending]:
+                worker.close()
+                pool.remove(worker)
+            if not pool:
+                break
+            wait_s = None
+            if time_limit is not None:
+                deadlines = [w.started + time_limit for w in pool if w.job is not None]
+                if deadlines:
+                    wait_s = max(0.0, min(deadlines) - time.monotonic())
+            handles = [w.conn for w in pool] + [w.process.sentinel for w in pool]
+            mp_connection.wait(handles, timeout=wait_s)
+            for worker in list(pool):
+                message = None
+                try:
+                    if worker.conn.poll():
+                        message = worker.conn.recv()
+                except (EOFError, OSError):
+                    message = None
+                if message is not None:
+                    kind, payload = message
+                    if kind == "ready":
+                        worker.ready = True
+                        start_failures = 0
+                    else:
+                        worker.job = None
+                        sink(payload)
+                    continue
+                now = time.monotonic()
+                if (
+                    time_limit is not None
+                    and worker.job is not None
+                    and now - worker.started >= time_limit
+                    and worker.process.is_alive()
+                ):
+                    path, key = worker.job
+                    elapsed = now - worker.started
+                    worker.stop()
+                    sink(timeout_record(key, path, time_limit, elapsed, "its worker process was stopped"))
+                    worker.job = None
+                    replace(worker)
+                elif not worker.process.is_alive():
+                    code = worker.process.exitcode
+                    worker.stop()
+                    if worker.job is not None:
+                        path, key = worker.job
+                        sink(
+                            {
+                                "object": key,
+                                "path": path,
+                                "status": "error",
+                                "error": f"worker died (exit code {code}): killed, or out of memory?",
+                                "seconds": round(time.monotonic() - worker.started, 3),
+                            }
+                        )
+                        worker.job = None
+                    elif not worker.ready:
+                        start_failures += 1
+                        if start_failures >= MAX_START_FAILURES:
+                            raise PatchTreeError(
+                                f"batch worker processes exit before they start (exit code {code})"
+                            )
+                    replace(worker)
+    finally:
+        for worker in pool:
+            worker.stop(grace=1.0)
+
+
+def _ray_slots(ray: Any) -> int:
+    """How many one-CPU tasks the cluster runs at once (at least 1)."""
+    try:
+        return max(1, int(ray.cluster_resources().get("CPU", 1)))
+    except Exception:
+        return 1
 
 
 def _run_ray(
@@ -171,7 +387,16 @@ def _run_ray(
     address: str,
     sink: Callable[[dict[str, Any]], None],
     ray_init_kwargs: dict[str, Any] | None = None,
+    time_limit: float | None = None,
+    process_fn: ProcessFn | None = None,
 ) -> None:
+    """Run ``jobs`` as Ray tasks; with ``time_limit``, cancel (force-kill) tasks that run past it.
+
+    Ray does not tell the driver when a queued task starts, so with a time limit the driver keeps
+    at most as many tasks in flight as the cluster has CPUs and times each from its submission: a
+    task then starts at once unless other jobs hold the cluster's CPUs, in which case its wait
+    counts against the limit. Without a limit every object is submitted at once.
+    """
     try:
         import ray
     except ImportError as error:
@@ -185,16 +410,37 @@ def _run_ray(
             kwargs["address"] = address
         ray.init(**kwargs)
     try:
-        remote = ray.remote(process_object)
-        pending = {remote.remote(path, key, options): key for path, key in jobs}
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
+        remote = ray.remote(process_fn or process_object)
+        queue = deque(jobs)
+        window = _ray_slots(ray) if time_limit is not None else len(jobs)
+        pending: dict[Any, tuple[str, str, float]] = {}
+        while queue or pending:
+            while queue and len(pending) < window:
+                path, key = queue.popleft()
+                pending[remote.remote(path, key, options)] = (path, key, time.monotonic())
+            wait_s = None
+            if time_limit is not None:
+                wait_s = max(0.0, min(t for _, _, t in pending.values()) + time_limit - time.monotonic())
+            ready, _ = ray.wait(list(pending), num_returns=1, timeout=wait_s)
             for ref in ready:
-                key = pending.pop(ref)
+                path, key, _ = pending.pop(ref)
                 try:
                     sink(ray.get(ref))
                 except Exception as error:  # the task's worker died
                     sink({"object": key, "status": "error", "error": f"ray task failed: {error}"})
+            if time_limit is None:
+                continue
+            now = time.monotonic()
+            for ref, (path, key, submitted) in list(pending.items()):
+                if now - submitted < time_limit:
+                    continue
+                del pending[ref]
+                ray.cancel(ref, force=True)  # kills the worker process running the task
+                sink(
+                    timeout_record(
+                        key, path, time_limit, now - submitted, "its Ray task was cancelled (force=True)"
+                    )
+                )
     finally:
         if started_here:
             ray.shutdown()
@@ -202,12 +448,13 @@ def _run_ray(
 
 @dataclass(frozen=True)
 class BatchSummary:
-    """What a batch run did: counts of objects by outcome."""
+    """What a batch run did: counts of objects by outcome (``failed`` includes ``timed_out``)."""
 
     total: int
     skipped: int
     ok: int
     failed: int
+    timed_out: int
     out: str
     seconds: float
 
@@ -221,8 +468,10 @@ def run_batch(
     ray_address: str | None = None,
     recursive: bool = False,
     retry_failed: bool = False,
+    time_limit: float | None = None,
     progress: bool = False,
     ray_init_kwargs: dict[str, Any] | None = None,
+    process_fn: ProcessFn | None = None,
 ) -> BatchSummary:
     """Process every mesh in ``folder``, appending one JSON line per object to ``out``.
 
@@ -230,12 +479,28 @@ def run_batch(
         folder: folder of mesh files (suffixes in ``MESH_SUFFIXES``).
         out: JSON-lines results file; existing lines mark objects as done (resume).
         options: per-object planning options.
-        workers: local worker processes (default: ``min(cpu_count, objects)``; 1 runs in this process).
+        workers: local worker processes (default: ``min(cpu_count, objects)``; 1 runs in this
+            process, or in one child process when there is a time limit).
         ray_address: a Ray cluster address (``"auto"``, ``"ray://host:10001"``) or ``"local"`` to
             start a local Ray instance; objects then run as Ray tasks instead of local processes.
-        retry_failed: rerun objects whose recorded status is "error".
+        retry_failed: rerun objects whose recorded status is not "ok" ("error" or "timeout").
+        time_limit: seconds one object may run (``None``, the default: no limit). An object past
+            it gets a ``status: "timeout"`` line and its worker is stopped: locally the worker
+            process is terminated and replaced (the limit is timed from when the object is handed
+            to a started worker, so it includes that worker's JIT compilation of the kernels on its
+            first object, but not the interpreter start or imports); on Ray the task is cancelled
+            with ``ray.cancel(force=True)``, which kills its worker process (timed from submission,
+            with no more tasks in flight than the cluster has CPUs; see ``_run_ray``). There is no
+            default limit because the time an object needs varies a hundredfold with the mesh, the
+            leaf budget and the machine (seconds on a GPU, 1 to 20 minutes for the meshes of
+            BENCHMARKS.md on a 2-core CPU), so any fixed default would fail good objects on slow
+            machines; set one from a trial run when a dataset may hold pathological meshes.
+        process_fn: what runs per object (default ``process_object``): a picklable function
+            ``(path, key, options) -> record`` (tests substitute slow ones).
     """
     options = options or BatchOptions()
+    if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
+        raise ParameterError(f"time limit must be a positive number of seconds, not {time_limit}")
     root = Path(folder)
     meshes = discover_meshes(root, recursive=recursive)
     if not meshes:
@@ -247,7 +512,7 @@ def run_batch(
     if retry_failed:
         done = {k: v for k, v in done.items() if v.get("status") == "ok"}
     jobs = [(str(p), object_key(p, root)) for p in meshes if object_key(p, root) not in done]
-    counts = {"ok": 0, "error": 0}
+    counts = {"ok": 0, "error": 0, "timeout": 0}
     started = time.perf_counter()
 
     bar = None
@@ -258,17 +523,18 @@ def run_batch(
 
     def sink(record: dict[str, Any]) -> None:
         _append(out_path, record)
-        counts["ok" if record.get("status") == "ok" else "error"] += 1
+        status = record.get("status")
+        counts[status if status in ("ok", "timeout") else "error"] += 1
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(ok=counts["ok"], failed=counts["error"])
+            bar.set_postfix(ok=counts["ok"], failed=counts["error"], timeout=counts["timeout"])
 
     try:
         if ray_address:
-            _run_ray(jobs, options, ray_address, sink, ray_init_kwargs)
+            _run_ray(jobs, options, ray_address, sink, ray_init_kwargs, time_limit, process_fn)
         else:
             n_workers = workers if workers is not None else min(os.cpu_count() or 1, max(len(jobs), 1))
-            _run_local(jobs, options, n_workers, sink)
+            _run_local(jobs, options, n_workers, sink, time_limit, process_fn)
     finally:
         if bar is not None:
             bar.close()
@@ -276,7 +542,8 @@ def run_batch(
         total=len(meshes),
         skipped=len(meshes) - len(jobs),
         ok=counts["ok"],
-        failed=counts["error"],
+        failed=counts["error"] + counts["timeout"],
+        timed_out=counts["timeout"],
         out=str(out_path),
         seconds=round(time.perf_counter() - started, 3),
     )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from patchtree_jax.batch import BatchOptions, run_batch, summary_dict
@@ -15,8 +16,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="plan every mesh in a folder, one JSON line per object (resumable)",
         description=(
             "Plan (and with --shake, shake-test) every mesh file in FOLDER. One JSON line per object is "
-            "appended to --out as it finishes; rerunning skips objects already there. Failures are "
-            "recorded per object and do not stop the run."
+            "appended to --out as it finishes; rerunning skips objects already there (failed and "
+            "timed-out ones too, unless --retry-failed). Failures are recorded per object and do not "
+            "stop the run. With --time-limit, an object that runs longer is recorded as "
+            '"status": "timeout" and its worker is stopped (the local worker process is terminated '
+            "and replaced; a Ray task is cancelled with force=True, which kills its worker)."
         ),
     )
     parser.add_argument("folder", help="folder of mesh files (.obj .stl .ply .off .glb .gltf)")
@@ -33,10 +37,31 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument(
         "--leaf-budget", type=int, default=None, help="leaves the default tree thresholds aim at"
     )
-    parser.add_argument("--workers", type=int, default=None, help="local worker processes (1: in-process)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (1: in-process, or one child process with --time-limit)",
+    )
     parser.add_argument("--devices", type=int, default=None, help="JAX devices to shard kernel batches over")
     parser.add_argument("--recursive", action="store_true", help="search FOLDER recursively")
-    parser.add_argument("--retry-failed", action="store_true", help="rerun objects recorded as failed")
+    parser.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="rerun objects recorded as failed or timed out (by default every recorded object is done)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        metavar="SECONDS",
+        type=float,
+        default=None,
+        help=(
+            "stop an object after SECONDS and record it as a timeout (default: no limit, since an object "
+            "takes seconds on a GPU and 1 to 20+ minutes on a 2-core CPU; a worker's first object "
+            "includes compiling the kernels). Locally timed from when a started worker gets the object; "
+            "on Ray from submission, with at most as many tasks in flight as the cluster has CPUs"
+        ),
+    )
     parser.add_argument(
         "--ray",
         metavar="ADDRESS",
@@ -57,6 +82,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ParameterError(f"--fingers must be at least 2, not {args.fingers}")
     if args.mu < 0:
         raise ParameterError(f"--mu must be non-negative, not {args.mu}")
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+        raise ParameterError(f"--time-limit must be a positive number of seconds, not {args.time_limit}")
     options = BatchOptions(
         fingers=args.fingers,
         mu=args.mu,
@@ -76,6 +103,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         ray_address=args.ray,
         recursive=args.recursive,
         retry_failed=args.retry_failed,
+        time_limit=args.time_limit,
         progress=not (args.quiet or args.json),
     )
     return summary_dict(summary)
