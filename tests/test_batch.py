@@ -1,17 +1,24 @@
-"""`patchtree batch`: one JSON line per object, failures recorded, resumable, torn lines repaired, Ray."""
+"""`patchtree batch`: one JSON line per object, failures recorded, resumable, torn lines repaired, Ray,
+per-object time limits."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from patchtree_jax.batch import BatchOptions, read_done, run_batch
+from patchtree_jax.errors import ParameterError
 from patchtree_jax.mesh import asset_path
+
+sys.path.insert(0, str(Path(__file__).parent))
+from batch_stand_ins import hang_if_slow  # noqa: E402  (workers import it by this name)
 
 # A coarse tree (at most 30 leaves) keeps each plan to a few hundred kernel evaluations.
 FAST = BatchOptions(fingers=3, leaf_budget=30)
@@ -29,6 +36,28 @@ def folder(tmp_path: Path) -> Path:
 
 def _lines(path: Path) -> list[dict]:
     return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+@pytest.fixture
+def slow_folder(tmp_path: Path) -> Path:
+    data = tmp_path / "fake"
+    data.mkdir()
+    for name in ("a_slow", "b_fast", "c_fast"):
+        (data / f"{name}.ply").write_text("not read: hang_if_slow stands in for the planner\n")
+    return data
+
+
+def _gone(pid: int, wait_s: float = 0.0) -> bool:
+    """Whether no process has this id (waiting up to wait_s for it to go)."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.1)
 
 
 def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> None:
@@ -73,6 +102,8 @@ def test_cli_batch_json_and_bad_folder(folder: Path, tmp_path: Path) -> None:
         str(out),
         "--workers",
         "1",
+        "--leaf-budget",
+        "30",  # as FAST: the default tree takes minutes per object on a loaded 2-core CPU
     ]
     done = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
@@ -102,3 +133,91 @@ def test_batch_on_a_local_ray_instance(folder: Path, tmp_path: Path) -> None:
     assert (summary.ok, summary.failed) == (1, 0)
     (record,) = _lines(out)
     assert record["status"] == "ok" and len(record["plan"]["contacts"]) == 3
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_time_limit_records_a_timeout_stops_the_worker_and_goes_on(
+    slow_folder: Path, tmp_path: Path, workers: int
+) -> None:
+    out = tmp_path / "limited.jsonl"
+    summary = run_batch(slow_folder, out, workers=workers, time_limit=1.0, process_fn=hang_if_slow)
+    assert (summary.total, summary.ok, summary.failed, summary.timed_out) == (3, 2, 1, 1)
+    records = {r["object"]: r for r in _lines(out)}
+    assert set(records) == {"a_slow.ply", "b_fast.ply", "c_fast.ply"}
+    slow = records["a_slow.ply"]
+    assert slow["status"] == "timeout" and slow["time_limit"] == 1.0
+    assert "time limit" in slow["error"] and slow["seconds"] >= 1.0
+    assert records["b_fast.ply"]["status"] == records["c_fast.ply"]["status"] == "ok"
+    # The hung worker was terminated and reaped: no process is left sleeping in the background.
+    hung = int((slow_folder / "a_slow.pid").read_text())
+    assert _gone(hung)
+    if workers == 1:  # the objects after the timeout ran in a fresh worker
+        assert records["b_fast.ply"]["pid"] != hung
+
+
+def test_resume_treats_a_timeout_as_done_unless_retry_failed(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "resume.jsonl"
+    out.write_text(
+        '{"object": "a_slow.ply", "status": "timeout", "time_limit": 1.0, "error": "x"}\n'
+        '{"object": "b_fast.ply", "status": "ok"}\n'
+    )
+    again = run_batch(slow_folder, out, workers=1, time_limit=1.0, process_fn=hang_if_slow)
+    assert (again.skipped, again.ok, again.timed_out) == (2, 1, 0)  # only c_fast ran
+    retried = run_batch(
+        slow_folder, out, workers=1, time_limit=1.0, retry_failed=True, process_fn=hang_if_slow
+    )
+    assert (retried.skipped, retried.ok, retried.timed_out) == (2, 0, 1)  # a_slow ran again
+    assert [r["object"] for r in _lines(out)] == ["a_slow.ply", "b_fast.ply", "c_fast.ply", "a_slow.ply"]
+
+
+def test_time_limit_must_be_positive(slow_folder: Path, tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="time limit"):
+        run_batch(slow_folder, tmp_path / "x.jsonl", time_limit=0.0, process_fn=hang_if_slow)
+    assert not (tmp_path / "x.jsonl").exists()
+
+
+def test_cli_time_limit_on_real_meshes(folder: Path, tmp_path: Path) -> None:
+    """A limit far below what planning takes: every object is a timeout line, the run still ends."""
+    out = tmp_path / "cli_limited.jsonl"
+    cmd = [sys.executable, "-m", "patchtree_jax.cli", "batch", str(folder), "--out", str(out)]
+    done = subprocess.run(
+        [*cmd, "--workers", "1", "--time-limit", "0.01", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    assert summary["total"] == 2 and summary["timed_out"] >= 1
+    records = {r["object"]: r for r in _lines(out)}
+    assert records["pebble.ply"]["status"] == "timeout"
+    assert records["pebble.ply"]["time_limit"] == 0.01
+    bad = subprocess.run([*cmd, "--time-limit", "0"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2
+    assert len(bad.stderr.strip().splitlines()) == 1 and "--time-limit" in bad.stderr
+
+
+def test_ray_time_limit_cancels_the_task(slow_folder: Path, tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason="the optional 'ray' extra is not installed")
+    out = tmp_path / "ray_limited.jsonl"
+    summary = run_batch(
+        slow_folder,
+        out,
+        ray_address="local",
+        time_limit=10.0,  # timed from submission: it includes starting a Ray worker
+        process_fn=hang_if_slow,
+        ray_init_kwargs={
+            "num_cpus": 1,
+            "include_dashboard": False,
+            "log_to_driver": False,
+            # Ray's workers import batch_stand_ins by name to run hang_if_slow.
+            "runtime_env": {"env_vars": {"PYTHONPATH": str(Path(__file__).parent)}},
+        },
+    )
+    assert (summary.ok, summary.timed_out) == (2, 1)
+    records = {r["object"]: r for r in _lines(out)}
+    assert records["a_slow.ply"]["status"] == "timeout" and records["a_slow.ply"]["time_limit"] == 10.0
+    hung = int((slow_folder / "a_slow.pid").read_text())
+    assert records["b_fast.ply"]["pid"] != hung  # the next objects ran in another Ray worker
+    # ray.cancel(force=True) killed the worker process; Ray reaps it asynchronously.
+    assert _gone(hung, wait_s=30.0)
