@@ -492,9 +492,9 @@ def run_batch(
             with ``ray.cancel(force=True)``, which kills its worker process (timed from submission,
             with no more tasks in flight than the cluster has CPUs; see ``_run_ray``). There is no
             default limit because the time an object needs varies a hundredfold with the mesh, the
-            leaf budget and the machine (seconds on a GPU, 1 to 20 minutes for the meshes of
-            BENCHMARKS.md on a 2-core CPU), so any fixed default would fail good objects on slow
-            machines; set one from a trial run when a dataset may hold pathological meshes.
+            leaf budget and the machine (20 s to over 20 minutes for the meshes of BENCHMARKS.md on
+            a 2-core CPU), so any fixed default would fail good objects on slow machines; set one
+            from a trial run when a dataset may hold pathological meshes.
         process_fn: what runs per object (default ``process_object``): a picklable function
             ``(path, key, options) -> record`` (tests substitute slow ones).
     """

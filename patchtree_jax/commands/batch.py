@@ -57,8 +57,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         default=None,
         help=(
             "stop an object after SECONDS and record it as a timeout (default: no limit, since an object "
-            "takes seconds on a GPU and 1 to 20+ minutes on a 2-core CPU; a worker's first object "
-            "includes compiling the kernels). Locally timed from when a started worker gets the object; "
+            "takes from 20 s to over 20 minutes on a 2-core CPU; a worker's first object includes "
+            "compiling the kernels). Locally timed from when a started worker gets the object; "
             "on Ray from submission, with at most as many tasks in flight as the cluster has CPUs"
         ),
     )
