@@ -88,12 +88,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--devices", type=int, default=None, help="shard batches over N devices")
     ap.add_argument("--max-batch", type=int, default=None, help="largest batch (default 10^6; 10^4 quick)")
     ap.add_argument("--qhull-grasps", type=int, default=300)
+    ap.add_argument("--ms", default=None, help="finger counts, e.g. 3,4,5 (default 3,4,5; 3 quick)")
+    ap.add_argument("--cones", default="exact,8", help="cones, e.g. exact,8")
     args = ap.parse_args(argv)
 
     backend = jax.default_backend()
     peak, peak_note = peak_flops(backend)
     max_batch = args.max_batch or (10**4 if args.quick else 10**6)
-    ms = (3,) if args.quick else (3, 4, 5)
+    ms = tuple(int(x) for x in args.ms.split(",")) if args.ms else ((3,) if args.quick else (3, 4, 5))
+    cones = [c if c == "exact" else int(c) for c in args.cones.split(",")]
     lines: list[str] = []
 
     def emit(text: str = "") -> None:
@@ -116,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         for i in range(len(pq)):
             qhull_quality(pq[i], nq[i])
         qhull_rate = len(pq) / (time.perf_counter() - t0)
-        for cone in ("exact", 8):
+        for cone in cones:
             batch = 100
             while batch <= max_batch:
                 p, n = make_grasps(rng, batch, m)
