@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -38,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     lines = [
         f"fig5c_polytope: {config.n_directions} directions, ramp {config.force_rate:.1f} N/s, "
-        "slip 5 mm / 10°",
+        f"slip 5 mm / 10°, backend {args.backend}, load average {os.getloadavg()[0]:.1f} at start",
         f"{'object':<8} {'quality':>8} {'mass kg':>8} {'min N':>7} {'max N':>7} {'mean N':>7} "
         f"{'hull vol N³':>11}",
     ]
@@ -61,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         print(lines[-1], flush=True)
         panels.append((f"{name} (q = {grasp['quality']:.3f})", vectors))
         out[name] = grasp
+    lines.append(f"load average {os.getloadavg()[0]:.1f} at the end")
+    print(lines[-1], flush=True)
     suffix = "_quick" if args.quick else ""
     plot_polytopes(panels, outdir / f"fig5c_polytopes{suffix}.png")
     (outdir / f"fig5c_polytope{suffix}.json").write_text(json.dumps(out, indent=1))
