@@ -112,7 +112,8 @@ def picture_data(run: SimulationRun):
     from patchtree_jax.sim.disturbance import mount_acceleration
     from patchtree_jax.sim.protocols import relative_motion
 
-    disp, _, _ = relative_motion(run.scene, run.trace, run.config.settle_time)
+    disp, angle, _ = relative_motion(run.scene, run.trace, run.config.settle_time)
+    slipped = (disp > run.config.slip_distance) | (angle > np.deg2rad(run.config.slip_angle_deg))
     params = run.disturbance.as_dict()
     time = run.trace.time
     accel = np.stack([mount_acceleration(params, np.full(run.disturbance.batch, t)) for t in time], axis=1)
@@ -132,9 +133,8 @@ def picture_data(run: SimulationRun):
             title = f"{grasp['label']}: shake along {axis['axis']} ({state}; held {lo:.2f} / {hi:.2f} m/s²)"
             slip_at = None
             if axis["slipped"]:
-                rec = int(
-                    np.argmax((disp[row] > run.config.slip_distance) & (time >= run.config.settle_time))
-                )
+                # the same criterion as ``protocols.analyse``: displacement or rotation
+                rec = int(np.argmax(slipped[row] & (time >= run.config.settle_time)))
                 slip_at = float(time[rec])
             rows.append((title, time, along, disp[row] * 1e3, slip_at))
         traces.append(rows)

@@ -66,14 +66,23 @@ def draw_shake_trace(
     *,
     slip_time: float | None,
     title: str = "",
+    displacement_cap_mm: float = 30.0,
 ) -> None:
-    """Mount acceleration (m/s², left axis) and object displacement (mm, right axis) versus time."""
+    """Mount acceleration (m/s², left axis) and object displacement (mm, right axis) versus time.
+
+    The displacement axis stops at ``displacement_cap_mm`` (a dropped object falls metres, which
+    would flatten the millimetre slips before the drop); the label says when it is cut.
+    """
     ax.plot(time, accel, color="tab:blue", lw=0.8, label="mount acceleration")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("acceleration (m/s²)", color="tab:blue")
     twin = ax.twinx()
     twin.plot(time, displacement_mm, color="tab:red", lw=1.0, label="object slip")
-    twin.set_ylabel("object displacement (mm)", color="tab:red")
+    label = "object displacement (mm)"
+    if np.nanmax(displacement_mm, initial=0.0) > displacement_cap_mm:
+        twin.set_ylim(0.0, displacement_cap_mm)
+        label += f", cut at {displacement_cap_mm:g}"
+    twin.set_ylabel(label, color="tab:red")
     if slip_time is not None and np.isfinite(slip_time):
         ax.axvline(slip_time, color="k", ls="--", lw=0.8)
     ax.set_title(title, fontsize=9)
