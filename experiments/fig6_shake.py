@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -64,10 +65,11 @@ def main(argv: list[str] | None = None) -> int:
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     header = (
         f"{'object':<8} {'grasp':<9} {'quality':>8} {'paper q':>8} {'axis':>4} {'held neg/pos (m/s²)':>22} "
-        f"{'slip at':>8} {'dropped':>7}  paper"
+        f"{'slip at':>8} {'dropped':>7} {'settle mm':>9}  paper"
     )
     lines = [
-        f"fig6_shake: shake cap {config.shake_max} m/s², {config.shake_freq} Hz, slip 5 mm / 10°",
+        f"fig6_shake: shake cap {config.shake_max} m/s², {config.shake_freq} Hz, slip 5 mm / 10°, "
+        f"backend {args.backend}, load average {os.getloadavg()[0]:.1f} at start",
         header,
     ]
     print(*lines, sep="\n", flush=True)
@@ -86,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"{name:<8} {grasp['label']:<9} {grasp['quality']:>8.4f} {paper_q:>8.4f} "
                     f"{axis['axis']:>4} "
                     f"{lo:>+10.2f} / {hi:<+9.2f} {slip_text:>8} "
-                    f"{str(axis['dropped']):>7}  {paper_cell(name, grasp['label'], axis['axis'])}"
+                    f"{str(axis['dropped']):>7} {grasp['settle_displacement_mm']:>9.1f}  "
+                    f"{paper_cell(name, grasp['label'], axis['axis'])}"
                 )
                 print(lines[-1], flush=True)
         polytopes, traces = picture_data(run)
@@ -94,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  ({name}: {time.perf_counter() - t0:.1f} s, backend {run.result['backend']})", file=sys.stderr
         )
+    lines.append(f"load average {os.getloadavg()[0]:.1f} at the end")
+    print(lines[-1], flush=True)
     suffix = "_quick" if args.quick else ""
     (outdir / f"fig6_shake{suffix}.json").write_text(json.dumps(results, indent=1))
     (outdir / f"fig6_shake{suffix}.txt").write_text("\n".join(lines) + "\n")

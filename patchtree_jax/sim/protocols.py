@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import mujoco
 import numpy as np
 
 from patchtree_jax.errors import SimulationError
@@ -247,6 +248,17 @@ def analyse(
     }
 
 
+def settle_displacement(scene: SimScene, command: GraspCommand, trace: Trace, row: int, ref: int) -> float:
+    """How far (m) the object moved relative to the palm during the grasp execution: from its planned
+    pose (``command.qpos``, the IK solution) to its pose at the reference record ``ref`` of ``row``.
+    A large value means the object settled into a grasp other than the planned one."""
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = command.qpos
+    mujoco.mj_forward(scene.model, data)
+    planned = np.asarray(data.sensordata[scene.sensor_object_pos], dtype=np.float64)
+    return float(np.linalg.norm(trace.sensordata[row, ref, scene.sensor_object_pos] - planned))
+
+
 def run_protocols(
     scene: SimScene,
     commands: list[GraspCommand],
@@ -259,7 +271,7 @@ def run_protocols(
     """Run resisted-force, shake and six-direction tests of every grasp in one batch.
 
     Returns one result dict per grasp (``axes``, ``max_resisted_force``, ``six_direction_success``,
-    ``contact_forces``), the trace, the batch layout and the disturbances.
+    ``contact_forces``, ``settle_displacement_mm``), the trace, the batch layout and the disturbances.
     """
     config = config or ProtocolConfig()
     if not commands:
@@ -284,6 +296,7 @@ def run_protocols(
         progress=progress,
     )
     out = analyse(scene, trace, disturbance, layout, config)
+    ref = min(int(np.searchsorted(trace.time, config.settle_time - 1e-9)), len(trace.time) - 1)
     results = []
     for gi, cmd in enumerate(commands):
         sel = layout.grasp == gi
@@ -323,6 +336,7 @@ def run_protocols(
                     "saturated": cmd.saturated,
                     "squeeze": cmd.squeeze,
                 },
+                "settle_displacement_mm": 1e3 * settle_displacement(scene, cmd, trace, res_idx[0], ref),
             }
         )
     return results, trace, layout, disturbance
