@@ -312,7 +312,19 @@ def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan
     res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True)
     assert res.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
     assert res.tuples_tested == full.tuples_tested
-    assert ev.quality_rows + res.params["quality_skipped_by_bound"] == res.tuples_force_closure
+    # local moves skip the moves whose bound cannot gain, and still end at the same G*
+    assert res.quality_gstar == pytest.approx(full.quality_gstar, rel=1e-12)
+    np.testing.assert_array_equal(res.contact_vertex, full.contact_vertex)
+    assert res.tuples_force_closure is None  # not counted: the bound decides most tuples
+    assert ev.quality_rows - res.optimisation["evaluations"] + res.params["quality_skipped_by_bound"] == (
+        res.tuples_tested
+    )
+    ev = BoundedQhull(0.5, small_mesh.rho)
+    counted = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True, count_force_closure=True)
+    assert counted.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
+    assert counted.tuples_force_closure == full.tuples_force_closure
+    quality_rows = ev.quality_rows - counted.optimisation["evaluations"]
+    assert quality_rows + counted.params["quality_skipped_by_bound"] == counted.tuples_force_closure
 
 
 def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree):

@@ -41,7 +41,8 @@ from patchtree_jax.grasp.hull import (
 
 DEFAULT_TOL = 1e-4
 _STEP = 4  # support queries between compaction checks
-_MIN_BUCKET = 64
+_MIN_BUCKET = 16
+_MIN_PROMOTED = 8  # lanes moved to a larger tier are few, and each costs much more per step
 _MIN_COMPACT = 512  # smaller buckets run to the end without compaction
 
 
@@ -83,8 +84,8 @@ def _dtype():
     return jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
 
 
-def _bucket(n: int, multiple: int) -> int:
-    size = max(_MIN_BUCKET, 1 << max(0, math.ceil(math.log2(max(n, 1)))))
+def _bucket(n: int, multiple: int, minimum: int = _MIN_BUCKET) -> int:
+    size = max(minimum, 1 << max(0, math.ceil(math.log2(max(n, 1)))))
     return int(math.ceil(size / multiple) * multiple)
 
 
@@ -131,7 +132,7 @@ class _Job:
 
 def _padded(n: int) -> np.ndarray:
     """Indices ``[bucket(n)]`` of ``n`` lanes padded by repeating lane 0 (its copies compute the same)."""
-    size = _bucket(n, 1)
+    size = _bucket(n, 1, _MIN_PROMOTED)
     return np.concatenate([np.arange(n), np.zeros(size - n, np.int64)]).astype(np.int32)
 
 
@@ -169,7 +170,9 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
         for q in queues:  # dispatch every device's step before waiting on any
             if q:
                 job = q[0]
-                job.target = min(job.target + _STEP, max_iter)
+                # Small buckets are never compacted: run them to the end in one call (no host syncs).
+                step = _STEP if len(job.lanes) >= _MIN_COMPACT else max_iter
+                job.target = min(job.target + step, max_iter)
                 job.state = _kernels(cone, tiers[job.tier], sign_only)[1](job.state, jnp.int32(job.target))
         for d, q in enumerate(queues):
             if not q:

@@ -57,6 +57,7 @@ def local_optimise(
     feasible: Callable[[np.ndarray], list] | None = None,
     start_hand: object = None,
     max_rounds: int = 10_000,
+    upper_bound: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> LocalOptResult:
     """Hill-climb a grasp by single-finger 1-ring moves inside each finger's e-region.
 
@@ -71,6 +72,9 @@ def local_optimise(
         feasible: optional ``vertices [B, m] -> list[solution]`` (objects with ``.feasible``); a move is
             taken only when the moved grasp stays feasible (best gain first).
         start_hand: the hand solution of G0 (returned when nothing moves).
+        upper_bound: optional ``vertices [B, m] -> [B]`` certified upper bounds on the quality; moves
+            whose bound is not above the current quality cannot gain and are not evaluated (the result
+            is the same, with fewer kernel calls).
 
     Returns:
         :class:`LocalOptResult`; its quality is never below ``start_quality``.
@@ -105,8 +109,14 @@ def local_optimise(
                 break
             grasps = np.repeat(cur[None, :], cv.size, axis=0)
             grasps[np.arange(cv.size), fj] = cv
-            fc, q = evaluate(grasps)
-            evaluations += cv.size
+            fc = np.zeros(cv.size, dtype=bool)
+            q = np.zeros(cv.size)
+            todo = np.arange(cv.size)
+            if upper_bound is not None:
+                todo = np.flatnonzero(np.asarray(upper_bound(grasps)) > q_cur)
+            if todo.size:
+                fc[todo], q[todo] = evaluate(grasps[todo])
+            evaluations += todo.size
             moved = False
             for pos, j in enumerate(pending):
                 rows = np.flatnonzero((fj == j) & fc & (q > q_cur))

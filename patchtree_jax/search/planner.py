@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
-from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best
+from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
 from patchtree_jax.search.rejection import QuickRejection
@@ -98,7 +98,8 @@ class PlanResult:
         tuples_total: C(t, m), the valid leaf m-tuples with distinct leaves (Section V-B's brute force).
         tuples_tested: surviving leaf tuples that reached the force-closure test.
         fraction_tested: tuples_tested / tuples_total (the paper's "triples evaluated", Fig. 5(a)).
-        tuples_force_closure: tested tuples that are force closure.
+        tuples_force_closure: tested tuples that are force closure; ``None`` unless counted
+            (``plan(count_force_closure=True)``, or a custom evaluator, which decides every tuple).
         quality_g0, quality_gstar: d(G0), d(G*) (newtons per unit total normal force, torque / rho).
         contact_vertex ``[m]``, contact_point ``[m, 3]`` (m), contact_normal ``[m, 3]`` (unit outward),
         contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
@@ -110,7 +111,7 @@ class PlanResult:
     tuples_total: int
     tuples_tested: int
     fraction_tested: float
-    tuples_force_closure: int
+    tuples_force_closure: int | None
     quality_g0: float
     quality_gstar: float
     rho: float
@@ -148,7 +149,9 @@ class PlanResult:
             "tuples_total": int(self.tuples_total),
             "tuples_tested": int(self.tuples_tested),
             "fraction_tested": float(self.fraction_tested),
-            "tuples_force_closure": int(self.tuples_force_closure),
+            "tuples_force_closure": None
+            if self.tuples_force_closure is None
+            else int(self.tuples_force_closure),
             "force_closure_found": bool(self.found),
             "quality_g0": float(self.quality_g0),
             "quality_gstar": float(self.quality_gstar),
@@ -182,9 +185,19 @@ class _Counted:
     def quality_evaluations(self) -> int:
         return int(getattr(self.inner, "quality_evaluations", self.evaluations))
 
-    def __call__(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def quality(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Like calling it, but in one kernel pass (the quality kernel certifies force closure too)
+        when the inner evaluator has ``quality_only``."""
+        return self(points, normals, one_pass=True)
+
+    def __call__(
+        self, points: np.ndarray, normals: np.ndarray, one_pass: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         t0 = time.perf_counter()
-        fc, q = self.inner(points, normals)
+        if one_pass and hasattr(self.inner, "quality_only"):
+            fc, q = self.inner.quality_only(points, normals)
+        else:
+            fc, q = self.inner(points, normals)
         self.seconds += time.perf_counter() - t0
         self.evaluations += int(np.asarray(points).shape[0])
         fc = np.asarray(fc, dtype=bool)
@@ -226,6 +239,7 @@ def plan(
     leaf_budget: int | None = None,
     evaluator=None,
     bound: bool = True,
+    count_force_closure: bool = False,
 ) -> PlanResult:
     """Plan the best m-finger grasp of a mesh (paper Section V).
 
@@ -238,9 +252,12 @@ def plan(
         leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
         evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
             JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
-        bound: with the default kernels, run the force-closure kernel on every surviving tuple and the
-            quality kernel only in decreasing order of :func:`support_upper_bound`, stopping once no
-            remaining tuple can enter the best ``k`` (same G0 as evaluating all, fewer quality calls).
+        bound: with the default kernels, run the quality kernel on the surviving tuples only in
+            decreasing order of the certified upper bound :func:`support_upper_bound` and stop once no
+            remaining tuple can enter the best ``k``: the same G0 as evaluating every tuple, with far
+            fewer kernel calls (a bound <= 0 already proves a tuple is not force closure).
+        count_force_closure: also run the sign-only force-closure kernel on every surviving tuple, to
+            report ``tuples_force_closure`` (costs one kernel pass over all of them; G0 is the same).
         cone: "exact" circular friction cones or an edge count.
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bar on stderr during the search.
@@ -314,6 +331,7 @@ def plan(
         and hasattr(evaluator.inner, "quality_only")
     )
     fc_rows: list[np.ndarray] = []
+    counted = count_force_closure or not bounded
 
     def flush() -> None:
         nonlocal tested, n_fc, buffered
@@ -323,14 +341,17 @@ def plan(
         buffer.clear()
         buffered = 0
         vid = innermost[rows]
-        if bounded:  # force closure now, the quality later in bound order
+        if bounded and count_force_closure:  # force closure now, the quality later in bound order
             fc = evaluator.inner.force_closure_only(vertices[vid], normals[vid])
             fc_rows.append(vid[fc])
+            n_fc += int(fc.sum())
+        elif bounded:  # everything later, in bound order
+            fc_rows.append(vid)
         else:
             fc, q = evaluator(vertices[vid], normals[vid])
             keep.update(vid, q, fc)
+            n_fc += int(fc.sum())
         tested += rows.shape[0]
-        n_fc += int(fc.sum())
         if bar is not None:
             bar.update(rows.shape[0])
 
@@ -401,7 +422,10 @@ def plan(
         q0 = float(cand_q[0])
 
         def evaluate_vertices(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return evaluator(vertices[rows], normals[rows])
+            return evaluator.quality(vertices[rows], normals[rows])
+
+        def upper_bound(rows: np.ndarray) -> np.ndarray:
+            return support_upper_bound(rows, vertices, normals, mu=float(mu), rho=float(mesh.rho))
 
         def feasible(rows: np.ndarray) -> list:
             h0 = time.perf_counter()
@@ -418,6 +442,7 @@ def plan(
             seed=seed,
             feasible=feasible if check is not None else None,
             start_hand=hand_solution,
+            upper_bound=upper_bound if bounded else None,
         )
         gstar, qstar = opt.vertices, opt.quality
         hand_solution = opt.hand
@@ -436,7 +461,7 @@ def plan(
         tuples_total=total,
         tuples_tested=int(tested),
         fraction_tested=float(tested / total) if total else 0.0,
-        tuples_force_closure=int(n_fc),
+        tuples_force_closure=int(n_fc) if counted else None,
         quality_g0=q0,
         quality_gstar=qstar,
         rho=float(mesh.rho),
