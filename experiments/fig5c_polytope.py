@@ -4,7 +4,9 @@ Per object: plan the optimal 3-finger Shadow Hand grasp (mu = 0.5), execute it w
 forces initialised to balance gravity (squeeze 2, see ``sim.controller``) under joint impedance,
 push the object along 26 directions with a linearly growing force until it slips (> 5 mm or > 10°
 relative to the palm) and record the largest force held; plot the convex hull of these force
-vectors. Prints the per-object extremes and saves ``results/fig5c_polytopes.png`` and the JSON.
+vectors. Prints the per-object extremes, how far the object moved from its planned pose while the
+grasp settled ("settle mm") and the total fingertip normal force then ("tip N"), and saves
+``results/fig5c_polytopes.png`` and the JSON.
 
     python experiments/fig5c_polytope.py [--quick] [--backend auto|mjx|mujoco]
 """
@@ -41,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         f"fig5c_polytope: {config.n_directions} directions, ramp {config.force_rate:.1f} N/s, "
         f"slip 5 mm / 10°, backend {args.backend}, load average {os.getloadavg()[0]:.1f} at start",
         f"{'object':<8} {'quality':>8} {'mass kg':>8} {'min N':>7} {'max N':>7} {'mean N':>7} "
-        f"{'hull vol N³':>11}",
+        f"{'hull vol N³':>11} {'settle mm':>9} {'tip N':>6}",
     ]
     print(*lines, sep="\n", flush=True)
     panels, out = [], {}
@@ -55,9 +57,11 @@ def main(argv: list[str] | None = None) -> int:
             volume = ConvexHull(np.vstack([vectors, np.zeros((1, 3))])).volume
         except Exception:
             volume = 0.0
+        tip = sum(grasp["contact_forces"]["settled_touch_by_finger"])
         lines.append(
             f"{name:<8} {grasp['quality']:>8.4f} {run.result['object_mass']:>8.3f} {forces.min():>7.2f} "
-            f"{forces.max():>7.2f} {forces.mean():>7.2f} {volume:>11.3f}"
+            f"{forces.max():>7.2f} {forces.mean():>7.2f} {volume:>11.3f} "
+            f"{grasp['settle_displacement_mm']:>9.1f} {tip:>6.2f}"
         )
         print(lines[-1], flush=True)
         panels.append((f"{name} (q = {grasp['quality']:.3f})", vectors))

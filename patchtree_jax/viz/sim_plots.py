@@ -43,6 +43,7 @@ def draw_polytope(ax, vectors: np.ndarray, *, color: str = "tab:orange", title: 
     ax.set_xlabel("Fx (N)")
     ax.set_ylabel("Fy (N)")
     ax.set_zlabel("Fz (N)")
+    ax.set_box_aspect(None, zoom=0.85)  # room for the z label
     ax.set_title(title, fontsize=9)
 
 
