@@ -27,7 +27,9 @@ sliding friction μ = the planner's. Hand–object contacts are explicit contact
 collision geom beyond the wrist × every object piece) carrying μ, ``solref`` and ``solimp``; the
 hand's own self-contacts are off by default (``hand_self_collision``). Explicit pairs keep MJX's
 per-step collision work (and compile time) to the pairs that matter, as in MJX's own Shadow Hand
-scene.
+scene. With ``fingertip_shape="capsule"`` (or ``"sphere"``) the five distal meshes are replaced in
+these pairs by a primitive fitted to them (``sim.fingertip_shape``: least squares on the hull
+surface, surface through the IK's pad point), which MJX collides far more cheaply than mesh–mesh.
 
 Solver
 ------
@@ -55,6 +57,7 @@ import numpy as np
 
 from patchtree_jax.errors import SimulationError
 from patchtree_jax.sim.collision_shape import MJX_MAX_HULL_VERTICES, object_collision_pieces
+from patchtree_jax.sim.fingertip_shape import FINGERTIP_SHAPES, capsule_fit
 
 #: Distal bodies in the order of the touch sensors.
 FINGER_DISTALS: tuple[str, ...] = ("rh_thdistal", "rh_ffdistal", "rh_mfdistal", "rh_rfdistal", "rh_lfdistal")
@@ -100,6 +103,7 @@ class SimScene:
         palm_body: body id; distal_bodies: ``[5]`` body ids in ``FINGER_DISTALS`` order.
         sensor_object_pos, sensor_object_quat, sensor_touch: slices of ``sensordata``.
         n_pieces: number of convex collision pieces of the object.
+        fingertip_shape: ``"mesh"``, ``"capsule"`` or ``"sphere"`` (see ``build_scene``).
     """
 
     model: mujoco.MjModel
@@ -121,6 +125,7 @@ class SimScene:
     sensor_object_quat: slice
     sensor_touch: slice
     n_pieces: int
+    fingertip_shape: str = "mesh"
 
     @property
     def body_mass(self) -> np.ndarray:
@@ -156,6 +161,30 @@ def _sensor_slice(model: mujoco.MjModel, name: str, count: int = 1) -> slice:
     return slice(start, start + count)
 
 
+def _add_fingertip_primitive(spec: mujoco.MjSpec, distal: str, shape: str) -> str:
+    """Add the fitted capsule or sphere to a distal body (contacts only through explicit pairs)."""
+    fit = capsule_fit(distal)
+    name = f"{distal}_tip_{shape}"
+    geom = spec.body(distal).add_geom(
+        name=name,
+        contype=0,
+        conaffinity=0,
+        condim=3,
+        group=3,
+        rgba=[0.3, 0.5, 0.9, 0.5],
+    )
+    if shape == "capsule":
+        geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        geom.size = [fit.radius, fit.half_length, 0.0]
+        geom.pos = fit.centre.tolist()
+        geom.quat = fit.quat.tolist()
+    else:
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [fit.radius, 0.0, 0.0]
+        geom.pos = fit.sphere_centre.tolist()
+    return name
+
+
 def build_scene(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -173,6 +202,7 @@ def build_scene(
     hand_self_collision: bool = False,
     contact_bodies: tuple[str, ...] | None = None,
     fingertip_hull_vertices: int | None = None,
+    fingertip_shape: str = "mesh",
     pieces: list[np.ndarray] | None = None,
     use_cache: bool = True,
 ) -> SimScene:
@@ -196,6 +226,12 @@ def build_scene(
             the wrist: palm, phalanges, thumb); e.g. ``FINGER_DISTALS`` for fingertips only.
         fingertip_hull_vertices: ``maxhullvert`` of the distal collision meshes (hulls of 66 and 78
             vertices as shipped); fewer vertices make MJX's separating-axis test cheaper (speed knob).
+        fingertip_shape: collision shape of the five distal bodies against the object: ``"mesh"``
+            (the shipped distal mesh, default), ``"capsule"`` or ``"sphere"`` (a primitive fitted to
+            that mesh with its surface through the IK's pad point, ``sim.fingertip_shape``; MJX
+            collides it with the object hull by ``capsule_convex`` / ``sphere_convex`` instead of the
+            mesh–mesh separating-axis test). The primitive replaces the distal mesh in the
+            hand–object pairs only; hand self-collision, when on, keeps the meshes.
         pieces: convex point sets to use instead of computing them.
         use_cache: use the on-disk decomposition cache.
     """
@@ -210,6 +246,8 @@ def build_scene(
     inertia = np.asarray(inertia, dtype=np.float64)
     if inertia.shape != (3, 3) or np.any(np.linalg.eigvalsh(0.5 * (inertia + inertia.T)) <= 0):
         raise SimulationError("object inertia must be a positive definite [3, 3] matrix")
+    if fingertip_shape not in FINGERTIP_SHAPES:
+        raise SimulationError(f"fingertip_shape must be one of {FINGERTIP_SHAPES}, got {fingertip_shape!r}")
     if pieces is None:
         pieces = object_collision_pieces(vertices, faces, max_pieces=max_pieces, use_cache=use_cache)
 
@@ -239,6 +277,8 @@ def build_scene(
         wanted = body_name not in ("rh_forearm", "rh_wrist")
         if contact_bodies is not None:
             wanted = body_name in contact_bodies
+        if fingertip_shape != "mesh" and body_name in FINGER_DISTALS:
+            wanted = False  # replaced by the fitted primitive below
         if wanted:
             if not geom.name:
                 geom.name = f"hand_collision_{i}"
@@ -246,6 +286,11 @@ def build_scene(
         if not hand_self_collision:
             geom.contype = 0
             geom.conaffinity = 0
+    if fingertip_shape != "mesh":
+        for distal in FINGER_DISTALS:
+            if contact_bodies is not None and distal not in contact_bodies:
+                continue
+            hand_geoms.append(_add_fingertip_primitive(spec, distal, fingertip_shape))
 
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=[0.33, 0.0, 0.1])
     body.add_freejoint(name="object_free")
@@ -346,6 +391,7 @@ def build_scene(
         sensor_object_quat=_sensor_slice(model, "object_quat"),
         sensor_touch=_sensor_slice(model, "touch", count=len(FINGER_DISTALS)),
         n_pieces=len(pieces),
+        fingertip_shape=fingertip_shape,
     )
 
 
