@@ -45,9 +45,19 @@ def sphere_scene(radius: float = 0.03, mass: float = 0.1, **kwargs) -> SimScene:
 
 
 def closed_hand_sphere_grasp(
-    scene: SimScene, *, start=(0.37, -0.04, 0.055), settle_steps: int = 1500
+    scene: SimScene,
+    *,
+    start=(0.37, -0.04, 0.055),
+    settle_steps: int = 1500,
+    hull_normals: bool = False,
 ) -> SimpleNamespace:
     """Close thumb, first and middle fingers on the scene's sphere (zero gravity, MuJoCo C).
+
+    Args:
+        hull_normals: take each contact normal from the simulated contacts (the collision hull's
+            facet there) instead of the exact sphere's normal at the mean contact point. A coarse
+            hull (32 vertices) is up to ~30° off the sphere; a point-like fingertip (capsule) on
+            one facet then pushes outside the friction cone the controller assumes.
 
     Returns a namespace with ``points``, ``normals`` ``[3, 3]`` (object frame) and ``hand``
     (``feasible``, ``fingers``, ``qpos`` by joint name, ``object_pos``, ``object_quat_wxyz``).
@@ -73,17 +83,26 @@ def closed_hand_sphere_grasp(
     points, normals = [], []
     for body_name in DEMO_FINGERS:
         body = model.body(body_name).id
-        hits = [
-            c.pos.copy()
+        contacts = [
+            c
             for c in data.contact[: data.ncon]
             if body in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
             and scene.object_body in (model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2])
         ]
-        if not hits:
+        if not contacts:
             raise SimulationError(f"{body_name} did not close on the sphere")
-        local = (np.mean(hits, axis=0) - pos) @ rot
+        local = (np.mean([c.pos for c in contacts], axis=0) - pos) @ rot
         points.append(local)
-        normals.append(local / np.linalg.norm(local))
+        if hull_normals:
+            # contact frame x: normal from geom1 to geom2; outward from the object
+            outward = [
+                c.frame[:3] * (1.0 if model.geom_bodyid[c.geom1] == scene.object_body else -1.0)
+                for c in contacts
+            ]
+            normal = np.mean(outward, axis=0) @ rot
+        else:
+            normal = local
+        normals.append(normal / np.linalg.norm(normal))
     hand = SimpleNamespace(
         feasible=True,
         fingers=DEMO_FINGERS,
