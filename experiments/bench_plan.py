@@ -10,6 +10,7 @@ mu = 0.5, no hand, default thresholds (or the --quick leaf budget). Run unchange
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -44,6 +45,7 @@ def main(argv: list[str] | None = None) -> int:
         print(text, flush=True)
         lines.append(text)
 
+    say(f"load average at the start: {os.getloadavg()[0]:.1f} (1 min)")
     say(f"bench_plan: backend {jax.default_backend()}, devices {jax.device_count()}, 3 fingers, mu 0.5, "
         f"hand none, leaf budget {budget or 'default'}")  # fmt: skip
     head = (
@@ -67,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
     say()
     say("run 0 includes JIT compilation of the kernels; run 1 is warm (same process).")
+    say(f"load average at the end: {os.getloadavg()[0]:.1f} (1 min), {os.getloadavg()[2]:.1f} (15 min)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")

@@ -135,6 +135,7 @@ def support_upper_bound(
     rho: float,
     n_directions: int = 256,
     refine_steps: int = 60,
+    starts: int = 1,
     seed: int = 0,
 ) -> np.ndarray:
     """Certified upper bound ``[B]`` on the Ferrari–Canny quality of grasps on mesh vertices.
@@ -171,18 +172,27 @@ def support_upper_bound(
     h = c @ u.T + mu * np.sqrt((a0 @ u.T) ** 2 + (a1 @ u.T) ** 2)  # [unique vertices, D]
     out = np.empty(rows.shape[0])
     refine = _refine_kernel(int(refine_steps)) if refine_steps > 0 else None
-    step = 16384
+    starts = max(1, min(int(starts), u.shape[0]))
+    step = max(1, 16384 // starts)
     for k in range(0, rows.shape[0], step):
         sel = inv[k : k + step]
         hmax = h[sel].max(axis=1)  # [b, D]
         bound = hmax.min(axis=1)
         if refine is not None:
             b = sel.shape[0]
-            pad = step if rows.shape[0] > step else max(64, 1 << int(np.ceil(np.log2(b))))
-            idx = np.concatenate([sel, np.repeat(sel[:1], pad - b, axis=0)])
-            u0 = u[np.argmin(hmax, axis=1)]
-            u0 = np.concatenate([u0, np.repeat(u0[:1], pad - b, axis=0)])
-            refined = np.asarray(refine(c[idx], a0[idx], a1[idx], u0, mu), dtype=np.float64)[:b]
+            # the `starts` best directions of each grasp, refined independently: [b * starts] rows
+            if starts > 1:
+                best = np.argpartition(hmax, starts - 1, axis=1)[:, :starts]
+            else:
+                best = hmax.argmin(axis=1)[:, None]
+            sel_s = np.repeat(sel, starts, axis=0)
+            u0 = u[best.reshape(-1)]
+            bs = b * starts
+            pad = step * starts if rows.shape[0] > step else max(64, 1 << int(np.ceil(np.log2(bs))))
+            idx = np.concatenate([sel_s, np.repeat(sel_s[:1], pad - bs, axis=0)])
+            u0 = np.concatenate([u0, np.repeat(u0[:1], pad - bs, axis=0)])
+            refined = np.asarray(refine(c[idx], a0[idx], a1[idx], u0, mu), dtype=np.float64)[:bs]
+            refined = refined.reshape(b, starts).min(axis=1)
             bound = np.minimum(bound, refined * (1 + 1e-5) + 1e-7)
         out[k : k + step] = bound
     return out
@@ -231,17 +241,33 @@ def bounded_best(
     mu: float,
     rho: float,
 ) -> int:
-    """Offer force-closure grasps ``rows [B, m]`` (vertex ids) to ``keep`` exactly as evaluating them all
-    would, running the quality kernel only in decreasing order of :func:`support_upper_bound` until the
-    k-th best quality found is at least the bound of every remaining grasp. Returns how many were skipped.
+    """Offer grasps ``rows [B, m]`` (vertex ids) to ``keep`` exactly as evaluating them all would, running
+    the quality kernel only in decreasing order of a certified upper bound until the k-th best quality
+    found is at least the bound of every remaining grasp. Returns how many were skipped.
+
+    The bound comes in two strengths (both :func:`support_upper_bound`): a cheap one (64 directions,
+    20 refinement steps) for every grasp, and, once a k-th best quality is known, a tight one (256
+    directions, 60 steps from each of the 4 best) for the grasps whose cheap bound is still above it. A grasp with a bound
+    of at most 0 is proved not force closure without a kernel call.
     """
     if rows.shape[0] == 0:
         return 0
-    ub = support_upper_bound(rows, vertices, normals, mu=mu, rho=rho)
+    ub = support_upper_bound(rows, vertices, normals, mu=mu, rho=rho, n_directions=64, refine_steps=20)
     order = np.argsort(-ub, kind="stable")
     rows, ub = rows[order], ub[order]
     done = 0
+    tightened = False
     while done < rows.shape[0] and not keep.threshold >= ub[done]:
+        if not tightened and np.isfinite(keep.threshold):
+            tightened = True
+            cand = done + np.flatnonzero(ub[done:] > keep.threshold)
+            tight = support_upper_bound(
+                rows[cand], vertices, normals, mu=mu, rho=rho, n_directions=256, refine_steps=60, starts=4
+            )
+            ub[cand] = np.minimum(ub[cand], tight)
+            tail = done + np.argsort(-ub[done:], kind="stable")
+            rows[done:], ub[done:] = rows[tail], ub[tail]
+            continue
         step = min(evaluator.batch, max(64, done))  # small first batches, then doubling
         stop = min(rows.shape[0], done + step)
         fc, q = evaluator.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
