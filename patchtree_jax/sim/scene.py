@@ -31,6 +31,18 @@ scene. With ``fingertip_shape="capsule"`` (or ``"sphere"``) the five distal mesh
 these pairs by a primitive fitted to them (``sim.fingertip_shape``: least squares on the hull
 surface, surface through the IK's pad point), which MJX collides far more cheaply than mesh–mesh.
 
+Actuators
+---------
+The hand's position servos as shipped (gain ``kp``, ``forcerange``), except that each ``ctrlrange``
+(shipped equal to its joint's range) is widened by ``max |forcerange| / kp`` on both sides
+(``servo_overtravel``, on by default). The grasp controller commands every joint past its IK angle
+by ``torque / kp``; the IK often puts joints on a limit (thumb THJ5 at +60°, little finger LFJ5
+at 45°, J3 at -15°...) with the balancing torque pointing beyond it. With the shipped ranges that
+set-point was clipped to the limit, the servo exerted no torque, and the finger left the planned
+posture at once (potato: the object sagged 11 mm onto the little finger's proximal link). A
+set-point beyond the range is what a real servo does against its stop: the joint limit still bounds
+the motion, and takes any excess torque.
+
 Solver
 ------
 Options MJX supports: elliptic friction cones (exact Coulomb cones, like the planner's
@@ -185,6 +197,17 @@ def _add_fingertip_primitive(spec: mujoco.MjSpec, distal: str, shape: str) -> st
     return name
 
 
+def widen_ctrl_ranges(model: mujoco.MjModel) -> None:
+    """Set every joint actuator's ``ctrlrange`` to its joint's range widened by ``max |forcerange| / kp``
+    (in place): the set-point a position servo needs to exert its largest torque at either limit."""
+    joints = np.asarray(model.actuator_trnid[:, 0])
+    limits = np.asarray(model.jnt_range[joints], dtype=np.float64)
+    kp = np.asarray(model.actuator_gainprm[:, 0], dtype=np.float64)
+    reach = np.abs(np.asarray(model.actuator_forcerange, dtype=np.float64)).max(axis=1) / kp
+    model.actuator_ctrlrange[:, 0] = limits[:, 0] - reach
+    model.actuator_ctrlrange[:, 1] = limits[:, 1] + reach
+
+
 def build_scene(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -203,6 +226,7 @@ def build_scene(
     contact_bodies: tuple[str, ...] | None = None,
     fingertip_hull_vertices: int | None = None,
     fingertip_shape: str = "mesh",
+    servo_overtravel: bool = True,
     pieces: list[np.ndarray] | None = None,
     use_cache: bool = True,
 ) -> SimScene:
@@ -366,6 +390,8 @@ def build_scene(
     except Exception as exc:
         raise SimulationError(f"cannot compile the hand-object scene: {exc}") from exc
 
+    if servo_overtravel:
+        widen_ctrl_ranges(model)
     hinge = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
     free = model.joint("object_free").id
     trn = np.asarray(model.actuator_trnid[:, 0])
