@@ -180,3 +180,49 @@ def test_bad_inputs(scene):
         from patchtree_jax.sim.scene import build_scene
 
         build_scene(v, f, -1.0, np.eye(3))
+
+
+def _held_by_commanded_forces(scene, cmd, points_world, fingers, seconds=0.3):
+    """Largest joint drift (rad) of the hand, object removed, under the commanded contact forces."""
+    model = scene.model
+    data = mujoco.MjData(model)
+    data.qpos[:] = cmd.qpos
+    data.qpos[scene.object_qpos_adr : scene.object_qpos_adr + 3] = [0.0, 0.0, 5.0]
+    data.ctrl[:] = cmd.ctrl
+    for _ in range(int(seconds / model.opt.timestep)):
+        mujoco.mj_step1(model, data)
+        data.qfrc_applied[:] = 0.0
+        for point, force, body in zip(points_world, cmd.contact_forces, fingers, strict=True):
+            mujoco.mj_applyFT(model, data, -force, np.zeros(3), point, model.body(body).id, data.qfrc_applied)
+        mujoco.mj_step2(model, data)
+    return float(np.abs(data.qpos[scene.hand_qpos_adr] - cmd.qpos[scene.hand_qpos_adr]).max())
+
+
+def test_servo_overtravel_keeps_a_joint_on_its_limit_in_equilibrium(scene, grasp):
+    """A joint the IK leaves on a limit, its balancing torque pointing beyond it: the set-point must
+    lie past the limit (widened ctrlrange) or the finger leaves the planned posture."""
+    shipped = sphere_scene(RADIUS, MASS, servo_overtravel=False)
+    model = scene.model
+    joints = model.actuator_trnid[:, 0]
+    assert np.allclose(shipped.model.actuator_ctrlrange[:, 0], shipped.model.jnt_range[joints, 0])
+    assert np.all(model.actuator_ctrlrange[:, 0] < model.jnt_range[joints, 0])
+    assert np.all(model.actuator_ctrlrange[:, 1] > model.jnt_range[joints, 1])
+    hand = grasp.hand
+    q = np.array([hand.qpos[n] for n in scene.hand_joint_names])
+    cmd = command(scene, grasp)
+    # put the most loaded finger joint of the grasp on the limit its torque pushes toward
+    a = int(np.argmax(np.abs(cmd.torques) * (np.arange(model.nu) >= 2)))
+    j = list(scene.hand_qpos_adr).index(scene.actuator_qpos_adr[a])
+    q[j] = model.jnt_range[joints[a], 1 if cmd.torques[a] > 0 else 0]
+    out = {}
+    for name, sc in (("widened", scene), ("shipped", shipped)):
+        c = grasp_command(
+            sc, q, hand.object_pos, hand.object_quat_wxyz, grasp.points, grasp.normals, hand.fingers
+        )
+        assert np.sign(c.torques[a]) == np.sign(cmd.torques[a]) and abs(c.torques[a]) > 1e-3
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, np.asarray(hand.object_quat_wxyz, dtype=np.float64))
+        world = np.asarray(hand.object_pos) + grasp.points @ rot.reshape(3, 3).T
+        out[name] = _held_by_commanded_forces(sc, c, world, hand.fingers)
+    assert out["widened"] < 5e-3
+    assert out["shipped"] > 10 * out["widened"]

@@ -34,14 +34,14 @@ surface, surface through the IK's pad point), which MJX collides far more cheapl
 Actuators
 ---------
 The hand's position servos as shipped (gain ``kp``, ``forcerange``), except that each ``ctrlrange``
-(shipped equal to its joint's range) is widened by ``max |forcerange| / kp`` on both sides
-(``servo_overtravel``, on by default). The grasp controller commands every joint past its IK angle
-by ``torque / kp``; the IK often puts joints on a limit (thumb THJ5 at +60°, little finger LFJ5
-at 45°, J3 at -15°...) with the balancing torque pointing beyond it. With the shipped ranges that
-set-point was clipped to the limit, the servo exerted no torque, and the finger left the planned
-posture at once (potato: the object sagged 11 mm onto the little finger's proximal link). A
-set-point beyond the range is what a real servo does against its stop: the joint limit still bounds
-the motion, and takes any excess torque.
+(shipped equal to its joint's range, or [0, 180°] for J1/J2) is widened to
+``max |forcerange| / kp`` beyond both joint limits (``servo_overtravel``, on by default). The grasp
+controller commands every joint past its IK angle by ``torque / kp``, and the IK often puts joints
+on a limit (thumb THJ5 at +60°, little finger LFJ5 at 45°, J3 at -15°...) with the balancing torque
+pointing beyond it. With the shipped ranges that set-point was clipped to the limit, the servo
+exerted no torque there, and the finger left the planned posture at once (potato: the object sagged
+11 mm onto the little finger's proximal link). A set-point past the limit is a servo pushing
+against its stop: the joint limit still bounds the motion and takes any excess torque.
 
 Solver
 ------
@@ -198,14 +198,16 @@ def _add_fingertip_primitive(spec: mujoco.MjSpec, distal: str, shape: str) -> st
 
 
 def widen_ctrl_ranges(model: mujoco.MjModel) -> None:
-    """Set every joint actuator's ``ctrlrange`` to its joint's range widened by ``max |forcerange| / kp``
-    (in place): the set-point a position servo needs to exert its largest torque at either limit."""
+    """Widen every joint actuator's ``ctrlrange`` (in place) to at least its joint's range plus
+    ``max |forcerange| / kp`` on both sides: the set-point a position servo needs to exert its
+    largest torque at either limit."""
     joints = np.asarray(model.actuator_trnid[:, 0])
     limits = np.asarray(model.jnt_range[joints], dtype=np.float64)
     kp = np.asarray(model.actuator_gainprm[:, 0], dtype=np.float64)
     reach = np.abs(np.asarray(model.actuator_forcerange, dtype=np.float64)).max(axis=1) / kp
-    model.actuator_ctrlrange[:, 0] = limits[:, 0] - reach
-    model.actuator_ctrlrange[:, 1] = limits[:, 1] + reach
+    shipped = np.asarray(model.actuator_ctrlrange, dtype=np.float64).copy()
+    model.actuator_ctrlrange[:, 0] = np.minimum(shipped[:, 0], limits[:, 0] - reach)
+    model.actuator_ctrlrange[:, 1] = np.maximum(shipped[:, 1], limits[:, 1] + reach)
 
 
 def build_scene(
