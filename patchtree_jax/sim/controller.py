@@ -20,8 +20,9 @@ finger forces accordingly."
    the fingers are commanded past contact by exactly the deflection that produces the balancing
    forces. Under a disturbance the object pushes the fingers off ``q``; the servo's stiffness turns
    that deflection into larger (or smaller) contact forces: the forces adjust as the disturbance
-   grows, without any change of the commanded set-points. The same ``ctrl`` vector drives both
-   backends, so MuJoCo C and MJX run the same controller.
+   grows, without any change of the commanded set-points. A joint on a limit needs its set-point
+   past the limit (``scene.build_scene(servo_overtravel=True)``, the default), else its torque is
+   lost. The same ``ctrl`` vector drives both backends, so MuJoCo C and MJX run the same controller.
 """
 
 from __future__ import annotations
@@ -46,7 +47,9 @@ class GraspCommand:
         contact_forces: ``[m, 3]`` N, balancing forces applied to the object by the fingertips (world).
         normal_forces: ``[m]`` N, their components along the inward normals.
         torques: ``[nu]`` N·m, actuator torques at the set-point deflection.
-        saturated: whether some required torque exceeded its actuator's force range.
+        saturated: whether some required torque exceeded its actuator's force range, or its
+            set-point fell outside the actuator's ``ctrlrange`` (the torque is then not exerted; with
+            the scene's ``servo_overtravel`` off this happens at joint limits).
         squeeze: total normal force over the least that balances the weight.
     """
 
@@ -214,6 +217,8 @@ def grasp_command(
     saturated = bool(np.any((torque < lo - 1e-9) | (torque > hi + 1e-9)))
     ctrl = q + np.clip(torque, lo, hi) / kp
     ctrl_range = np.asarray(model.actuator_ctrlrange, dtype=np.float64)
+    clipped = (ctrl < ctrl_range[:, 0] - 1e-9) | (ctrl > ctrl_range[:, 1] + 1e-9)
+    saturated = saturated or bool(np.any(clipped & (np.abs(torque) > 1e-6)))
     ctrl = np.clip(ctrl, ctrl_range[:, 0], ctrl_range[:, 1])
     return GraspCommand(
         ctrl=ctrl,
