@@ -262,7 +262,8 @@ def evaluate(
     )
     batch, m = points.shape[:2]
     if chunk is None:
-        chunk = 1 << 14 if jax.default_backend() == "cpu" else 1 << 18
+        # CPU: lanes of a 2048-grasp chunk keep their polytopes in cache (measured 1.7x faster than 16384)
+        chunk = 1 << 11 if jax.default_backend() == "cpu" else 1 << 18
     chunk = _bucket(chunk, n_devices)
     dtype = _dtype()
     out = _empty_out(batch, dtype)
