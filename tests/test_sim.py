@@ -116,6 +116,22 @@ def test_applied_wrenches_total_is_inertial_plus_external():
     assert np.allclose(w[..., 3:], 0.0)
 
 
+def test_weight_ramp_carries_the_weight_at_first_then_fades(scene, grasp):
+    """The load ramp of the settle: +m g on the object at t = 0, half at weight_ramp / 2, none after."""
+    config = ProtocolConfig.quick()
+    assert 0 < config.weight_ramp <= config.settle_time
+    qpos, ctrl, dist, layout = build_batch(scene, [command(scene, grasp)], config)
+    params = dist.as_dict()
+    weight = scene.object_mass * np.asarray(scene.model.opt.gravity)
+    for t, share in ((0.0, 1.0), (0.5 * config.weight_ramp, 0.5), (config.weight_ramp, 0.0)):
+        w = applied_wrenches(params, np.full(dist.batch, t), scene.body_mass, scene.object_body)
+        assert np.allclose(w[:, scene.object_body, :3], -share * weight[None], atol=1e-9)
+    none = Disturbance.none(2, 0.1).as_dict()
+    assert np.allclose(applied_wrenches(none, np.zeros(2), scene.body_mass, scene.object_body), 0.0)
+    with pytest.raises(SimulationError):
+        build_batch(scene, [command(scene, grasp)], ProtocolConfig(settle_time=0.1, weight_ramp=0.2))
+
+
 def test_directions():
     d = sphere_directions(26)
     assert d.shape == (26, 3) and np.allclose(np.linalg.norm(d, axis=1), 1.0)

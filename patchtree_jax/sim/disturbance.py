@@ -9,6 +9,10 @@ Two kinds, both starting at ``t_start`` (after the grasp has settled), ``tau = m
   amplitude ``A(tau) = min(k tau, A_max)`` (shake test; ``a0`` is a constant part, e.g. ``g`` for
   free fall, which cancels gravity as in the DexGraspBench force test).
 
+A third, the *load ramp* of grasp execution, acts from ``t = 0`` instead: a force ``L`` on the
+object fading linearly to zero over ``lift_time``, ``L (1 - t / lift_time)`` (``L = -m g`` carries the
+object's weight at first, so that the fingers close on it before they take the load).
+
 The mount's acceleration enters as the inertial force ``-m_b a(t)`` on every body ``b`` (see
 ``scene.py``). Every field is per rollout, so one batch mixes directions, axes and grasps.
 """
@@ -32,6 +36,8 @@ class Disturbance:
         accel_freq: ``[B]`` Hz, shake frequency.
         accel_const: ``[B, 3]`` m/s², constant mount acceleration.
         t_start: ``[B]`` s, when the disturbance starts.
+        lift_force: ``[B, 3]`` N, load-ramp force on the object at ``t = 0`` (zero: none).
+        lift_time: ``[B]`` s, how long it takes to fade to zero.
     """
 
     force_dir: np.ndarray
@@ -43,6 +49,14 @@ class Disturbance:
     accel_freq: np.ndarray
     accel_const: np.ndarray
     t_start: np.ndarray
+    lift_force: np.ndarray | None = None
+    lift_time: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.lift_force is None:
+            object.__setattr__(self, "lift_force", np.zeros_like(self.force_dir))
+        if self.lift_time is None:
+            object.__setattr__(self, "lift_time", np.zeros_like(self.force_const))
 
     @property
     def batch(self) -> int:
@@ -76,7 +90,9 @@ def object_force(params: dict, time, xp=np):
     """External force ``[B, 3]`` (N) on the object at ``time`` (``[B]`` or scalar, s)."""
     tau, on = _elapsed(params, time, xp)
     magnitude = (params["force_const"] + params["force_rate"] * tau) * on
-    return params["force_dir"] * magnitude[..., None]
+    lift_time = params["lift_time"]
+    fade = xp.clip(1.0 - time / xp.maximum(lift_time, 1e-12), 0.0, 1.0) * (lift_time > 0)
+    return params["force_dir"] * magnitude[..., None] + params["lift_force"] * fade[..., None]
 
 
 def mount_acceleration(params: dict, time, xp=np):

@@ -3,7 +3,12 @@
 Every test starts from the grasp execution of ``controller.grasp_command`` (hand at the IK
 solution, fingers commanded past contact so that the contact forces balance the weight, joint
 impedance thereafter), lets it settle for ``settle_time`` with no disturbance, and takes the
-object's pose relative to the palm at that moment as the reference. Then, per rollout:
+object's pose relative to the palm at that moment as the reference. During the first ``weight_ramp``
+seconds of the settle a force on the object carrying its weight fades linearly to zero (the load
+ramp of ``disturbance``): the fingers close on the object before they take its weight, as a hand
+lifting it would. Without it (``weight_ramp = 0``) the full weight lands at ``t = 0`` on fingers that
+are still up to ~1.5 mm from the hull (the IK tolerates 2 mm), and the impact shifts the grasp.
+Then, per rollout:
 
 * Resisted force (Fig. 5(c)): a force on the object's centre of mass along one of ``n_directions``
   directions grows linearly from zero (``force_rate`` N/s). Slip: the object has moved more than
@@ -49,6 +54,7 @@ class ProtocolConfig:
     """Parameters of the tests (SI units). ``ProtocolConfig.quick()`` is the small CI configuration."""
 
     settle_time: float = 0.4
+    weight_ramp: float = 0.2
     n_directions: int = 26
     force_max: float = 20.0
     ramp_time: float = 2.5
@@ -66,7 +72,9 @@ class ProtocolConfig:
 
     @staticmethod
     def quick() -> ProtocolConfig:
-        return ProtocolConfig(settle_time=0.3, n_directions=6, ramp_time=1.0, shake_freq=4.0, six_hold=0.5)
+        return ProtocolConfig(
+            settle_time=0.3, weight_ramp=0.15, n_directions=6, ramp_time=1.0, shake_freq=4.0, six_hold=0.5
+        )
 
     @property
     def force_rate(self) -> float:
@@ -151,6 +159,15 @@ def build_batch(scene: SimScene, commands: list[GraspCommand], config: ProtocolC
         names += [""] * 6
         layout_grasp += [gi] * (nd + na + 6)
     disturbance = Disturbance.concatenate(parts)
+    if config.weight_ramp > 0:
+        if config.weight_ramp > config.settle_time:
+            raise SimulationError("weight_ramp must not exceed settle_time")
+        weight = mass * np.asarray(scene.model.opt.gravity, dtype=np.float64)
+        disturbance = replace(
+            disturbance,
+            lift_force=np.tile(-weight, (disturbance.batch, 1)),
+            lift_time=np.full(disturbance.batch, float(config.weight_ramp)),
+        )
     grasp = np.array(layout_grasp)
     qpos = np.stack([commands[g].qpos for g in grasp])
     ctrl = np.stack([commands[g].ctrl for g in grasp])
