@@ -231,6 +231,11 @@ class TopK:
         return self.rows, self.quality
 
 
+#: Strengths of the certified bound tried in turn by :func:`bounded_best`: (directions, refinement steps,
+#: starts); each is computed only for the grasps the previous one could not rule out.
+BOUND_STRENGTHS = ((64, 0, 1), (64, 20, 1), (256, 60, 4))
+
+
 def bounded_best(
     rows: np.ndarray,
     vertices: np.ndarray,
@@ -245,26 +250,29 @@ def bounded_best(
     the quality kernel only in decreasing order of a certified upper bound until the k-th best quality
     found is at least the bound of every remaining grasp. Returns how many were skipped.
 
-    The bound comes in two strengths (both :func:`support_upper_bound`): a cheap one (64 directions,
-    20 refinement steps) for every grasp, and, once a k-th best quality is known, a tight one (256
-    directions, 60 steps from each of the 4 best) for the grasps whose cheap bound is still above it. A grasp with a bound
-    of at most 0 is proved not force closure without a kernel call.
+    The bound (:func:`support_upper_bound`) is tightened in steps (``BOUND_STRENGTHS``): the cheapest for
+    every grasp; each time a k-th best quality is known, the next strength for the grasps whose bound is
+    still above it. A grasp with a bound of at most 0 is proved not force closure without a kernel call.
     """
     if rows.shape[0] == 0:
         return 0
-    ub = support_upper_bound(rows, vertices, normals, mu=mu, rho=rho, n_directions=64, refine_steps=20)
+
+    def bound(sel: np.ndarray, level: int) -> np.ndarray:
+        nd, steps, starts = BOUND_STRENGTHS[level]
+        return support_upper_bound(
+            sel, vertices, normals, mu=mu, rho=rho, n_directions=nd, refine_steps=steps, starts=starts
+        )
+
+    level = 0
+    ub = bound(rows, level)
     order = np.argsort(-ub, kind="stable")
     rows, ub = rows[order], ub[order]
     done = 0
-    tightened = False
     while done < rows.shape[0] and not keep.threshold >= ub[done]:
-        if not tightened and np.isfinite(keep.threshold):
-            tightened = True
+        if level + 1 < len(BOUND_STRENGTHS) and np.isfinite(keep.threshold):
+            level += 1
             cand = done + np.flatnonzero(ub[done:] > keep.threshold)
-            tight = support_upper_bound(
-                rows[cand], vertices, normals, mu=mu, rho=rho, n_directions=256, refine_steps=60, starts=4
-            )
-            ub[cand] = np.minimum(ub[cand], tight)
+            ub[cand] = np.minimum(ub[cand], bound(rows[cand], level))
             tail = done + np.argsort(-ub[done:], kind="stable")
             rows[done:], ub[done:] = rows[tail], ub[tail]
             continue
