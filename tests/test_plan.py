@@ -329,10 +329,16 @@ def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan
 
 def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree):
     ev = BoundedQhull(0.5, small_mesh.rho)
-    a = brute_force_best(small_tree, small_mesh, 3, ev)
+    a = brute_force_best(small_tree, small_mesh, 3, ev, count_force_closure=True)
     b = brute_force_best(small_tree, small_mesh, 3, QhullQuality(0.5, small_mesh.rho))
     assert a.quality == pytest.approx(b.quality, rel=1e-12) and a.force_closure == b.force_closure
     assert ev.quality_rows < a.force_closure  # the bound skipped some
-    ra = random_vertex_sampling(small_mesh, 3, 400, BoundedQhull(0.5, small_mesh.rho), seed=2)
+    c = brute_force_best(small_tree, small_mesh, 3, BoundedQhull(0.5, small_mesh.rho))
+    assert c.quality == pytest.approx(b.quality, rel=1e-12) and c.force_closure is None
+    np.testing.assert_array_equal(np.sort(c.vertices), np.sort(b.vertices))
     rb = random_vertex_sampling(small_mesh, 3, 400, QhullQuality(0.5, small_mesh.rho), seed=2)
-    assert ra.quality == pytest.approx(rb.quality, rel=1e-12)
+    for count in (True, False):
+        ev = BoundedQhull(0.5, small_mesh.rho)
+        ra = random_vertex_sampling(small_mesh, 3, 400, ev, seed=2, count_force_closure=count)
+        assert ra.quality == pytest.approx(rb.quality, rel=1e-12)
+        assert ra.force_closure == (rb.force_closure if count else None)

@@ -12,12 +12,14 @@ from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best
 
 @dataclass(frozen=True)
 class BaselineResult:
-    """Best grasp of a baseline: ``vertices [m]`` (empty if none is force closure), quality, evaluations."""
+    """Best grasp of a baseline: ``vertices [m]`` (empty if none is force closure), quality, evaluations
+    (grasps considered), and how many are force closure (``None`` when the bound-first evaluation did
+    not decide every grasp; ask for ``count_force_closure=True``)."""
 
     vertices: np.ndarray
     quality: float
     evaluations: int
-    force_closure: int
+    force_closure: int | None
 
 
 def _leaf_combinations(t: int, m: int, chunk: int):
@@ -34,10 +36,19 @@ def _leaf_combinations(t: int, m: int, chunk: int):
 
 
 def brute_force_best(
-    tree, mesh, fingers: int, evaluator: QualityEvaluator, *, chunk: int = 65536, limit=None
+    tree,
+    mesh,
+    fingers: int,
+    evaluator: QualityEvaluator,
+    *,
+    chunk: int = 65536,
+    limit=None,
+    count_force_closure: bool = False,
 ):
     """Evaluate every valid leaf m-tuple (distinct leaves) on the leaves' innermost vertices.
 
+    With the default kernels the quality kernel runs in certified-bound order (:func:`bounded_best`),
+    which finds the same best tuple; ``count_force_closure`` also decides every tuple's force closure.
     Returns a :class:`BaselineResult`; raises ValueError when ``C(t, m)`` exceeds ``limit``.
     """
     leaves = np.asarray(tree.leaves, dtype=np.int64)
@@ -53,14 +64,16 @@ def brute_force_best(
         keep, fc_rows = TopK(1, fingers), []
         for comb in _leaf_combinations(t, fingers, chunk):
             vid = inner[comb]
-            fc = evaluator.force_closure_only(v[vid], n[vid])
-            n_fc += int(fc.sum())
-            fc_rows.append(vid[fc])
+            if count_force_closure:
+                fc = evaluator.force_closure_only(v[vid], n[vid])
+                n_fc += int(fc.sum())
+                vid = vid[fc]
+            fc_rows.append(vid)
         bounded_best(np.concatenate(fc_rows), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
         rows, q = keep.best_first()
         if rows.shape[0]:
             best, best_q = rows[0], float(q[0])
-        return BaselineResult(best, best_q, total, n_fc)
+        return BaselineResult(best, best_q, total, n_fc if count_force_closure else None)
     for comb in _leaf_combinations(t, fingers, chunk):
         vid = inner[comb]
         fc, q = evaluator(v[vid], n[vid])
@@ -73,9 +86,17 @@ def brute_force_best(
 
 
 def random_vertex_sampling(
-    mesh, fingers: int, evaluations: int, evaluator: QualityEvaluator, *, seed: int = 0, chunk: int = 65536
+    mesh,
+    fingers: int,
+    evaluations: int,
+    evaluator: QualityEvaluator,
+    *,
+    seed: int = 0,
+    chunk: int = 65536,
+    count_force_closure: bool = False,
 ) -> BaselineResult:
-    """Best of ``evaluations`` uniformly random m-tuples of distinct mesh vertices (seeded)."""
+    """Best of ``evaluations`` uniformly random m-tuples of distinct mesh vertices (seeded); the bound-first
+    evaluation and ``count_force_closure`` as in :func:`brute_force_best`."""
     rng = np.random.default_rng(seed)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     n = np.asarray(mesh.vertex_normals, dtype=np.float64)
@@ -93,7 +114,10 @@ def random_vertex_sampling(
             if not dup.any():
                 break
             vid[dup] = rng.integers(0, nv, size=(int(dup.sum()), fingers))
-        if bound:
+        if bound and not count_force_closure:
+            fc_rows.append(vid)
+            fc = np.zeros(b, dtype=bool)
+        elif bound:
             fc = evaluator.force_closure_only(v[vid], n[vid])
             fc_rows.append(vid[fc])
         else:
@@ -110,7 +134,8 @@ def random_vertex_sampling(
         rows, q = keep.best_first()
         if rows.shape[0]:
             best, best_q = rows[0], float(q[0])
-    return BaselineResult(best, best_q, int(evaluations), n_fc)
+    counted = count_force_closure or not bound
+    return BaselineResult(best, best_q, int(evaluations), n_fc if counted else None)
 
 
 def _can_bound(evaluator) -> bool:
