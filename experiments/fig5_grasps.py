@@ -63,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     head = (
         f"{'object':16s} {'test':8s} {'t':>4s} {'C(t,3)':>9s} {'tested':>8s} {'frac':>7s} {'paper':>7s} | "
         f"{'d(G0)':>7s} {'paper':>7s} {'d(G*)':>7s} {'paper':>7s} | {'brute':>7s} {'G*/br':>6s} | "
-        f"{'random':>7s} {'evals':>8s} | {'plan_s':>7s}"
+        f"{'random':>7s} {'kernel':>8s} | {'random':>7s} {'cands':>8s} | {'plan_s':>7s}"
     )
     say(head)
     say("-" * len(head))
@@ -85,13 +85,18 @@ def main(argv: list[str] | None = None) -> int:
             res = plan(mesh, fingers=3, mu=0.5, tree=tree, rejection=mode, seed=0)
             wall = time.perf_counter() - t0
             rnd = random_vertex_sampling(mesh, 3, res.kernel_evaluations, evaluator, seed=1)
+            # the same number of candidates as the planner considered (its tested tuples + local moves),
+            # with the same bound-first machinery
+            n_same = res.tuples_tested + res.optimisation["evaluations"]
+            rnd_same = random_vertex_sampling(mesh, 3, n_same, evaluator, seed=1)
             b = brute.quality if brute is not None else math.nan
             say(
                 f"{name:16s} {mode:8s} {res.n_leaves:4d} {total:9d} {res.tuples_tested:8d} "
                 f"{100 * res.fraction_tested:6.2f}% {100 * paper[0]:6.2f}% | "
                 f"{res.quality_g0:7.4f} {paper[1]:7.4f} {res.quality_gstar:7.4f} {paper[2]:7.4f} | "
                 f"{b:7.4f} {res.quality_gstar / b if b else math.nan:6.3f} | "
-                f"{rnd.quality:7.4f} {res.kernel_evaluations:8d} | {wall:7.1f}"
+                f"{rnd.quality:7.4f} {res.kernel_evaluations:8d} | {rnd_same.quality:7.4f} {n_same:8d} | "
+                f"{wall:7.1f}"
             )
             rows.append({
                 "object": name, "rejection": mode, "n_vertices": mesh.n_vertices, "rho": mesh.rho,
@@ -99,14 +104,16 @@ def main(argv: list[str] | None = None) -> int:
                 "tuples_tested": res.tuples_tested, "fraction_tested": res.fraction_tested,
                 "quality_g0": res.quality_g0, "quality_gstar": res.quality_gstar,
                 "brute_force_best": b, "random_best": rnd.quality,
+                "random_best_same_candidates": rnd_same.quality, "candidates": n_same,
                 "kernel_evaluations": res.kernel_evaluations,
                 "paper": paper, "timings": res.timings,
             })  # fmt: skip
     say()
     say("frac = valid leaf triples (distinct leaves) that reached the force-closure test / C(t,3).")
     say("brute = best leaf triple over all C(t,3) on the innermost vertices, same kernels;")
-    say("random = best of uniform random vertex triples with the planner's number of kernel")
-    say("evaluations (search + local moves).")
+    say("random/kernel = best of uniform random vertex triples with the planner's number of kernel")
+    say("evaluations (search + local moves); random/cands = the same with as many candidates as the")
+    say("planner considered (tested tuples + local moves), both bound-first with the same kernels.")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(lines) + "\n")

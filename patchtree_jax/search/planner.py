@@ -105,6 +105,8 @@ class PlanResult:
         contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
         hand: HandSolution of G* (hand="shadow"), else None.
         timings: seconds per stage (load, tree, search, kernels, hand, optimise, total).
+        kernel_evaluations: grasps that went through a force-closure or quality kernel (search and
+            local moves); tuples decided by the certified bound alone are not counted.
     """
 
     n_leaves: int
@@ -369,10 +371,12 @@ def plan(
     if bar is not None:
         bar.close()
     skipped_by_bound = 0
+    kernel_rows = tested if (bounded and count_force_closure) else 0  # rows of the force-closure pass
     if bounded and fc_rows:
         # Ferrari–Canny only where it can matter (same best k as evaluating every force-closure grasp)
+        offered = np.concatenate(fc_rows)
         skipped_by_bound = bounded_best(
-            np.concatenate(fc_rows),
+            offered,
             vertices,
             normals,
             evaluator.inner,
@@ -380,6 +384,7 @@ def plan(
             mu=float(mu),
             rho=float(mesh.rho),
         )
+        kernel_rows += offered.shape[0] - skipped_by_bound
     elapsed = time.perf_counter() - t0
     timings["kernels"] = (
         (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
@@ -493,6 +498,6 @@ def plan(
             "search_elements_tested": int(search.n_elements),
         },
         optimisation=optimisation,
-        kernel_evaluations=int(evaluator.evaluations + (tested if bounded else 0)),
+        kernel_evaluations=int(evaluator.evaluations + kernel_rows),
         found=found,
     )
