@@ -59,8 +59,12 @@ def disk_boundary_points(
 ) -> jnp.ndarray:
     """Wrenches ``[..., m * k, 6]`` at the ``k`` edge angles on each disk's boundary (contact-major)."""
     th = edge_angles(k, centres.dtype)
-    dirs = jnp.stack([jnp.cos(th), jnp.sin(th)], axis=0)  # [2, k]
-    pts = centres[..., :, None, :] + mu * jnp.einsum("...ij,jk->...ki", axes, dirs)  # [..., m, k, 6]
+    # Elementwise, not einsum: a GPU runs float32 contractions in TF32 by default (~1e-3 relative), which
+    # put these points off the disks and made the inner polytope stall (no facet visible) on GPUs.
+    cos, sin = jnp.cos(th)[:, None], jnp.sin(th)[:, None]  # [k, 1]
+    pts = centres[..., :, None, :] + mu * (
+        axes[..., None, :, 0] * cos + axes[..., None, :, 1] * sin
+    )  # [..., m, k, 6]
     return pts.reshape(*pts.shape[:-3], pts.shape[-3] * k, 6)
 
 

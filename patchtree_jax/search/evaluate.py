@@ -96,14 +96,16 @@ def _refine_kernel(steps: int):
     import jax
     import jax.numpy as jnp
 
+    HIGHEST = jax.lax.Precision.HIGHEST  # full float32 on GPUs (TF32 would make the bound uncertified)
+
     @jax.jit
     def refine(c, a0, a1, u, mu):
         def body(k, carry):
             u, best = carry
-            x0 = jnp.einsum("bmk,bk->bm", a0, u)
-            x1 = jnp.einsum("bmk,bk->bm", a1, u)
+            x0 = jnp.einsum("bmk,bk->bm", a0, u, precision=HIGHEST)
+            x1 = jnp.einsum("bmk,bk->bm", a1, u, precision=HIGHEST)
             r = jnp.sqrt(x0 * x0 + x1 * x1)
-            h = jnp.einsum("bmk,bk->bm", c, u) + mu * r
+            h = jnp.einsum("bmk,bk->bm", c, u, precision=HIGHEST) + mu * r
             i = jnp.argmax(h, axis=1)
             best = jnp.minimum(best, jnp.max(h, axis=1))
             take = lambda arr: jnp.take_along_axis(arr, i[:, None, None], axis=1)[:, 0]  # noqa: E731
@@ -118,9 +120,9 @@ def _refine_kernel(steps: int):
             return u, best
 
         u, best = jax.lax.fori_loop(0, steps, body, (u, jnp.full(u.shape[0], jnp.inf, u.dtype)))
-        x0 = jnp.einsum("bmk,bk->bm", a0, u)
-        x1 = jnp.einsum("bmk,bk->bm", a1, u)
-        h = jnp.einsum("bmk,bk->bm", c, u) + mu * jnp.sqrt(x0 * x0 + x1 * x1)
+        x0 = jnp.einsum("bmk,bk->bm", a0, u, precision=HIGHEST)
+        x1 = jnp.einsum("bmk,bk->bm", a1, u, precision=HIGHEST)
+        h = jnp.einsum("bmk,bk->bm", c, u, precision=HIGHEST) + mu * jnp.sqrt(x0 * x0 + x1 * x1)
         return jnp.minimum(best, jnp.max(h, axis=1))
 
     return refine
