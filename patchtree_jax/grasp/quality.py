@@ -186,11 +186,17 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 q.pop(0)
                 if job.parked:
                     lanes = np.concatenate(job.parked_lanes)
-                    idx = jax.device_put(jnp.asarray(_padded(lanes.size)), devices[d])
-                    state = _take(_concat(job.parked), idx)
-                    state = _kernels(cone, tiers[job.tier + 1], sign_only)[3](state)
-                    start = int(np.asarray(state.poly.iterations).min())
-                    q.append(_Job(job.tier + 1, state, lanes[np.asarray(idx)], start, [], []))
+                    parked = _concat(job.parked)
+                    # A tier's per-lane memory grows with its capacities: at most piece / 4^tier lanes
+                    # per job (the rest follow as further jobs of the same tier).
+                    most = max(_MIN_PROMOTED, piece >> (2 * (job.tier + 1)))
+                    for s0 in range(0, lanes.size, most):
+                        part = np.arange(s0, min(lanes.size, s0 + most))
+                        idx = part[_padded(part.size)]
+                        state = _take(parked, jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
+                        state = _kernels(cone, tiers[job.tier + 1], sign_only)[3](state)
+                        start = int(np.asarray(state.poly.iterations).min())
+                        q.append(_Job(job.tier + 1, state, lanes[idx], start, [], []))
                 continue
             new_size = _bucket(int((~done).sum()), 1)
             # Shrink by 4x or more, and only large buckets: few distinct compiled sizes.
