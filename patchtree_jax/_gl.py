@@ -11,21 +11,19 @@ from __future__ import annotations
 import ctypes.util
 import os
 
-
-def offscreen_gl_platform() -> str | None:
-    """``"egl"``, ``"osmesa"`` or None, by the libraries found on this machine."""
-    if ctypes.util.find_library("EGL"):
-        return "egl"
-    if ctypes.util.find_library("OSMesa"):
-        return "osmesa"
-    return None
+_LIBRARIES = {"egl": "EGL", "osmesa": "OSMesa"}
 
 
-def choose_offscreen_gl() -> str | None:
+def offscreen_gl_platform(prefer: tuple[str, ...] = ("egl", "osmesa")) -> str | None:
+    """The first platform of ``prefer`` (``"egl"``, ``"osmesa"``) whose library this machine has, or None."""
+    return next((p for p in prefer if ctypes.util.find_library(_LIBRARIES[p])), None)
+
+
+def choose_offscreen_gl(prefer: tuple[str, ...] = ("egl", "osmesa")) -> str | None:
     """Set ``MUJOCO_GL``/``PYOPENGL_PLATFORM`` if unset and a platform exists; returns the one in force."""
     if "MUJOCO_GL" in os.environ:
         return os.environ["MUJOCO_GL"]
-    platform = offscreen_gl_platform()
+    platform = offscreen_gl_platform(prefer)
     if platform is not None:
         os.environ["MUJOCO_GL"] = platform
         os.environ.setdefault("PYOPENGL_PLATFORM", platform)

@@ -7,23 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from patchtree_jax._gl import choose_offscreen_gl
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 
-def _offscreen_gl() -> str | None:
-    """OSMesa where its library is installed (CI installs libosmesa6), else EGL, else none."""
-    import ctypes.util
-
-    if ctypes.util.find_library("OSMesa"):
-        return "osmesa"
-    if ctypes.util.find_library("EGL"):
-        return "egl"
-    return None
-
-
-if "MUJOCO_GL" not in os.environ and (_gl := _offscreen_gl()) is not None:
-    os.environ["MUJOCO_GL"] = _gl
-    os.environ.setdefault("PYOPENGL_PLATFORM", _gl)
+# OSMesa first where its library is installed (CI installs libosmesa6), else EGL, else none.
+choose_offscreen_gl(prefer=("osmesa", "egl"))
 # Compiled kernels are shared between the test process and the CLI subprocesses it starts.
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
