@@ -107,11 +107,10 @@ def geom_mesh_vertices_in_body(model: mujoco.MjModel, geom: int) -> np.ndarray:
     return verts @ _mat_from_quat(model.geom_quat[geom]).T + model.geom_pos[geom]
 
 
-def derive_pad(model: mujoco.MjModel, body_name: str) -> tuple[np.ndarray, np.ndarray]:
-    """Pad point ``[3]`` (m) and unit outward pad normal ``[3]`` of a distal body, in the body frame.
-
-    See the module docstring for the construction.
-    """
+def distal_frame(model: mujoco.MjModel, body_name: str) -> tuple[np.ndarray, ...]:
+    """A distal body's frame, in its body frame: unit hinge ``axis [3]``, joint ``anchor [3]`` (m), the
+    collision mesh's vertices ``[k, 3]`` (m), their ``ConvexHull``, the hull's vertex ``centroid [3]``,
+    and the unit long direction ``along [3]`` (anchor to centroid, normal to the axis)."""
     body = model.body(body_name).id
     joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] == body]
     if len(joints) != 1 or model.jnt_type[joints[0]] != mujoco.mjtJoint.mjJNT_HINGE:
@@ -125,6 +124,15 @@ def derive_pad(model: mujoco.MjModel, body_name: str) -> tuple[np.ndarray, np.nd
     along = centroid - anchor
     along -= axis * (axis @ along)
     along /= np.linalg.norm(along)
+    return axis, anchor, verts, hull, centroid, along
+
+
+def derive_pad(model: mujoco.MjModel, body_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Pad point ``[3]`` (m) and unit outward pad normal ``[3]`` of a distal body, in the body frame.
+
+    See the module docstring for the construction.
+    """
+    axis, anchor, verts, hull, centroid, along = distal_frame(model, body_name)
     palmar = np.cross(axis, along)
     s = (verts[hull.vertices] - anchor) @ along
     s_pad = s.min() + PAD_FRACTION * (s.max() - s.min())

@@ -183,25 +183,10 @@ def fit_capsule(
 @functools.lru_cache(maxsize=8)
 def capsule_fit(body_name: str) -> FingertipFit:
     """The capsule of a distal body of the shipped hand (cached), see the module docstring."""
-    from patchtree_jax.hand.model import (
-        derive_pad,
-        distal_collision_geom,
-        geom_mesh_vertices_in_body,
-        load_shadow_hand,
-    )
+    from patchtree_jax.hand.model import derive_pad, distal_frame, load_shadow_hand
 
     model = load_shadow_hand()
-    body = model.body(body_name).id
-    joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] == body]
-    if len(joints) != 1:
-        raise SimulationError(f"{body_name}: expected one joint")
-    axis = np.asarray(model.jnt_axis[joints[0]], dtype=np.float64)
-    axis /= np.linalg.norm(axis)
-    anchor = np.asarray(model.jnt_pos[joints[0]], dtype=np.float64)
-    vertices = geom_mesh_vertices_in_body(model, distal_collision_geom(model, body_name))
     # the long direction exactly as derive_pad takes it: hull centroid from the joint, normal to the axis
-    hull = ConvexHull(vertices)
-    along = vertices[hull.vertices].mean(axis=0) - anchor
-    along -= axis * (axis @ along)
+    _, _, vertices, _, _, along = distal_frame(model, body_name)
     pad_point, pad_normal = derive_pad(model, body_name)
     return fit_capsule(vertices, along, pad_point, pad_normal, body=body_name)
