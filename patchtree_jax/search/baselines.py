@@ -61,18 +61,15 @@ def brute_force_best(
     n = np.asarray(mesh.vertex_normals, dtype=np.float64)
     best_q, best, n_fc = 0.0, np.zeros(0, np.int64), 0
     if _can_bound(evaluator):
-        keep, fc_rows = TopK(1, fingers), []
+        candidates = []
         for comb in _leaf_combinations(t, fingers, chunk):
             vid = inner[comb]
             if count_force_closure:
                 fc = evaluator.force_closure_only(v[vid], n[vid])
                 n_fc += int(fc.sum())
                 vid = vid[fc]
-            fc_rows.append(vid)
-        bounded_best(np.concatenate(fc_rows), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
-        rows, q = keep.best_first()
-        if rows.shape[0]:
-            best, best_q = rows[0], float(q[0])
+            candidates.append(vid)
+        best, best_q = _best_by_bound(candidates, v, n, evaluator, fingers)
         return BaselineResult(best, best_q, total, n_fc if count_force_closure else None)
     for comb in _leaf_combinations(t, fingers, chunk):
         vid = inner[comb]
@@ -103,7 +100,7 @@ def random_vertex_sampling(
     nv = v.shape[0]
     best_q, best, n_fc, done = 0.0, np.zeros(0, np.int64), 0, 0
     bound = _can_bound(evaluator)
-    fc_rows: list[np.ndarray] = []
+    candidates: list[np.ndarray] = []
     while done < evaluations:
         b = min(chunk, evaluations - done)
         # distinct vertices per row: sample by sorting random keys would be O(n); rejection-resample instead
@@ -114,28 +111,34 @@ def random_vertex_sampling(
             if not dup.any():
                 break
             vid[dup] = rng.integers(0, nv, size=(int(dup.sum()), fingers))
-        if bound and not count_force_closure:
-            fc_rows.append(vid)
-            fc = np.zeros(b, dtype=bool)
-        elif bound:
+        if bound and count_force_closure:
             fc = evaluator.force_closure_only(v[vid], n[vid])
-            fc_rows.append(vid[fc])
+            n_fc += int(fc.sum())
+            candidates.append(vid[fc])
+        elif bound:
+            candidates.append(vid)
         else:
             fc, q = evaluator(v[vid], n[vid])
+            n_fc += int(fc.sum())
             if fc.any():
                 i = int(np.argmax(np.where(fc, q, -np.inf)))
                 if q[i] > best_q:
                     best_q, best = float(q[i]), vid[i]
-        n_fc += int(fc.sum())
         done += b
-    if bound and fc_rows:
-        keep = TopK(1, fingers)
-        bounded_best(np.concatenate(fc_rows), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
-        rows, q = keep.best_first()
-        if rows.shape[0]:
-            best, best_q = rows[0], float(q[0])
+    if bound:
+        best, best_q = _best_by_bound(candidates, v, n, evaluator, fingers)
     counted = count_force_closure or not bound
     return BaselineResult(best, best_q, int(evaluations), n_fc if counted else None)
+
+
+def _best_by_bound(candidates: list[np.ndarray], v, n, evaluator, fingers: int) -> tuple[np.ndarray, float]:
+    """Best of the vertex rows ``candidates`` (list of ``[b, m]``) by :func:`bounded_best`:
+    ``(vertices [m] or empty, quality)``."""
+    keep = TopK(1, fingers)
+    if candidates:
+        bounded_best(np.concatenate(candidates), v, n, evaluator, keep, mu=evaluator.mu, rho=evaluator.rho)
+    rows, q = keep.best_first()
+    return (rows[0], float(q[0])) if rows.shape[0] else (np.zeros(0, np.int64), 0.0)
 
 
 def _can_bound(evaluator) -> bool:

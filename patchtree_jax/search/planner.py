@@ -332,7 +332,7 @@ def plan(
         and hasattr(evaluator.inner, "force_closure_only")
         and hasattr(evaluator.inner, "quality_only")
     )
-    fc_rows: list[np.ndarray] = []
+    offered_rows: list[np.ndarray] = []
     counted = count_force_closure or not bounded
 
     def flush() -> None:
@@ -345,10 +345,10 @@ def plan(
         vid = innermost[rows]
         if bounded and count_force_closure:  # force closure now, the quality later in bound order
             fc = evaluator.inner.force_closure_only(vertices[vid], normals[vid])
-            fc_rows.append(vid[fc])
+            offered_rows.append(vid[fc])
             n_fc += int(fc.sum())
         elif bounded:  # everything later, in bound order
-            fc_rows.append(vid)
+            offered_rows.append(vid)
         else:
             fc, q = evaluator(vertices[vid], normals[vid])
             keep.update(vid, q, fc)
@@ -372,9 +372,9 @@ def plan(
         bar.close()
     skipped_by_bound = 0
     kernel_rows = tested if (bounded and count_force_closure) else 0  # rows of the force-closure pass
-    if bounded and fc_rows:
+    if bounded and offered_rows:
         # Ferrari–Canny only where it can matter (same best k as evaluating every force-closure grasp)
-        offered = np.concatenate(fc_rows)
+        offered = np.concatenate(offered_rows)
         skipped_by_bound = bounded_best(
             offered,
             vertices,
