@@ -26,13 +26,33 @@ def _segment_distance(point, p0, p1):
 
 @pytest.mark.parametrize("body", FINGER_DISTALS)
 def test_capsule_fit_follows_the_distal_mesh_and_its_pad(body):
+    from scipy.spatial import ConvexHull
+
+    from patchtree_jax.hand.model import (
+        derive_pad,
+        distal_collision_geom,
+        geom_mesh_vertices_in_body,
+        load_shadow_hand,
+    )
+
     fit = capsule_fit(body)
     assert 0.005 < fit.radius < 0.012 and 0.003 < fit.half_length < 0.012
+    # measured here, from the IK's pad and the shipped mesh, not from the fit's own figures:
     # the pad point the IK puts on the object lies on the capsule, the normals agree
-    assert abs(fit.pad_offset) < 1e-4
-    assert fit.pad_normal_angle_deg < 10.0
-    # the hull surface stays close to the capsule surface
-    assert fit.rms < 2e-3 and fit.max_outside < 5e-3 and fit.max_inside < 5e-3
+    model = load_shadow_hand()
+    pad, pad_normal = derive_pad(model, body)
+    assert abs(_segment_distance(pad, fit.p0, fit.p1) - fit.radius) < 1e-4
+    d = fit.p1 - fit.p0
+    t = np.clip((pad - fit.p0) @ d / (d @ d), 0.0, 1.0)
+    outward = pad - (fit.p0 + t * d)
+    cos = outward @ pad_normal / np.linalg.norm(outward)
+    assert np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) < 10.0
+    # the hull's vertices stay close to the capsule surface
+    verts = geom_mesh_vertices_in_body(model, distal_collision_geom(model, body))
+    hull_verts = verts[ConvexHull(verts).vertices]
+    along = np.clip((hull_verts - fit.p0) @ d / (d @ d), 0.0, 1.0)
+    gaps = np.linalg.norm(hull_verts - (fit.p0 + along[:, None] * d), axis=1) - fit.radius
+    assert np.sqrt(np.mean(gaps**2)) < 2e-3 and np.abs(gaps).max() < 5e-3
 
 
 @pytest.mark.parametrize("shape", ["capsule", "sphere"])
