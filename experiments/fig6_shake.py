@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     header = (
         f"{'object':<8} {'grasp':<9} {'quality':>8} {'paper q':>8} {'axis':>4} {'held neg/pos (m/s²)':>22} "
-        f"{'slip at':>8} {'dropped':>7} {'settle mm':>9}  paper"
+        f"{'slip at':>8} {'dropped':>7} {'settle mm':>9} {'as planned':>10}  paper"
     )
     lines = [
         f"fig6_shake: shake cap {config.shake_max} m/s², {config.shake_freq} Hz, slip 5 mm / 10°, "
@@ -88,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
                     f"{name:<8} {grasp['label']:<9} {grasp['quality']:>8.4f} {paper_q:>8.4f} "
                     f"{axis['axis']:>4} "
                     f"{lo:>+10.2f} / {hi:<+9.2f} {slip_text:>8} "
-                    f"{str(axis['dropped']):>7} {grasp['settle_displacement_mm']:>9.1f}  "
+                    f"{str(axis['dropped']):>7} {grasp['settle_displacement_mm']:>9.1f} "
+                    f"{'yes' if grasp['executed_as_planned'] else 'no':>10}  "
                     f"{paper_cell(name, grasp['label'], axis['axis'])}"
                 )
                 print(lines[-1], flush=True)

@@ -65,6 +65,14 @@ def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str
         rows.append((f"{grasp['label']} grasp (d = {grasp['quality']:.4f})", axes))
         rows.append((f"{grasp['label']}: resisted force", force_text))
         rows.append((f"{grasp['label']}: six-direction test", str(grasp.get("six_direction_success"))))
+        if "settle_displacement_mm" in grasp:
+            planned = "as planned" if grasp.get("executed_as_planned") else "NOT as planned (slid)"
+            rows.append(
+                (
+                    f"{grasp['label']}: grasp execution",
+                    f"object moved {grasp['settle_displacement_mm']:.1f} mm from its planned pose: {planned}",
+                )
+            )
     timings = plan.get("timings", {})
     if timings:
         rows.append(("plan timings (s)", ", ".join(f"{k} {v:.2f}" for k, v in timings.items())))

@@ -288,7 +288,8 @@ def run_protocols(
     """Run resisted-force, shake and six-direction tests of every grasp in one batch.
 
     Returns one result dict per grasp (``axes``, ``max_resisted_force``, ``six_direction_success``,
-    ``contact_forces``, ``settle_displacement_mm``), the trace, the batch layout and the disturbances.
+    ``contact_forces``, ``settle_displacement_mm``, ``executed_as_planned``), the trace, the batch layout
+    and the disturbances.
     """
     config = config or ProtocolConfig()
     if not commands:
@@ -320,6 +321,7 @@ def run_protocols(
         res_idx = np.nonzero(sel & (layout.kind == 0))[0]
         shake_idx = np.nonzero(sel & (layout.kind == 1))[0]
         six_idx = np.nonzero(sel & (layout.kind == 2))[0]
+        settle_mm = 1e3 * settle_displacement(scene, cmd, trace, res_idx[0], ref)
         axes = [
             {
                 "axis": layout.axis_name[i],
@@ -353,7 +355,11 @@ def run_protocols(
                     "saturated": cmd.saturated,
                     "squeeze": cmd.squeeze,
                 },
-                "settle_displacement_mm": 1e3 * settle_displacement(scene, cmd, trace, res_idx[0], ref),
+                "settle_displacement_mm": settle_mm,
+                # The object stayed within the slip distance of its planned pose while the grasp was
+                # executed: the disturbance tests then test the planned grasp, not another one the
+                # object slid into (held by other links).
+                "executed_as_planned": bool(settle_mm <= 1e3 * config.slip_distance),
             }
         )
     return results, trace, layout, disturbance
