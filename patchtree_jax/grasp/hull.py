@@ -18,6 +18,7 @@ of the iteration budget stops the grasp with ``converged = False`` and its (stil
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -272,6 +273,89 @@ def hull_init(
     return HullState(problem, poly)
 
 
+def _step(
+    pb: _Problem, st: _State, until: jnp.ndarray, cone: str | int, caps: Capacities, sign_only: bool
+) -> _State:
+    """One support query and insertion of ONE grasp, masked: a grasp that is done or has made ``until``
+    queries comes back unchanged.  Every update is a select of scalars or a scatter whose indices are
+    dropped when nothing is inserted, so a batched loop needs no select over whole polytopes (which would
+    keep the old facet arrays alive and stop XLA from scattering into them in place)."""
+    exact = cone == "exact"
+    nf = caps.facets
+    tol, atol, interior = pb.tol, pb.atol, pb.interior
+    active = ~st.done & (st.iterations < until)
+
+    offs = jnp.where(st.facet_valid, st.facet_offsets, jnp.inf)
+    j = jnp.argmin(offs)
+    b = offs[j]
+    u = st.facet_normals[j]
+    h, s = _support(pb, u, exact)
+    upper = jnp.minimum(st.upper, h)
+    lower = jnp.maximum(st.lower, b)
+    gap_closed = upper - jnp.maximum(lower, 0) <= tol * jnp.maximum(upper, 0) + atol
+    certified = upper <= 0
+    if sign_only:
+        certified = certified | (lower > atol)
+    stop_ok = gap_closed | certified
+
+    # --- beneath-beyond insertion of s ---
+    nv = st.n_vertices
+    dist = _dot(st.facet_normals, s) - st.facet_offsets
+    visible = st.facet_valid & (dist > atol)
+    vis_idx, n_vis = _compact_indices(visible, caps.visible)
+    vis_ok = jnp.arange(caps.visible) < n_vis
+    vis_facets = st.facet_vertices[jnp.minimum(vis_idx, nf - 1)]  # [V, 6]
+    keys = jnp.where(vis_ok[:, None], _ridge_keys(vis_facets), _NO_KEY).reshape(-1)
+    keys = jnp.sort(keys)
+    prev = jnp.concatenate([jnp.array([-1], jnp.int32), keys[:-1]])
+    nxt = jnp.concatenate([keys[1:], jnp.array([_NO_KEY], jnp.int32)])
+    horizon = (keys != prev) & (keys != nxt) & (keys != _NO_KEY)
+    hz_idx, n_hz = _compact_indices(horizon, caps.horizon)
+    hz_keys = keys[jnp.minimum(hz_idx, keys.shape[0] - 1)]
+    new_facets = jnp.concatenate(
+        [_decode_ridge(hz_keys), jnp.broadcast_to(nv, (caps.horizon, 1)).astype(jnp.int32)], axis=-1
+    )
+    ridge_pts = st.vertices[new_facets[:, :5]]  # [H, 5, 6]: ridges are of existing vertices (< nv)
+    nn = _facet_normal(ridge_pts - s)
+    nb = _dot(nn, s)
+    flipn = _dot(nn, interior) > nb
+    nn = jnp.where(flipn[:, None], -nn, nn)
+    nb = jnp.where(flipn, -nb, nb)
+    free = ~(st.facet_valid & ~visible)
+    slots, n_free = _compact_indices(free, caps.horizon)
+    hz_ok = jnp.arange(caps.horizon) < n_hz
+    slots = jnp.where(hz_ok, slots, nf)
+    fits = (n_vis <= caps.visible) & (n_hz <= caps.horizon) & (n_hz <= n_free) & (nv < MAX_VERTICES)
+    fits = fits & (n_vis > 0) & (n_hz >= 6)
+
+    go = active & ~stop_ok
+    insert = go & fits
+    fail = go & ~fits
+    slots = jnp.where(insert, slots, nf)  # a masked insertion updates nothing (in place)
+    valid_new = (st.facet_valid & ~(visible & insert)).at[slots].set(True, mode="drop")
+    return _State(
+        vertices=st.vertices.at[jnp.where(insert, nv, MAX_VERTICES)].set(s, mode="drop"),
+        n_vertices=jnp.where(insert, nv + 1, nv),
+        facet_vertices=st.facet_vertices.at[slots].set(new_facets, mode="drop"),
+        facet_normals=st.facet_normals.at[slots].set(nn, mode="drop"),
+        facet_offsets=st.facet_offsets.at[slots].set(nb, mode="drop"),
+        facet_valid=valid_new,
+        lower=jnp.where(active, lower, st.lower),
+        upper=jnp.where(active, upper, st.upper),
+        iterations=jnp.where(active & ~fail, st.iterations + 1, st.iterations),  # a failed fit is retried
+        done=jnp.where(active, stop_ok | fail | (st.iterations + 1 >= until), st.done),
+        converged=jnp.where(active, stop_ok, st.converged),
+        overflow=jnp.where(active, fail, st.overflow),
+        max_visible=jnp.where(go, jnp.maximum(st.max_visible, n_vis), st.max_visible),
+        max_horizon=jnp.where(go, jnp.maximum(st.max_horizon, n_hz), st.max_horizon),
+    )
+
+
+def _finish(state: HullState, poly: _State) -> HullState:
+    # "done" by the budget of this call only is not final: a later call may resume.
+    return HullState(state.problem, poly._replace(done=poly.converged | poly.overflow | state.poly.done))
+
+
 def hull_advance(
     state: HullState,
     until: jnp.ndarray,
@@ -282,84 +366,35 @@ def hull_advance(
 ) -> HullState:
     """Run the support-query / insertion loop of ONE grasp until it is done or has made ``until`` queries
     in total.  With ``sign_only`` it also stops as soon as the force-closure verdict is certified."""
-    pb = state.problem
-    exact = cone == "exact"
-    nf = caps.facets
-    tol, atol, interior = pb.tol, pb.atol, pb.interior
 
     def cond(st: _State):
         return ~st.done & (st.iterations < until)
 
-    def body(st: _State) -> _State:
-        offs = jnp.where(st.facet_valid, st.facet_offsets, jnp.inf)
-        j = jnp.argmin(offs)
-        b = offs[j]
-        u = st.facet_normals[j]
-        h, s = _support(pb, u, exact)
-        upper = jnp.minimum(st.upper, h)
-        lower = jnp.maximum(st.lower, b)
-        gap_closed = upper - jnp.maximum(lower, 0) <= tol * jnp.maximum(upper, 0) + atol
-        certified = upper <= 0
-        if sign_only:
-            certified = certified | (lower > atol)
-        stop_ok = gap_closed | certified
+    poly = jax.lax.while_loop(
+        cond, lambda st: _step(state.problem, st, until, cone, caps, sign_only), state.poly
+    )
+    return _finish(state, poly)
 
-        # --- beneath-beyond insertion of s ---
-        nv = st.n_vertices
-        dist = _dot(st.facet_normals, s) - st.facet_offsets
-        visible = st.facet_valid & (dist > atol)
-        vis_idx, n_vis = _compact_indices(visible, caps.visible)
-        vis_ok = jnp.arange(caps.visible) < n_vis
-        vis_facets = st.facet_vertices[jnp.minimum(vis_idx, nf - 1)]  # [V, 6]
-        keys = jnp.where(vis_ok[:, None], _ridge_keys(vis_facets), _NO_KEY).reshape(-1)
-        keys = jnp.sort(keys)
-        prev = jnp.concatenate([jnp.array([-1], jnp.int32), keys[:-1]])
-        nxt = jnp.concatenate([keys[1:], jnp.array([_NO_KEY], jnp.int32)])
-        horizon = (keys != prev) & (keys != nxt) & (keys != _NO_KEY)
-        hz_idx, n_hz = _compact_indices(horizon, caps.horizon)
-        hz_keys = keys[jnp.minimum(hz_idx, keys.shape[0] - 1)]
-        new_facets = jnp.concatenate(
-            [_decode_ridge(hz_keys), jnp.broadcast_to(nv, (caps.horizon, 1)).astype(jnp.int32)], axis=-1
-        )
-        verts = st.vertices.at[nv].set(s)
-        ridge_pts = verts[new_facets[:, :5]]  # [H, 5, 6]
-        nn = _facet_normal(ridge_pts - s)
-        nb = _dot(nn, s)
-        flipn = _dot(nn, interior) > nb
-        nn = jnp.where(flipn[:, None], -nn, nn)
-        nb = jnp.where(flipn, -nb, nb)
-        free = ~(st.facet_valid & ~visible)
-        slots, n_free = _compact_indices(free, caps.horizon)
-        hz_ok = jnp.arange(caps.horizon) < n_hz
-        slots = jnp.where(hz_ok, slots, nf)
-        fits = (n_vis <= caps.visible) & (n_hz <= caps.horizon) & (n_hz <= n_free) & (nv < MAX_VERTICES)
-        fits = fits & (n_vis > 0) & (n_hz >= 6)
 
-        insert = ~stop_ok & fits
-        fail = ~stop_ok & ~fits
-        slots = jnp.where(insert, slots, nf)  # a masked insertion updates nothing (in place)
-        valid_new = (st.facet_valid & ~(visible & insert)).at[slots].set(True, mode="drop")
-        return _State(
-            vertices=st.vertices.at[jnp.where(insert, nv, MAX_VERTICES)].set(s, mode="drop"),
-            n_vertices=jnp.where(insert, nv + 1, nv),
-            facet_vertices=st.facet_vertices.at[slots].set(new_facets, mode="drop"),
-            facet_normals=st.facet_normals.at[slots].set(nn, mode="drop"),
-            facet_offsets=st.facet_offsets.at[slots].set(nb, mode="drop"),
-            facet_valid=valid_new,
-            lower=lower,
-            upper=upper,
-            iterations=jnp.where(fail, st.iterations, st.iterations + 1),  # a failed fit is retried
-            done=stop_ok | fail | (st.iterations + 1 >= until),
-            converged=stop_ok,
-            overflow=fail,
-            max_visible=jnp.where(stop_ok, st.max_visible, jnp.maximum(st.max_visible, n_vis)),
-            max_horizon=jnp.where(stop_ok, st.max_horizon, jnp.maximum(st.max_horizon, n_hz)),
-        )
+def hull_advance_batch(
+    state: HullState,
+    until: jnp.ndarray,
+    *,
+    cone: str | int,
+    caps: Capacities,
+    sign_only: bool = False,
+) -> HullState:
+    """``hull_advance`` of a batch (every array of ``state`` has a leading batch axis ``[B, ...]``), with
+    one loop over the batch whose body is the masked step under ``vmap``.  Same results, lane by lane, as
+    ``vmap(hull_advance)``; but ``vmap`` of a ``while_loop`` selects between the old and new state of every
+    lane after each step, which copies every polytope each step, while the masked step updates in place."""
+    step = jax.vmap(functools.partial(_step, until=until, cone=cone, caps=caps, sign_only=sign_only))
 
-    poly = jax.lax.while_loop(cond, body, state.poly)
-    # "done" by the budget of this call only is not final: a later call may resume.
-    poly = poly._replace(done=poly.converged | poly.overflow | state.poly.done)
-    return HullState(pb, poly)
+    def cond(st: _State):
+        return jnp.any(~st.done & (st.iterations < until))
+
+    poly = jax.lax.while_loop(cond, lambda st: step(state.problem, st), state.poly)
+    return _finish(state, poly)
 
 
 def hull_promote(state: HullState, facets: int) -> HullState:

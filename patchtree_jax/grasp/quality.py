@@ -33,7 +33,7 @@ from patchtree_jax.grasp.hull import (
     MAX_VERTICES,
     Capacities,
     HullResult,
-    hull_advance,
+    hull_advance_batch,
     hull_init,
     hull_promote,
     hull_result,
@@ -93,12 +93,12 @@ def _bucket(n: int, multiple: int, minimum: int = _MIN_BUCKET) -> int:
 def _kernels(cone: str | int, caps: Capacities, sign_only: bool):
     """Jitted batched init / advance / result / promote-to-``caps`` for one configuration (cached)."""
     init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
-    adv = jax.vmap(
-        functools.partial(hull_advance, cone=cone, caps=caps, sign_only=sign_only), in_axes=(0, None)
-    )
+    adv = functools.partial(hull_advance_batch, cone=cone, caps=caps, sign_only=sign_only)
     res = jax.vmap(hull_result)
     promote = jax.vmap(functools.partial(hull_promote, facets=caps.facets))
-    return jax.jit(init), jax.jit(adv), jax.jit(res), jax.jit(promote)
+    # The advanced state replaces its input (the host code never reuses it): donate it, so that XLA
+    # updates the polytopes in place instead of copying them in at every call.
+    return jax.jit(init), jax.jit(adv, donate_argnums=0), jax.jit(res), jax.jit(promote)
 
 
 @jax.jit
@@ -361,7 +361,5 @@ def quality_kernel(
     state = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))(
         points, normals, mu, rho, jnp.asarray(tol, points.dtype)
     )
-    state = jax.vmap(functools.partial(hull_advance, cone=cone, caps=caps), in_axes=(0, None))(
-        state, jnp.int32(max_iter)
-    )
+    state = hull_advance_batch(state, jnp.int32(max_iter), cone=cone, caps=caps)
     return jax.vmap(hull_result)(state)
