@@ -356,24 +356,11 @@ def _finish(state: HullState, poly: _State) -> HullState:
     return HullState(state.problem, poly._replace(done=poly.converged | poly.overflow | state.poly.done))
 
 
-def hull_advance(
-    state: HullState,
-    until: jnp.ndarray,
-    *,
-    cone: str | int,
-    caps: Capacities,
-    sign_only: bool = False,
-) -> HullState:
+def hull_advance(state: HullState, until: jnp.ndarray, **kwargs) -> HullState:
     """Run the support-query / insertion loop of ONE grasp until it is done or has made ``until`` queries
-    in total.  With ``sign_only`` it also stops as soon as the force-closure verdict is certified."""
-
-    def cond(st: _State):
-        return ~st.done & (st.iterations < until)
-
-    poly = jax.lax.while_loop(
-        cond, lambda st: _step(state.problem, st, until, cone, caps, sign_only), state.poly
-    )
-    return _finish(state, poly)
+    in total (``hull_advance_batch`` of a batch of one; same keyword arguments)."""
+    batch = hull_advance_batch(jax.tree.map(lambda x: x[None], state), until, **kwargs)
+    return jax.tree.map(lambda x: x[0], batch)
 
 
 def hull_advance_batch(
@@ -384,10 +371,13 @@ def hull_advance_batch(
     caps: Capacities,
     sign_only: bool = False,
 ) -> HullState:
-    """``hull_advance`` of a batch (every array of ``state`` has a leading batch axis ``[B, ...]``), with
-    one loop over the batch whose body is the masked step under ``vmap``.  Same results, lane by lane, as
-    ``vmap(hull_advance)``; but ``vmap`` of a ``while_loop`` selects between the old and new state of every
-    lane after each step, which copies every polytope each step, while the masked step updates in place."""
+    """Run the support-query / insertion loop of a batch of grasps (every array of ``state`` has a leading
+    batch axis ``[B, ...]``) until each is done or has made ``until`` queries in total.  With ``sign_only``
+    a grasp also stops as soon as its force-closure verdict is certified.
+
+    One loop over the batch, whose body is the masked step under ``vmap``.  (``vmap`` of a per-grasp
+    ``while_loop`` gives the same results lane by lane, but selects between the old and new state of every
+    lane after each step: that copies every polytope at every step; the masked step updates in place.)"""
     step = jax.vmap(functools.partial(_step, until=until, cone=cone, caps=caps, sign_only=sign_only))
 
     def cond(st: _State):
