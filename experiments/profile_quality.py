@@ -64,6 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--m", type=int, default=3)
     ap.add_argument("--cone", default="exact")
     ap.add_argument("--sweep", action="store_true", help="also time chunk sizes and compaction steps")
+    ap.add_argument(
+        "--tiers",
+        action="append",
+        default=[],
+        help="also time other capacity tiers, e.g. 256x48x96,1024x128x256 (facets x visible x horizon)",
+    )
     args = ap.parse_args(argv)
     cone = args.cone if args.cone == "exact" else int(args.cone)
     p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
@@ -93,6 +99,18 @@ def main(argv: list[str] | None = None) -> int:
             f"{facets:>6} {name:>8} {calls:>6} {lanes:>10} {secs:>8.3f} {secs / total:>6.1%} "
             f"{1e6 * secs / max(lanes, 1):>8.2f}"
         )
+
+    tiers0 = quality.capacity_tiers
+    for spec in args.tiers:
+        tiers = tuple(quality.Capacities(*map(int, t.split("x"))) for t in spec.split(","))
+        quality.capacity_tiers = lambda m, cone, tiers=tiers: tiers
+        try:
+            _run(p, n, cone)
+            dt, o = _run(p, n, cone)
+        finally:
+            quality.capacity_tiers = tiers0
+        rate = args.batch / dt
+        print(f"tiers {spec}: {dt:.3f} s  ({rate:,.0f} grasps/s)  converged {o['converged'].mean():.4f}")
 
     if args.sweep:
         print(f"{'chunk':>8} {'step':>5} {'s':>8} {'grasps/s':>10}")
