@@ -64,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--m", type=int, default=3)
     ap.add_argument("--cone", default="exact")
     ap.add_argument("--sweep", action="store_true", help="also time chunk sizes and compaction steps")
+    ap.add_argument("--chunks", default="", help="also time these chunk sizes, e.g. 262144,1048576")
     ap.add_argument(
         "--tiers",
         action="append",
@@ -111,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             quality.capacity_tiers = tiers0
         rate = args.batch / dt
         print(f"tiers {spec}: {dt:.3f} s  ({rate:,.0f} grasps/s)  converged {o['converged'].mean():.4f}")
+
+    for chunk in [int(c) for c in args.chunks.split(",") if c]:
+        _run(p, n, cone, chunk=chunk)
+        dt, o = _run(p, n, cone, chunk=chunk)
+        conv = o["converged"].mean()
+        print(f"chunk {chunk}: {dt:.3f} s  ({args.batch / dt:,.0f} grasps/s)  converged {conv:.4f}")
 
     if args.sweep:
         print(f"{'chunk':>8} {'step':>5} {'s':>8} {'grasps/s':>10}")
