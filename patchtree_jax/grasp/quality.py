@@ -5,11 +5,14 @@ power-of-two bucket (so that repeated calls reuse compiled code), evaluates it i
 per-grasp kernel of ``hull.py`` under ``vmap``.  Two host-side devices cut the work of a batch whose grasps
 need very different numbers of iterations:
 
-* lane compaction: the kernel is advanced a few support queries at a time; once half the lanes of a
-  bucket are finished, the unfinished ones are gathered into a bucket half the size (the per-lane
-  arithmetic does not depend on the batch, so results are identical to one long run);
-* capacity tiers: grasps whose polytope outgrows the small capacities (rare) are recomputed with larger
-  ones; only when the largest tier overflows is a grasp reported ``converged = False``.
+* lane compaction: the kernel is advanced a few support queries at a time; once three quarters of the
+  lanes of a large bucket are finished, the unfinished ones are gathered into a smaller bucket (the
+  per-lane arithmetic is the same; but XLA compiles each bucket size on its own, and on the CPU two sizes
+  can round a few grasps differently in the last bits: measured up to 1.4e-5 in the quality of 75 of 300
+  grasps between a 64- and a 512-grasp chunk; every bracket is certified either way);
+* capacity tiers: every grasp starts with small capacities; a grasp whose polytope outgrows them moves,
+  polytope and all, to the next tier (``hull_promote``); only when the largest tier overflows is a grasp
+  reported ``converged = False``.
 
 ``devices=N`` splits every bucket into N equal pieces, one per device, each running the same compiled
 one-device program with its own loop and compaction (asynchronous dispatch keeps the devices busy at
