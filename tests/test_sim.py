@@ -93,6 +93,31 @@ def test_balancing_forces_two_finger_closed_form():
     assert np.all(np.einsum("md,md->m", internal, inward) >= 1 - 1e-9)
 
 
+def test_inscribed_pyramid_refines_to_the_exact_cone():
+    """Two contacts whose connecting line is 25.7 deg off each normal, toward a pyramid face's middle:
+    inside the exact cone (atan 0.5 = 26.6 deg) but outside the inscribed 8-edge pyramid (there the
+    friction reaches only 0.5 cos(pi/8), 24.8 deg), so only a finer pyramid finds the internal force."""
+    from patchtree_jax.sim.controller import tangent_frame
+
+    mu, theta = 0.5, np.radians(25.7)
+    points = np.array([[-0.03, 0.0, 0.0], [0.03, 0.0, 0.0]])
+    line = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])  # from each contact towards the other
+    inward = []
+    for axis in line:
+        s, t = tangent_frame(axis)
+        mid_face = np.cos(np.pi / 8) * s + np.sin(np.pi / 8) * t  # halfway between edges 0 and 1
+        inward.append(np.cos(theta) * axis - np.sin(theta) * mid_face)
+    inward = np.array(inward)
+    assert np.allclose(np.degrees(np.arccos(np.einsum("md,md->m", inward, line))), 25.7)
+    assert internal_squeeze_forces(points, inward, np.zeros(3), mu=mu, n_edges=8) is None
+    internal = internal_squeeze_forces(points, inward, np.zeros(3), mu=mu, n_edges=64)
+    assert internal is not None
+    assert np.allclose(internal.sum(axis=0), 0.0, atol=1e-9)
+    tangential = internal - np.einsum("md,md->m", internal, inward)[:, None] * inward
+    ratio = np.linalg.norm(tangential, axis=1) / np.einsum("md,md->m", internal, inward)
+    assert np.all(ratio <= mu + 1e-9)  # inside the exact cone
+
+
 def test_applied_wrenches_total_is_inertial_plus_external():
     masses = np.array([0.0, 1.0, 0.5, 0.2])
     params = Disturbance.none(2, t_start=0.1).as_dict()

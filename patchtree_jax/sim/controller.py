@@ -4,8 +4,10 @@ Section VI of the paper: "the normal finger contact forces are initialised to co
 the object only. As the adversary force in one direction increases, impedance control adjusts the
 finger forces accordingly."
 
-1. Balancing forces. A linear program over linearised friction cones (``n_edges`` edges inscribed in
-   the cone of friction ``mu``) finds contact forces ``f_i`` applied by the fingertips that balance
+1. Balancing forces. A linear program over linearised friction cones (pyramids of 8 edges inscribed
+   in the cone of friction ``mu``, refined to 16, 32 and 64 edges when 8 cannot balance: the scene's
+   cones are elliptic, and a grasp in force closure under exact cones is balanced by a fine enough
+   inscribed pyramid) finds contact forces ``f_i`` applied by the fingertips that balance
    the object's weight, force and torque about its centre of mass, with the least total normal
    force: the paper's "gravity only" (``squeeze = 1``). With ``squeeze = s > 1`` an internal force
    (zero net wrench, inside the cones; it exists for force-closure grasps) is added so that the
@@ -60,6 +62,9 @@ class GraspCommand:
     torques: np.ndarray
     saturated: bool
     squeeze: float
+
+
+_PYRAMID_EDGES = (8, 16, 32, 64)  # edges of the inscribed friction pyramids tried, coarse first
 
 
 def tangent_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,11 +199,23 @@ def grasp_command(
     g = np.asarray(model.opt.gravity if gravity is None else gravity, dtype=np.float64)
     weight = scene.object_mass * g
 
-    forces = balancing_contact_forces(world_points, inward, centre, weight, mu=scene.mu)
+    # The scene's cones are elliptic (exact); the LPs use inscribed pyramids, refined until feasible, so
+    # that a grasp in force closure under the exact cones (as planned) is not refused by a coarse pyramid.
+    forces = internal = None
+    for n_edges in _PYRAMID_EDGES:
+        forces = balancing_contact_forces(world_points, inward, centre, weight, mu=scene.mu, n_edges=n_edges)
+        if forces is not None:
+            break
     if forces is None:
-        raise SimulationError("the contacts cannot balance the object's weight within the friction cones")
+        raise SimulationError(
+            "the contacts cannot balance the object's weight within the friction cones "
+            f"(inscribed pyramids of up to {_PYRAMID_EDGES[-1]} edges)"
+        )
     if squeeze > 1.0:
-        internal = internal_squeeze_forces(world_points, inward, centre, mu=scene.mu)
+        for n_edges in _PYRAMID_EDGES:
+            internal = internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=n_edges)
+            if internal is not None:
+                break
         if internal is not None:
             total = np.einsum("md,md->", forces, inward)
             forces = forces + (squeeze - 1.0) * total / np.einsum("md,md->", internal, inward) * internal
