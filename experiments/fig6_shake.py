@@ -8,6 +8,8 @@ extreme accelerations held per axis beside the paper's, and saves a picture per 
 (polytopes and acceleration-versus-time traces) and the JSON.
 
     python experiments/fig6_shake.py [--quick] [--backend auto|mjx|mujoco] [--objects potato,mouse,cup]
+
+(``--objects`` also takes mesh files, e.g. ``../shared/meshes/mug.obj``; pictures are named by the stem.)
 """
 
 from __future__ import annotations
@@ -74,9 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     print(*lines, sep="\n", flush=True)
     results = {}
-    for name in args.objects.split(","):
+    for source in args.objects.split(","):
+        name = Path(source).stem  # a bundled asset's name, or a mesh file's stem
         t0 = time.perf_counter()
-        run, _ = plan_and_simulate(name, seed=args.seed, config=config, backend=args.backend, progress=True)
+        run, _ = plan_and_simulate(source, seed=args.seed, config=config, backend=args.backend, progress=True)
         results[name] = run.result
         for grasp in run.result["grasps"]:
             paper_q = PAPER.get(name, {}).get(grasp["label"], {}).get("quality", float("nan"))
