@@ -14,6 +14,7 @@ import importlib
 import importlib.util
 import json
 import math
+import os
 import sys
 import traceback
 from typing import Any
@@ -95,8 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     enable_persistent_cache()
     try:
         # Library chatter (e.g. mujoco.mjx's notices about optional backends) goes to stderr, so
-        # that stdout holds only the result (one JSON object with --json).
-        with contextlib.redirect_stdout(sys.stderr):
+        # that stdout holds only the result (one JSON object with --json); --quiet drops it.
+        with contextlib.ExitStack() as stack:
+            chatter = stack.enter_context(open(os.devnull, "w")) if args.quiet else sys.stderr
+            stack.enter_context(contextlib.redirect_stdout(chatter))
             result = args._run(args)
     except PatchTreeError as error:
         if args.debug:
