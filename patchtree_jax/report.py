@@ -124,8 +124,10 @@ def write_report(
     full: bool = False,
     backend: str = "auto",
     progress: bool = False,
+    hand_candidates: int = 256,
 ) -> dict[str, Any]:
     """Run plan (with the Shadow Hand) and the shake tests on one object; write the report folder.
+    ``hand_candidates``: best force-closure grasps the hand IK checks (see ``plan``).
 
     Returns a dict with the folder, the files written and the headline numbers.
     """
@@ -145,7 +147,14 @@ def write_report(
     started = time.perf_counter()
     config = ProtocolConfig() if full else ProtocolConfig.quick()
     sim, plan_result = plan_and_simulate(
-        mesh_or_name, fingers=fingers, mu=mu, seed=seed, config=config, backend=backend, progress=progress
+        mesh_or_name,
+        fingers=fingers,
+        mu=mu,
+        seed=seed,
+        config=config,
+        backend=backend,
+        progress=progress,
+        hand_candidates=hand_candidates,
     )
     plan_json = to_jsonable(plan_result.to_json())
     plan_json.setdefault("mesh", str(mesh_or_name))

@@ -80,3 +80,7 @@ def test_shake_bad_input(sphere_plan, tmp_path, capsys):
     assert len(err) == 1 and "bad.json" in err[0]
     assert main(["shake", str(mesh_path), "--grasp", str(bad), "--squeeze", "0.5", "--json"]) == 2
     assert main(["shake", str(tmp_path / "missing.obj"), "--json"]) == 2
+    with pytest.raises(SystemExit) as stop:
+        main(["shake", str(mesh_path), "--hand-candidates", "0", "--json"])
+    assert stop.value.code == 2
+    assert "--hand-candidates: must be positive" in capsys.readouterr().err

@@ -87,8 +87,20 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="PNG of the patch-coloured mesh with contacts, normals and friction cones; with --hand shadow "
         "the hand holding the object (the contacts picture then goes to <name>_contacts.png)",
     )
+    add_hand_candidates(parser)
     parser.add_argument("--out", default=None, help="write the plan as JSON to this file")
     return parser
+
+
+def add_hand_candidates(parser: argparse.ArgumentParser) -> None:
+    """``--hand-candidates N``: the planner's ``hand_candidates`` (plan, shake and report share it)."""
+    parser.add_argument(
+        "--hand-candidates",
+        type=_positive_int,
+        default=256,
+        help="best force-closure grasps the Shadow Hand IK checks, best first (default 256; more for "
+        "objects whose best grasps are out of the hand's reach)",
+    )
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -111,6 +123,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         rejection=args.rejection,
         leaf_budget=args.leaf_budget,
         max_evaluations=args.max_evaluations,
+        hand_candidates=args.hand_candidates,
         progress=not (getattr(args, "quiet", False) or getattr(args, "json", False)),
     )
     out = result.to_json()

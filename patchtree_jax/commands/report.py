@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from patchtree_jax.commands.plan import add_hand_candidates
 from patchtree_jax.errors import ParameterError
 
 
@@ -27,6 +28,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
     )
     parser.add_argument("--full", action="store_true", help="the full shake protocol (default: quick)")
+    add_hand_candidates(parser)
     return parser
 
 
@@ -43,5 +45,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         seed=args.seed,
         full=args.full,
         backend=args.backend,
+        hand_candidates=args.hand_candidates,
         progress=not (args.quiet or args.json),
     )

@@ -155,6 +155,7 @@ def plan_and_simulate(
     progress: bool = False,
     optimal: GraspToTest | None = None,
     mesh=None,
+    hand_candidates: int = 256,
 ):
     """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
     pick an ordinary grasp, and simulate both. Returns ``(SimulationRun, PlanResult or None)``."""
@@ -162,10 +163,19 @@ def plan_and_simulate(
     if optimal is None:
         from patchtree_jax.search import plan
 
-        plan_result = plan(mesh_or_name, fingers=fingers, mu=mu, hand="shadow", seed=seed, progress=progress)
+        plan_result = plan(
+            mesh_or_name,
+            fingers=fingers,
+            mu=mu,
+            hand="shadow",
+            seed=seed,
+            progress=progress,
+            hand_candidates=hand_candidates,
+        )
         if plan_result.hand is None or not plan_result.hand.feasible:
             raise SimulationError(
-                f"{mesh_or_name}: no grasp feasible for the Shadow Hand was found to simulate"
+                f"{mesh_or_name}: none of the {hand_candidates} best force-closure grasps is feasible for "
+                "the Shadow Hand, so there is no grasp to simulate (more with --hand-candidates, e.g. 2048)"
             )
         mesh = plan_result.mesh
         optimal = GraspToTest(
