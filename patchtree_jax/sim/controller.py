@@ -67,6 +67,11 @@ class GraspCommand:
 _PYRAMID_EDGES = (8, 16, 32, 64)  # edges of the inscribed friction pyramids tried, coarse first
 
 
+def _coarsest_feasible(solve):
+    """``solve(n_edges)`` for the first pyramid of ``_PYRAMID_EDGES`` where it is not None (else None)."""
+    return next((out for out in map(solve, _PYRAMID_EDGES) if out is not None), None)
+
+
 def tangent_frame(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Unit tangents ``s, t [..., 3]`` of unit normals ``[..., 3]`` (DESIGN.md convention)."""
     normal = np.asarray(normal, dtype=np.float64)
@@ -201,21 +206,18 @@ def grasp_command(
 
     # The scene's cones are elliptic (exact); the LPs use inscribed pyramids, refined until feasible, so
     # that a grasp in force closure under the exact cones (as planned) is not refused by a coarse pyramid.
-    forces = internal = None
-    for n_edges in _PYRAMID_EDGES:
-        forces = balancing_contact_forces(world_points, inward, centre, weight, mu=scene.mu, n_edges=n_edges)
-        if forces is not None:
-            break
+    forces = _coarsest_feasible(
+        lambda k: balancing_contact_forces(world_points, inward, centre, weight, mu=scene.mu, n_edges=k)
+    )
     if forces is None:
         raise SimulationError(
             "the contacts cannot balance the object's weight within the friction cones "
             f"(inscribed pyramids of up to {_PYRAMID_EDGES[-1]} edges)"
         )
     if squeeze > 1.0:
-        for n_edges in _PYRAMID_EDGES:
-            internal = internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=n_edges)
-            if internal is not None:
-                break
+        internal = _coarsest_feasible(
+            lambda k: internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=k)
+        )
         if internal is not None:
             total = np.einsum("md,md->", forces, inward)
             forces = forces + (squeeze - 1.0) * total / np.einsum("md,md->", internal, inward) * internal
