@@ -5,9 +5,11 @@ cones and k = 8 edges, the Qhull loop on the 8-edge wrench set (how GraspIt!, De
 compute the measure: ConvexHull, then the least facet offset) on a few hundred grasps, the ratio, the mean
 number of support queries per grasp, and the arithmetic floor: FLOPs per grasp of the fixed-shape work the
 kernel executes (per iteration: visibility test over the facet capacity, Gram–Schmidt normals of the new
-facet capacity, ridge-key sort, support query) times the measured iterations, over the device's peak rate.
+facet capacity, ridge-key sort, support query) times the measured iterations, over the device's peak rate;
+for the fused kernels (``--backends c,cuda``) the FLOPs of the work they report doing (``flops_fused``).
 
     python experiments/bench_quality.py [--quick] [--out FILE] [--devices N] [--max-batch B]
+                                        [--backends jax,c,cuda]
 
 Grasps: contacts on an ellipsoid (semi-axes 5, 4, 3 cm), half uniformly random, half spread around the
 body (mostly force closure), mu = 0.5.  Runs unchanged on a CUDA machine (backend from
@@ -17,6 +19,7 @@ body (mostly force closure), mu = 0.5.  Runs unchanged on a CUDA machine (backen
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import platform
@@ -73,6 +76,16 @@ def flops_per_iteration(m: int, cone: str | int) -> float:
     return visibility + normals + sort + support
 
 
+def flops_fused(out: dict, m: int, cone: str | int) -> float:
+    """Mean FLOPs per grasp of the fused kernels (``backend="c"``/``"cuda"``), from the work they count:
+    per facet slot scanned, the argmin and the visibility test (15); per facet made, the two signed
+    distances, the pencil normal, its normalisation, offset, the 5-vertex plane check and orientation
+    (149); per support query as for the XLA kernel.  Integer work (rotation walks) is not counted."""
+    support = m * 40 if cone == "exact" else m * int(cone) * 12
+    per_grasp = 15 * out["work_facets_scanned"] + 149 * out["work_facets_made"] + support * out["iterations"]
+    return float(per_grasp.mean()) + 8 * 560  # + the 7-facet simplex
+
+
 def peak_flops(backend: str) -> tuple[float, str]:
     if backend == "gpu":
         return 67e12, "H100 FP32 non-tensor 67 TFLOP/s (assumed card)"
@@ -90,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--qhull-grasps", type=int, default=300)
     ap.add_argument("--ms", default=None, help="finger counts, e.g. 3,4,5 (default 3,4,5; 3 quick)")
     ap.add_argument("--cones", default="exact,8", help="cones, e.g. exact,8")
+    ap.add_argument(
+        "--backends", default="jax", help="kernels to time: jax (XLA), c (fused C++), cuda (fused CUDA)"
+    )
     args = ap.parse_args(argv)
 
     backend = jax.default_backend()
@@ -97,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     max_batch = args.max_batch or (10**4 if args.quick else 10**6)
     ms = tuple(int(x) for x in args.ms.split(",")) if args.ms else ((3,) if args.quick else (3, 4, 5))
     cones = [c if c == "exact" else int(c) for c in args.cones.split(",")]
+    backends = args.backends.split(",")
     lines: list[str] = []
 
     def emit(text: str = "") -> None:
@@ -108,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     emit(f"# peak for the floor: {peak_note}")
     emit(f"# grasps on an ellipsoid, mu={MU}, rho={RHO:.4f} m, tol=1e-4 relative, float32")
     header = (
-        f"{'m':>2} {'cone':>5} {'batch':>8} {'grasps/s':>11} {'qhull/s':>8} {'ratio':>8} {'iters':>6} "
+        f"{'backend':>7} {'m':>2} {'cone':>5} {'batch':>8} {'grasps/s':>11} {'qhull/s':>8} {'ratio':>8} "
+        f"{'iters':>6} "
         f"{'fc%':>5} {'conv%':>6} {'MFLOP/g':>8} {'floor g/s':>11} {'of floor':>8}"
     )
     emit(header)
@@ -119,21 +137,25 @@ def main(argv: list[str] | None = None) -> int:
         for i in range(len(pq)):
             qhull_quality(pq[i], nq[i])
         qhull_rate = len(pq) / (time.perf_counter() - t0)
-        for cone in cones:
+        for backend, cone in itertools.product(backends, cones):
             batch = 100
             while batch <= max_batch:
                 p, n = make_grasps(rng, batch, m)
+                kw = dict(mu=MU, rho=RHO, cone=cone, devices=args.devices, backend=backend)
                 # Compile every bucket size this batch needs (tiers, compaction) outside the timing.
-                evaluate(p, n, mu=MU, rho=RHO, cone=cone, devices=args.devices)
+                evaluate(p, n, **kw)
                 t0 = time.perf_counter()
-                out = evaluate(p, n, mu=MU, rho=RHO, cone=cone, devices=args.devices)
+                out = evaluate(p, n, **kw)
                 dt = time.perf_counter() - t0
                 rate = batch / dt
                 iters = float(out["iterations"].mean())
-                mflop = (iters * flops_per_iteration(m, cone) + 8 * 560) / 1e6
+                if backend == "jax":
+                    mflop = (iters * flops_per_iteration(m, cone) + 8 * 560) / 1e6
+                else:
+                    mflop = flops_fused(out, m, cone) / 1e6
                 floor_rate = peak / (mflop * 1e6)
                 emit(
-                    f"{m:>2} {cone!s:>5} {batch:>8} {rate:>11.0f} {qhull_rate:>8.0f} "
+                    f"{backend:>7} {m:>2} {cone!s:>5} {batch:>8} {rate:>11.0f} {qhull_rate:>8.0f} "
                     f"{rate / qhull_rate:>8.1f} "
                     f"{iters:>6.2f} {100 * out['force_closure'].mean():>5.1f} "
                     f"{100 * out['converged'].mean():>6.2f} {mflop:>8.3f} {floor_rate:>11.3g} "

@@ -82,6 +82,12 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--max-evaluations", type=_positive_int, default=None, help="stop after this many leaf tuples"
     )
     parser.add_argument(
+        "--kernel",
+        choices=("jax", "c", "cuda"),
+        default="jax",
+        help="quality kernel: jax (XLA, default), c (fused C++, compiled at first use), cuda (CuPy, GPU)",
+    )
+    parser.add_argument(
         "--png",
         default=None,
         help="PNG of the patch-coloured mesh with contacts, normals and friction cones; with --hand shadow "
@@ -124,6 +130,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         leaf_budget=args.leaf_budget,
         max_evaluations=args.max_evaluations,
         hand_candidates=args.hand_candidates,
+        kernel=args.kernel,
         progress=not (getattr(args, "quiet", False) or getattr(args, "json", False)),
     )
     out = result.to_json()

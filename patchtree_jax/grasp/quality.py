@@ -41,6 +41,7 @@ from patchtree_jax.grasp.hull import (
     hull_promote,
     hull_result,
 )
+from patchtree_jax.grasp.native import BACKENDS, evaluate_native
 
 DEFAULT_TOL = 1e-4
 _STEP = 4  # support queries between compaction checks
@@ -214,8 +215,11 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
 
 
 def _validate(points, normals, mu, rho, cone, tol, max_iter, devices):
-    points = np.asarray(points, dtype=np.float64)
-    normals = np.asarray(normals, dtype=np.float64)
+    # Float inputs keep their precision here (no float64 copy of a large float32 batch); the kernels cast.
+    points = np.asarray(points)
+    normals = np.asarray(normals)
+    points = points if points.dtype.kind == "f" else points.astype(np.float64)
+    normals = normals if normals.dtype.kind == "f" else normals.astype(np.float64)
     if points.ndim != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
         raise ParameterError(
             f"points and normals must both be [B, m, 3] arrays, got {points.shape} and {normals.shape}"
@@ -225,9 +229,9 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices):
         raise ParameterError(f"the number of contacts m must be between 1 and 8, got {m}")
     if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
         raise ParameterError("points and normals must be finite (found NaN or inf)")
-    lengths = np.linalg.norm(normals, axis=-1)
-    if np.any(lengths < 1e-9):
-        b, i = np.argwhere(lengths < 1e-9)[0]
+    lengths_sq = np.einsum("bmi,bmi->bm", normals, normals)
+    if np.any(lengths_sq < 1e-18):
+        b, i = np.argwhere(lengths_sq < 1e-18)[0]
         raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
     batch = points.shape[0]
     mu = np.broadcast_to(np.asarray(mu, np.float64), (batch,)) if np.ndim(mu) <= 1 else None
@@ -264,11 +268,21 @@ def evaluate(
     devices: int | None = None,
     sign_only: bool = False,
     chunk: int | None = None,
+    backend: str = "jax",
 ) -> dict:
     """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
     points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
         points, normals, mu, rho, cone, tol, max_iter, devices
     )
+    if backend != "jax":
+        if backend not in BACKENDS:
+            raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if devices not in (None, 1):
+            raise ParameterError(f'devices={devices} applies to backend="jax" only')
+        return evaluate_native(
+            points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter, sign_only=sign_only,
+            backend=backend, dtype=np.dtype(_dtype()),
+        )  # fmt: skip
     batch, m = points.shape[:2]
     if chunk is None:
         # CPU: lanes of a 2048-grasp chunk keep their polytopes in cache (measured 1.7x faster than 16384)
@@ -300,6 +314,7 @@ def grasp_quality(
     max_iter: int | None = None,
     devices: int | None = None,
     return_info: bool = False,
+    backend: str = "jax",
 ):
     """Force closure and Ferrari–Canny quality of a batch of grasps, with a certified bracket.
 
@@ -308,14 +323,20 @@ def grasp_quality(
     friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres (torque is divided by it;
     scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges (DESIGN.md frame);
     ``tol``: relative gap at which the bracket counts as closed; ``max_iter``: support queries per grasp;
-    ``devices``: shard the batch over this many JAX devices.
+    ``devices``: shard the batch over this many JAX devices; ``backend``: ``"jax"`` (the XLA kernel,
+    default), ``"c"`` (the fused per-grasp C++ kernel, compiled at first use by the system compiler;
+    OpenMP threads) or ``"cuda"`` (the same kernel on an NVIDIA GPU through CuPy) — same algorithm,
+    tolerances and certified bracket (``native.py``).
 
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
     ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
     grasp is never scored above its true value.  With ``return_info=True`` returns a ``QualityInfo``.
     Float32 unless ``jax_enable_x64`` is on (then float64).
     """
-    out = evaluate(points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter, devices=devices)
+    out = evaluate(
+        points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter, devices=devices,
+        backend=backend,
+    )  # fmt: skip
     if return_info:
         return QualityInfo(
             force_closure=out["force_closure"],
@@ -328,14 +349,24 @@ def grasp_quality(
     return out["force_closure"], out["quality"]
 
 
-def force_closure(points, normals, *, mu=0.5, rho=1.0, cone: str | int = "exact", devices: int | None = None):
+def force_closure(
+    points,
+    normals,
+    *,
+    mu=0.5,
+    rho=1.0,
+    cone: str | int = "exact",
+    devices: int | None = None,
+    backend: str = "jax",
+):
     """Force-closure verdict ``[B] bool`` of a batch of grasps (``[B, m, 3]`` points and normals, as in
     ``grasp_quality``): the origin strictly inside CH(W), which is the paper's rank(G) = 6 and
     -w_c in int C.  The same inner-polytope iteration, stopped as soon as the sign is certified: an inner
     polytope containing the origin proves force closure, a support value ``h(u) <= 0`` disproves it."""
     out = evaluate(
-        points, normals, mu=mu, rho=rho, cone=cone, tol=DEFAULT_TOL, devices=devices, sign_only=True
-    )
+        points, normals, mu=mu, rho=rho, cone=cone, tol=DEFAULT_TOL, devices=devices, sign_only=True,
+        backend=backend,
+    )  # fmt: skip
     return out["force_closure"]
 
 

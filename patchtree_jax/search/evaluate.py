@@ -21,6 +21,7 @@ class QualityEvaluator:
 
     Attributes:
         mu: friction coefficient; rho: torque scale (m); cone: "exact" or edge count.
+        backend: quality kernel, "jax" (XLA), "c" (fused C++) or "cuda" (fused CUDA); see grasp_quality.
         batch: rows per kernel call (the kernels pad to power-of-two buckets themselves).
         evaluations: grasps evaluated so far; force_closure_evaluations / quality_evaluations: rows
         through each kernel; seconds: time spent in the kernels.
@@ -30,6 +31,7 @@ class QualityEvaluator:
     rho: float = 1.0
     cone: str | int = "exact"
     batch: int = 4096
+    backend: str = "jax"
     evaluations: int = 0
     force_closure_evaluations: int = 0
     quality_evaluations: int = 0
@@ -61,7 +63,8 @@ class QualityEvaluator:
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
             out[s : s + p.shape[0]] = np.asarray(
-                force_closure(p, n, mu=self.mu, rho=self.rho, cone=self.cone), dtype=bool
+                force_closure(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend),
+                dtype=bool,
             )
         self.seconds += time.perf_counter() - t0
         self.force_closure_evaluations += points.shape[0]
@@ -80,7 +83,7 @@ class QualityEvaluator:
         t0 = time.perf_counter()
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
-            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone)
+            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend)
             q = np.asarray(q, dtype=np.float64)
             ok = np.asarray(fc, dtype=bool) & np.isfinite(q) & (q > 0)
             fc_out[s : s + p.shape[0]] = ok

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
+from patchtree_jax.grasp.native import BACKENDS
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
@@ -242,6 +243,7 @@ def plan(
     evaluator=None,
     bound: bool = True,
     count_force_closure: bool = False,
+    kernel: str = "jax",
 ) -> PlanResult:
     """Plan the best m-finger grasp of a mesh (paper Section V).
 
@@ -260,6 +262,8 @@ def plan(
             fewer kernel calls (a bound <= 0 already proves a tuple is not force closure).
         count_force_closure: also run the sign-only force-closure kernel on every surviving tuple, to
             report ``tuples_force_closure`` (costs one kernel pass over all of them; G0 is the same).
+        kernel: backend of the default evaluator's quality kernels: "jax" (XLA, default), "c" (the fused
+            per-grasp C++ build, compiled at first use) or "cuda" (the same on an NVIDIA GPU via CuPy).
         cone: "exact" circular friction cones or an edge count.
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bar on stderr during the search.
@@ -275,6 +279,8 @@ def plan(
         :class:`PlanResult`.
     """
     _check_params(fingers, mu, hand, cone)
+    if kernel not in BACKENDS:
+        raise ParameterError(f"kernel must be one of {', '.join(BACKENDS)} (got {kernel!r})")
     fingers = int(fingers)
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
@@ -309,7 +315,9 @@ def plan(
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
     if evaluator is None:
-        evaluator = QualityEvaluator(mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size))
+        evaluator = QualityEvaluator(
+            mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size), backend=kernel
+        )
     evaluator = _Counted(evaluator)
     keep = TopK(1 if hand == "none" else int(hand_candidates), fingers)
 

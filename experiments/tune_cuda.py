@@ -1,0 +1,67 @@
+"""Launch configurations of the fused CUDA quality kernel (``backend="cuda"``), timed on one batch.
+
+For each (threads per block, resident blocks per multiprocessor asked of the compiler) it prints the
+registers and local memory per thread of the compiled kernel, the kernel's own rate (CUDA events) and the
+end-to-end rate of ``evaluate`` (validation, transfers and all), and checks that every configuration gives
+bit-identical results to the first.
+
+    python experiments/tune_cuda.py [--batch 1000000] [--m 3] [--cone exact]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_quality import MU, RHO, make_grasps  # noqa: E402
+
+from patchtree_jax.grasp.native import evaluate_native  # noqa: E402
+from patchtree_jax.grasp.quality import _dtype, _validate, evaluate  # noqa: E402
+
+CONFIGS = [(128, 1), (128, 2), (128, 3), (128, 4), (64, 4), (64, 8), (256, 1), (256, 2), (32, 8)]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batch", type=int, default=1_000_000)
+    ap.add_argument("--m", type=int, default=3)
+    ap.add_argument("--cone", default="exact")
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args(argv)
+    cone = args.cone if args.cone == "exact" else int(args.cone)
+    p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
+    pv, nv, mu, rho, cone, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
+    print(f"# tune_cuda batch={args.batch} m={args.m} cone={cone}")
+    print(f"{'block':>5} {'minblk':>6} {'regs':>5} {'local B':>8} {'kernel g/s':>12} {'e2e g/s':>12} same")
+    ref = None
+    for block, min_blocks in CONFIGS:
+        os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}"
+        kernel_s, e2e_s = [], []
+        for _ in range(args.repeats + 1):  # the first call compiles
+            info: dict = {}
+            kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
+            out = evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info)
+            kernel_s.append(info["kernel_s"])
+            t0 = time.perf_counter()
+            evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
+            e2e_s.append(time.perf_counter() - t0)
+        if ref is None:
+            ref = out
+        same = all(np.array_equal(ref[k], out[k]) for k in ref)
+        print(
+            f"{block:>5} {min_blocks:>6} {info['registers']!s:>5} {info['local_bytes']!s:>8} "
+            f"{args.batch / np.median(kernel_s[1:]):>12.4g} "
+            f"{args.batch / np.median(e2e_s[1:]):>12.4g} {same}",
+            flush=True,
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,547 @@
+// Certified Ferrari-Canny bracket of one grasp per thread: the expanding inner polytope of hull.py
+// (Zheng's method, EPA-style beneath-beyond insertion), written as one sequential C++ function so that a
+// grasp's whole polytope stays in the thread's own memory for the whole run (one fused kernel instead of
+// XLA's per-step passes over every lane's facet arrays).
+//
+// The same source builds two ways (native.py):
+//   * CUDA, through NVRTC (CuPy's RawModule): kernel `epa_quality`, one thread per grasp;
+//   * the host, through the system C++ compiler: function `epa_quality_host`, OpenMP over grasps.
+//
+// Compile-time constants (-D): PT_REAL (float or double), PT_EPS, PT_TINY (machine epsilon and least
+// normal number of PT_REAL), PT_M (contacts), PT_POOL (points of W kept: 4 per disk for exact cones,
+// k per disk for k-edge cones), PT_FACETS, PT_VISIBLE, PT_HORIZON (capacities, as capacity_tiers);
+// for CUDA also PT_BLOCK and PT_MIN_BLOCKS (launch bounds).
+//
+// Conventions are those of wrench.py / DESIGN.md: tangent frame s = normalize(n x a), t = n x s with
+// a = e_x unless |n_x| >= 0.9 (then e_y); disk W_i = {c_i + A_i f : |f| <= mu}, c_i = (n; p x n / rho),
+// A_i = [(s; p x s / rho), (t; p x t / rho)]; cone edges at angles 2 pi j / k.
+//
+// Outputs per grasp: the certified bracket lower <= d <= upper (lower is 0 unless force closure),
+// flags (bit 0 force closure, bit 1 converged, bit 2 overflow: a capacity ran out), support queries
+// made, facets of the final polytope, most facets visible from one point, most horizon ridges, and the
+// work done (facet slots scanned, facets made).
+
+#ifdef __CUDACC__
+#define PT_FN __device__ __forceinline__
+#else
+#include <cmath>
+#include <cstdint>
+#define PT_FN static inline
+using std::fabs;
+using std::sqrt;
+using std::cos;
+using std::sin;
+#endif
+
+typedef PT_REAL real;
+#define DIM 6
+#define MAXV 64  // vertex indices take 6 bits in a ridge key (5 x 6 = 30 bits)
+#define KEYBITS 6
+#define NO_KEY 0x7fffffff
+
+PT_FN bool is_finite(real x) { return x == x && (x - x) == (real)0; }
+
+PT_FN real dot6(const real* a, const real* b) {
+  real acc = a[0] * b[0];
+  for (int c = 1; c < DIM; ++c) acc = acc + a[c] * b[c];
+  return acc;
+}
+
+PT_FN void cross3(const real* a, const real* b, real* out) {
+  out[0] = a[1] * b[2] - a[2] * b[1];
+  out[1] = a[2] * b[0] - a[0] * b[2];
+  out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+// Vertex indices (< 64) of a facet as bits, and the index of the lowest set bit of a nonzero mask.
+PT_FN unsigned long long vertex_mask(const unsigned char* v) {
+  unsigned long long m = 0;
+  for (int k = 0; k < 6; ++k) m |= 1ull << v[k];
+  return m;
+}
+
+#ifdef __CUDACC__
+PT_FN int lowest_bit(unsigned long long m) { return __ffsll((long long)m) - 1; }
+#else
+PT_FN int lowest_bit(unsigned long long m) { return __builtin_ctzll(m); }
+#endif
+
+PT_FN real inv_sqrt(real x) { return (real)1 / sqrt(x > (real)PT_TINY ? x : (real)PT_TINY); }
+
+// Unit vector orthogonal to the 5 rows of `rows` (modified Gram-Schmidt, then the column of I - Q^T Q
+// with the largest diagonal entry, re-projected once): the formula of hull._facet_normal.
+PT_FN void facet_normal(real rows[5][DIM], real* n) {
+  real q[5][DIM];
+  for (int i = 0; i < 5; ++i) {
+    real v[DIM];
+    for (int c = 0; c < DIM; ++c) v[c] = rows[i][c];
+    for (int j = 0; j < i; ++j) {
+      real d = dot6(v, q[j]);
+      for (int c = 0; c < DIM; ++c) v[c] = v[c] - d * q[j][c];
+    }
+    real r = inv_sqrt(dot6(v, v));
+    for (int c = 0; c < DIM; ++c) q[i][c] = v[c] * r;
+  }
+  int best = 0;
+  real best_diag = -1;
+  for (int c = 0; c < DIM; ++c) {
+    real d = 1;
+    for (int i = 0; i < 5; ++i) d = d - q[i][c] * q[i][c];
+    if (c == 0 || d > best_diag) {
+      best_diag = d;
+      best = c;
+    }
+  }
+  for (int c = 0; c < DIM; ++c) {
+    real acc = (c == best) ? (real)1 : (real)0;
+    for (int i = 0; i < 5; ++i) acc = acc - q[i][best] * q[i][c];
+    n[c] = acc;
+  }
+  for (int i = 0; i < 5; ++i) {
+    real d = dot6(n, q[i]);
+    for (int c = 0; c < DIM; ++c) n[c] = n[c] - d * q[i][c];
+  }
+  real r = inv_sqrt(dot6(n, n));
+  for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
+}
+
+// The plane through a horizon ridge and s, from the two facets that meet at the ridge: both normals
+// are orthogonal to the ridge, so the new normal is dist_f n_g - dist_g n_f (dist: signed distance of s
+// to each facet's plane; dist_f > 0 >= dist_g makes it outward).  If that plane misses one of the
+// ridge's vertices by more than tol (nearly coplanar facets), it is recomputed from the vertices.
+PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real vert[][DIM],
+                       const unsigned char* ridge, const real* s, const real* interior, real tol,
+                       real* n, real* b) {
+  for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
+  real r = inv_sqrt(dot6(n, n));
+  for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
+  *b = dot6(n, s);
+  real miss = 0;
+  for (int i = 0; i < 5; ++i) {
+    real d = fabs(dot6(n, vert[ridge[i]]) - *b);
+    miss = d > miss ? d : miss;
+  }
+  if (!(miss <= tol)) {
+    real rows[5][DIM];
+    for (int i = 0; i < 5; ++i)
+      for (int c = 0; c < DIM; ++c) rows[i][c] = vert[ridge[i]][c] - s[c];
+    facet_normal(rows, n);
+    *b = dot6(n, s);
+  }
+  if (dot6(n, interior) > *b) {
+    for (int c = 0; c < DIM; ++c) n[c] = -n[c];
+    *b = -*b;
+  }
+}
+
+// Plans the cone from s over the horizon (visible facets have fstate 2; hz_f, hz_c name each horizon
+// ridge by its visible facet and the position of the vertex it drops).  For horizon ridge r it fills
+// hz_g / hz_cg (the facet across it, and that facet's position of the ridge), hz_v (the ridge's 5
+// vertices, ascending), hz_n / hz_b (the plane of the new facet through the ridge and s) and hz_m (for
+// each of the new facet's ridges through s, the horizon ridge of the new facet across it).  Writes
+// nothing but the visible facets' neighbour entries (they are about to go).  False: inconsistent
+// adjacency (the caller stops with the bracket so far).
+PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6], short nbr[][6],
+                        real vert[][DIM], const real* s, const real* interior, real tol, int n_vis,
+                        int n_hz, const short* hz_f, const unsigned char* hz_c, short* hz_g,
+                        unsigned char* hz_cg, unsigned char hz_v[][5], real hz_n[][DIM], real* hz_b,
+                        short hz_m[][5]) {
+  for (int r = 0; r < n_hz; ++r) {
+    int f = hz_f[r], c = hz_c[r];
+    int g = nbr[f][c];
+    int cg = -1;
+    for (int k = 0; k < 6; ++k)
+      if (nbr[g][k] == f) cg = k;
+    if (cg < 0) return false;
+    hz_g[r] = (short)g;
+    hz_cg[r] = (unsigned char)cg;
+    int col = 0;
+    for (int k = 0; k < 6; ++k)
+      if (k != c) hz_v[r][col++] = fv[f][k];
+    ridge_plane(fn[f], dot6(fn[f], s) - fb[f], fn[g], dot6(fn[g], s) - fb[g], vert, hz_v[r], s,
+                interior, tol, hz_n[r], &hz_b[r]);
+  }
+  for (int r = 0; r < n_hz; ++r) nbr[hz_f[r]][hz_c[r]] = (short)(-(r + 1));  // mark the crossings
+  for (int r = 0; r < n_hz; ++r) {
+    // The new facet's ridges through s: rotate about the 3-face (the ridge minus its vertex i) through
+    // the visible facets until a horizon crossing is met; the new facet there is the neighbour.
+    for (int i = 0; i < 5; ++i) {
+      int cur = hz_f[r];
+      int e = hz_v[r][i];        // leave cur across its ridge that drops e
+      int o = fv[cur][hz_c[r]];  // cur's other vertex off the 3-face
+      unsigned long long in_cur = vertex_mask(fv[cur]);
+      int found = -1;
+      for (int step = 0; step <= n_vis && found < 0; ++step) {
+        int pos = 0;
+        while (pos < 6 && fv[cur][pos] != e) ++pos;
+        if (pos == 6) return false;
+        int nx = nbr[cur][pos];
+        if (nx < 0) {
+          found = -nx - 1;
+          break;
+        }
+        unsigned long long in_nx = vertex_mask(fv[nx]);
+        unsigned long long extra = in_nx & ~in_cur;  // the vertex of nx that cur lacks
+        if (extra == 0) return false;
+        e = o;
+        o = lowest_bit(extra);
+        cur = nx;
+        in_cur = in_nx;
+      }
+      if (found < 0) return false;
+      hz_m[r][i] = (short)found;
+    }
+  }
+  return true;
+}
+
+struct Output {
+  real lower, upper;
+  int flags, iterations, n_facets, max_visible, max_horizon;
+  int scanned, created;  // work done: facet slots scanned for visibility, facets made (benchmarks' floor)
+};
+
+PT_FN Output solve(const real* points, const real* normals, real mu, real rho, real tol, int max_iter,
+                   int sign_only, int k_edges) {
+  const bool exact = k_edges == 0;
+  const real eps = (real)PT_EPS;
+  Output out;
+  out.lower = 0;
+  out.upper = 0;
+  out.flags = 0;
+  out.iterations = 0;
+  out.n_facets = 0;
+  out.max_visible = 0;
+  out.max_horizon = 0;
+  out.scanned = 0;
+  out.created = 0;
+
+  // --- validation (invalid grasps: quality 0, not force closure, not converged) ---
+  bool bad = !(is_finite(mu) && mu >= 0 && is_finite(rho) && rho > 0);
+  for (int i = 0; i < 3 * PT_M; ++i) bad = bad || !is_finite(points[i]) || !is_finite(normals[i]);
+  if (bad) return out;
+
+  // --- wrench disks ---
+  real cen[PT_M][DIM], ax0[PT_M][DIM], ax1[PT_M][DIM];
+  for (int i = 0; i < PT_M; ++i) {
+    const real* p = points + 3 * i;
+    real n[3] = {normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]};
+    real nrm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+    if (!(nrm > (real)1e3 * eps)) return out;
+    for (int c = 0; c < 3; ++c) n[c] = n[c] / nrm;
+    real a[3] = {0, 0, 0};
+    a[fabs(n[0]) >= (real)0.9 ? 1 : 0] = 1;
+    real s[3], t[3], pn[3], ps[3], pt[3];
+    cross3(n, a, s);
+    real sn = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+    sn = sn > (real)PT_TINY ? sn : (real)PT_TINY;
+    for (int c = 0; c < 3; ++c) s[c] = s[c] / sn;
+    cross3(n, s, t);
+    cross3(p, n, pn);
+    cross3(p, s, ps);
+    cross3(p, t, pt);
+    for (int c = 0; c < 3; ++c) {
+      cen[i][c] = n[c];
+      cen[i][c + 3] = pn[c] / rho;
+      ax0[i][c] = s[c];
+      ax0[i][c + 3] = ps[c] / rho;
+      ax1[i][c] = t[c];
+      ax1[i][c + 3] = pt[c] / rho;
+    }
+  }
+  // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case).
+  const int per_disk = PT_POOL / PT_M;
+  real pool[PT_POOL][DIM];
+  for (int j = 0; j < per_disk; ++j) {
+    real th = ((real)6.283185307179586 * (real)j) / (real)per_disk;
+    real cs = cos(th), sn = sin(th);
+    for (int i = 0; i < PT_M; ++i)
+      for (int c = 0; c < DIM; ++c)
+        pool[i * per_disk + j][c] = cen[i][c] + mu * (ax0[i][c] * cs + ax1[i][c] * sn);
+  }
+  real scale = 0;
+  for (int i = 0; i < PT_M; ++i) {
+    real r = sqrt(dot6(cen[i], cen[i]));
+    scale = r > scale ? r : scale;
+  }
+  scale = scale * ((real)1 + mu);
+  const real atol = (real)256 * eps * scale;
+  const real eps_simplex = (real)1e3 * eps * scale;
+
+  // --- initial simplex: 7 points of the pool, each farthest from the affine hull of those before ---
+  real vert[MAXV][DIM];
+  {
+    real mean[DIM] = {0, 0, 0, 0, 0, 0};
+    for (int q = 0; q < PT_POOL; ++q)
+      for (int c = 0; c < DIM; ++c) mean[c] = mean[c] + pool[q][c];
+    for (int c = 0; c < DIM; ++c) mean[c] = mean[c] / (real)PT_POOL;
+    int first = 0;
+    real best = -1;
+    for (int q = 0; q < PT_POOL; ++q) {
+      real d[DIM];
+      for (int c = 0; c < DIM; ++c) d[c] = pool[q][c] - mean[c];
+      real d2 = dot6(d, d);
+      if (d2 > best) {
+        best = d2;
+        first = q;
+      }
+    }
+    real resid[PT_POOL][DIM];
+    for (int q = 0; q < PT_POOL; ++q)
+      for (int c = 0; c < DIM; ++c) resid[q][c] = pool[q][c] - pool[first][c];
+    for (int c = 0; c < DIM; ++c) vert[0][c] = pool[first][c];
+    bool independent = true;
+    for (int r = 1; r <= DIM; ++r) {
+      int arg = 0;
+      real d2max = -1;
+      for (int q = 0; q < PT_POOL; ++q) {
+        real d2 = dot6(resid[q], resid[q]);
+        if (d2 > d2max) {
+          d2max = d2;
+          arg = q;
+        }
+      }
+      independent = independent && d2max > eps_simplex * eps_simplex;
+      for (int c = 0; c < DIM; ++c) vert[r][c] = pool[arg][c];
+      real qv[DIM];
+      real rn = inv_sqrt(d2max);
+      for (int c = 0; c < DIM; ++c) qv[c] = resid[arg][c] * rn;
+      for (int q = 0; q < PT_POOL; ++q) {
+        real d = dot6(resid[q], qv);
+        for (int c = 0; c < DIM; ++c) resid[q][c] = resid[q][c] - d * qv[c];
+      }
+    }
+    if (!independent) {  // rank-deficient grasp: quality 0, not force closure, converged
+      out.flags = 2;
+      return out;
+    }
+  }
+  real interior[DIM];
+  for (int c = 0; c < DIM; ++c) {
+    real acc = 0;
+    for (int r = 0; r < 7; ++r) acc = acc + vert[r][c];
+    interior[c] = acc / (real)7;
+  }
+
+  // --- facets: unit outward normal, offset (n.x = b on the facet), sorted vertex indices, state ---
+  real fn[PT_FACETS][DIM];
+  real fb[PT_FACETS];
+  unsigned char fv[PT_FACETS][6];
+  unsigned char fstate[PT_FACETS];  // 0 free, 1 valid, 2 visible from the point being inserted
+  short nbr[PT_FACETS][6];          // the facet across the ridge that drops vertex position c
+  int hw = 7;                       // slots at and above hw have never been used
+  int n_valid = 7;
+  for (int j = 0; j < 7; ++j) {
+    int col = 0;
+    for (int v = 0; v < 7; ++v)
+      if (v != j) fv[j][col++] = (unsigned char)v;
+    real rows[5][DIM];
+    for (int r = 0; r < 5; ++r)
+      for (int c = 0; c < DIM; ++c) rows[r][c] = vert[fv[j][r]][c] - vert[fv[j][5]][c];
+    real n[DIM];
+    facet_normal(rows, n);
+    real b = dot6(n, vert[fv[j][5]]);
+    if (dot6(n, interior) > b) {
+      for (int c = 0; c < DIM; ++c) n[c] = -n[c];
+      b = -b;
+    }
+    for (int c = 0; c < DIM; ++c) fn[j][c] = n[c];
+    fb[j] = b;
+    fstate[j] = 1;
+    // Facet j of the simplex lacks vertex j: across its ridge without vertex v lies facet v.
+    for (int c = 0; c < 6; ++c) nbr[j][c] = (short)fv[j][c];
+  }
+  int nv = 7;
+  real lower = fb[0];
+  for (int j = 1; j < 7; ++j) lower = fb[j] < lower ? fb[j] : lower;
+  real upper = (real)3.0e38;
+  bool converged = false, overflow = false;
+  int iterations = 0;
+
+  int vis[PT_VISIBLE];
+  // Per horizon ridge: its visible facet and the position of the vertex it drops, the facet across it
+  // and that facet's position of the ridge, the ridge's vertices, the new facet's plane, the horizon
+  // ridges of its 5 neighbours among the new facets, and its slot.
+  short hz_f[PT_HORIZON], hz_g[PT_HORIZON], hz_m[PT_HORIZON][5], hz_slot[PT_HORIZON];
+  unsigned char hz_c[PT_HORIZON], hz_cg[PT_HORIZON], hz_v[PT_HORIZON][5];
+  real hz_n[PT_HORIZON][DIM], hz_b[PT_HORIZON];
+
+  while (iterations < max_iter) {
+    // Nearest facet: its offset bounds d from below, the support value along its normal from above.
+    int jmin = -1;
+    real bmin = 0;
+    for (int f = 0; f < hw; ++f)
+      if (fstate[f] && (jmin < 0 || fb[f] < bmin)) {
+        jmin = f;
+        bmin = fb[f];
+      }
+    const real* u = fn[jmin];
+    real h, s[DIM];
+    if (exact) {
+      int arg = 0;
+      real hbest = 0, a0best = 0, a1best = 0, nbest = 0;
+      for (int i = 0; i < PT_M; ++i) {
+        real a0 = dot6(ax0[i], u), a1 = dot6(ax1[i], u);
+        real an = sqrt(a0 * a0 + a1 * a1);
+        real hi = dot6(cen[i], u) + mu * an;
+        if (i == 0 || hi > hbest) {
+          hbest = hi;
+          arg = i;
+          a0best = a0;
+          a1best = a1;
+          nbest = an;
+        }
+      }
+      h = hbest;
+      real dn = nbest > (real)PT_TINY ? nbest : (real)PT_TINY;
+      real d0 = a0best / dn, d1 = a1best / dn;
+      for (int c = 0; c < DIM; ++c) s[c] = cen[arg][c] + mu * (ax0[arg][c] * d0 + ax1[arg][c] * d1);
+    } else {
+      int arg = 0;
+      h = dot6(pool[0], u);
+      for (int q = 1; q < PT_POOL; ++q) {
+        real hq = dot6(pool[q], u);
+        if (hq > h) {
+          h = hq;
+          arg = q;
+        }
+      }
+      for (int c = 0; c < DIM; ++c) s[c] = pool[arg][c];
+    }
+    upper = h < upper ? h : upper;
+    lower = bmin > lower ? bmin : lower;
+    real lo0 = lower > 0 ? lower : (real)0;
+    real up0 = upper > 0 ? upper : (real)0;
+    bool stop = (upper - lo0 <= tol * up0 + atol) || (upper <= 0) || (sign_only && lower > atol);
+    if (stop) {
+      converged = true;
+      ++iterations;
+      break;
+    }
+
+    // Beneath-beyond insertion of s: visible facets go, horizon ridges are coned to s.
+    out.scanned += hw;
+    int n_vis = 0;
+    for (int f = 0; f < hw; ++f)
+      if (fstate[f] && dot6(fn[f], s) - fb[f] > atol) {
+        if (n_vis < PT_VISIBLE) vis[n_vis] = f;
+        ++n_vis;
+      }
+    out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
+    if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {  // a capacity ran out: stop, bracket kept
+      overflow = true;
+      break;
+    }
+    for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 2;
+    // Horizon ridges: a visible facet's ridge whose neighbour across it is not visible.
+    int n_hz = 0;
+    for (int v = 0; v < n_vis; ++v)
+      for (int c = 0; c < 6; ++c) {
+        int g = nbr[vis[v]][c];
+        if (fstate[g] != 2) {
+          if (n_hz < PT_HORIZON) {
+            hz_f[n_hz] = (short)vis[v];
+            hz_c[n_hz] = (unsigned char)c;
+          }
+          ++n_hz;
+        }
+      }
+    out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
+    bool fits = n_hz <= PT_HORIZON && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
+    if (fits)
+      fits = cone_horizon(fn, fb, fv, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
+                          hz_g, hz_cg, hz_v, hz_n, hz_b, hz_m);
+    if (!fits) {
+      for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
+      overflow = true;
+      break;
+    }
+    // Write the new facets into the lowest free slots (visible slots first become free).
+    for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 0;
+    int slot = 0;
+    for (int r = 0; r < n_hz; ++r) {
+      while (slot < hw && fstate[slot] != 0) ++slot;
+      hz_slot[r] = (short)slot;
+      fstate[slot] = 1;
+      ++slot;
+      hw = slot > hw ? slot : hw;
+    }
+    for (int r = 0; r < n_hz; ++r) {
+      int t = hz_slot[r];
+      for (int i = 0; i < 5; ++i) fv[t][i] = hz_v[r][i];
+      fv[t][5] = (unsigned char)nv;
+      for (int c = 0; c < DIM; ++c) fn[t][c] = hz_n[r][c];
+      fb[t] = hz_b[r];
+      for (int i = 0; i < 5; ++i) nbr[t][i] = hz_slot[hz_m[r][i]];
+      nbr[t][5] = hz_g[r];
+      nbr[hz_g[r]][hz_cg[r]] = (short)t;
+    }
+    n_valid += n_hz - n_vis;
+    out.created += n_hz;
+    for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
+    ++nv;
+    ++iterations;
+  }
+
+  // The last query may have been followed by an insertion: the final polytope's least offset counts.
+  real final_lower = (real)3.0e38;
+  int n_facets = 0;
+  for (int f = 0; f < hw; ++f)
+    if (fstate[f]) {
+      final_lower = fb[f] < final_lower ? fb[f] : final_lower;
+      ++n_facets;
+    }
+  real lower_raw = final_lower > lower ? final_lower : lower;
+  bool fc = lower_raw > atol && upper > 0;
+  out.lower = fc ? lower_raw : (real)0;
+  out.upper = upper;
+  out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0);
+  out.iterations = iterations;
+  out.n_facets = n_facets;
+  return out;
+}
+
+PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* ints) {
+  lower[b] = o.lower;
+  upper[b] = o.upper;
+  int* row = ints + 7 * b;
+  row[0] = o.flags;
+  row[1] = o.iterations;
+  row[2] = o.n_facets;
+  row[3] = o.max_visible;
+  row[4] = o.max_horizon;
+  row[5] = o.scanned;
+  row[6] = o.created;
+}
+
+// points, normals [batch, PT_M, 3]; mu, rho [batch]; lower, upper [batch]; ints [batch, 7]
+// (flags, iterations, n_facets, max_visible, max_horizon, scanned, created).  k_edges = 0: exact cones.
+#ifdef __CUDACC__
+#ifndef PT_BLOCK
+#define PT_BLOCK 128  // threads per block (the launch must use this many)
+#endif
+#ifndef PT_MIN_BLOCKS
+#define PT_MIN_BLOCKS 1  // resident blocks per multiprocessor the compiler must allow (caps registers)
+#endif
+extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS) epa_quality(const real* points, const real* normals, const real* mu,
+                                       const real* rho, real tol, int max_iter, int sign_only,
+                                       int k_edges, long long batch, real* lower, real* upper,
+                                       int* ints) {
+  long long b = (long long)blockIdx.x * blockDim.x + threadIdx.x;
+  if (b >= batch) return;
+  Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+                   sign_only, k_edges);
+  store(b, o, lower, upper, ints);
+}
+#else
+extern "C" void epa_quality_host(const real* points, const real* normals, const real* mu,
+                                 const real* rho, real tol, int max_iter, int sign_only, int k_edges,
+                                 long long batch, real* lower, real* upper, int* ints) {
+#pragma omp parallel for schedule(dynamic, 16)
+  for (long long b = 0; b < batch; ++b) {
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+                     sign_only, k_edges);
+    store(b, o, lower, upper, ints);
+  }
+}
+#endif

@@ -1,0 +1,201 @@
+"""Fused one-grasp-per-thread backends of the quality kernel: CUDA (``backend="cuda"``) and C++ (``"c"``).
+
+``epa_kernel.cu`` holds the algorithm of ``hull.py`` (the same simplex, support queries, beneath–beyond
+insertion, tolerances and certified bracket) as one sequential function per grasp, so that a grasp's
+polytope stays in its own thread's memory for the whole run instead of going through memory at every step
+of a batched XLA loop.  One capacity (the largest tier of ``capacity_tiers``) serves every grasp: a thread
+only ever scans the facet slots its own polytope has used.
+
+* ``"cuda"``: compiled at first use by NVRTC through CuPy (``pip install cupy-cuda12x`` or
+  ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.
+* ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
+  OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
+  ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
+
+Both take host arrays and return host arrays: the fields of ``hull.HullResult``, and the work done per
+grasp (``work_facets_scanned``: facet slots tested for visibility; ``work_facets_made``), which the
+benchmarks turn into an operation count.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from patchtree_jax.errors import ParameterError
+
+SOURCE = Path(__file__).with_name("epa_kernel.cu")
+BACKENDS = ("jax", "c", "cuda")
+# CUDA launch: threads per block and the resident blocks per multiprocessor asked of the compiler
+# (__launch_bounds__; more blocks cap the registers).  PATCHTREE_CUDA_LAUNCH="128,2" overrides (tuning).
+_CUDA_LAUNCH = (128, 1)
+
+
+def _cuda_launch() -> tuple[int, int]:
+    text = os.environ.get("PATCHTREE_CUDA_LAUNCH")
+    if not text:
+        return _CUDA_LAUNCH
+    block, min_blocks = (int(x) for x in text.split(","))
+    return block, min_blocks
+
+
+def _defines(m: int, cone: str | int, dtype: np.dtype) -> list[str]:
+    from patchtree_jax.grasp.quality import capacity_tiers
+
+    caps = capacity_tiers(m, cone)[-1]
+    per_disk = 4 if cone == "exact" else int(cone)
+    real = "double" if dtype == np.float64 else "float"
+    info = np.finfo(dtype)
+    return [
+        f"-DPT_REAL={real}",
+        f"-DPT_EPS={float(info.eps)!r}",
+        f"-DPT_TINY={float(info.tiny)!r}",
+        f"-DPT_M={m}",
+        f"-DPT_POOL={m * per_disk}",
+        f"-DPT_FACETS={caps.facets}",
+        f"-DPT_VISIBLE={caps.visible}",
+        f"-DPT_HORIZON={caps.horizon}",
+    ]
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("PATCHTREE_CACHE", Path.home() / ".cache" / "patchtree_jax"))
+
+
+def _compiler() -> str:
+    for name in (os.environ.get("CXX"), "c++", "g++", "clang++"):
+        if name and shutil.which(name):
+            return name
+    raise ParameterError('backend="c" needs a C++ compiler on PATH (set CXX, or install g++)')
+
+
+@functools.lru_cache(maxsize=32)
+def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
+    """Compile (once, cached on disk) and load the host build of the kernel for these defines."""
+    cxx = _compiler()
+    base = [cxx, "-x", "c++", "-std=c++17", "-O3", "-shared", "-fPIC", *defines]
+    source = SOURCE.read_bytes()
+    for openmp in (["-fopenmp"], []):  # OpenMP when the compiler has it, else one thread
+        flags = base + openmp
+        digest = hashlib.sha256(source + " ".join(flags).encode()).hexdigest()[:20]
+        lib = _cache_dir() / f"epa-{digest}.so"
+        if not lib.exists():
+            lib.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(suffix=".so", dir=lib.parent)
+            os.close(fd)
+            proc = subprocess.run([*flags, str(SOURCE), "-o", tmp], capture_output=True, text=True)
+            if proc.returncode != 0:
+                os.unlink(tmp)
+                if openmp:
+                    continue
+                last = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
+                raise ParameterError(f"{SOURCE.name}: the C++ compiler {cxx} failed: {last}")
+            os.replace(tmp, lib)  # atomic: a concurrent build leaves one whole library
+        dll = ctypes.CDLL(str(lib))
+        dll.epa_quality_host.restype = None
+        return dll
+    raise AssertionError("unreachable")
+
+
+@functools.lru_cache(maxsize=32)
+def _cuda_function(defines: tuple[str, ...]):
+    try:
+        import cupy
+    except ImportError as err:
+        raise ParameterError(
+            'backend="cuda" needs CuPy and an NVIDIA GPU (pip install cupy-cuda12x or cupy-cuda13x)'
+        ) from err
+    module = cupy.RawModule(code=SOURCE.read_text(), options=("-std=c++17", *defines))
+    return module.get_function("epa_quality")
+
+
+def evaluate_native(
+    points: np.ndarray,
+    normals: np.ndarray,
+    mu: np.ndarray,
+    rho: np.ndarray,
+    *,
+    cone: str | int,
+    tol: float,
+    max_iter: int,
+    sign_only: bool,
+    backend: str,
+    dtype: np.dtype,
+    timings: dict | None = None,
+) -> dict:
+    """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
+    ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
+    ``timings``, if given, receives ``kernel_s``: the kernel's own seconds (CUDA events on the GPU; no
+    transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread."""
+    batch, m = points.shape[:2]
+    dtype = np.dtype(dtype)
+    defines = tuple(_defines(m, cone, dtype))
+    k_edges = 0 if cone == "exact" else int(cone)
+    p = np.ascontiguousarray(points, dtype)
+    n = np.ascontiguousarray(normals, dtype)
+    mu = np.ascontiguousarray(mu, dtype)
+    rho = np.ascontiguousarray(rho, dtype)
+    scalar = dtype.type
+    if backend == "c":
+        lib = _host_library(defines)
+        lower = np.empty(batch, dtype)
+        upper = np.empty(batch, dtype)
+        ints = np.empty((batch, 7), np.int32)
+        ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+        real_t = ctypes.c_double if dtype == np.float64 else ctypes.c_float
+        t0 = time.perf_counter()
+        lib.epa_quality_host(
+            ptr(p), ptr(n), ptr(mu), ptr(rho), real_t(tol), ctypes.c_int(max_iter),
+            ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges), ctypes.c_longlong(batch),
+            ptr(lower), ptr(upper), ptr(ints),
+        )  # fmt: skip
+        if timings is not None:
+            timings["kernel_s"] = time.perf_counter() - t0
+    elif backend == "cuda":
+        block, min_blocks = _cuda_launch()
+        fn = _cuda_function((*defines, f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}"))
+        import cupy  # importable: _cuda_function checked
+        args_d = [cupy.asarray(a) for a in (p, n, mu, rho)]
+        lower_d = cupy.empty(batch, dtype)
+        upper_d = cupy.empty(batch, dtype)
+        ints_d = cupy.empty((batch, 7), np.int32)
+        grid = (max(1, -(-batch // block)),)
+        start, stop = cupy.cuda.Event(), cupy.cuda.Event()
+        start.record()
+        fn(
+            grid, (block,),
+            (*args_d, scalar(tol), np.int32(max_iter), np.int32(int(sign_only)), np.int32(k_edges),
+             np.int64(batch), lower_d, upper_d, ints_d),
+        )  # fmt: skip
+        stop.record()
+        lower, upper, ints = lower_d.get(), upper_d.get(), ints_d.get()
+        if timings is not None:
+            timings["kernel_s"] = cupy.cuda.get_elapsed_time(start, stop) / 1e3
+            timings["registers"] = getattr(fn, "num_regs", None)
+            timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
+    else:
+        raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    flags = ints[:, 0]
+    return {
+        "force_closure": (flags & 1).astype(bool),
+        "quality": lower,
+        "lower": lower,
+        "upper": upper,
+        "converged": (flags & 2).astype(bool),
+        "iterations": ints[:, 1],
+        "n_facets": ints[:, 2],
+        "overflow": (flags & 4).astype(bool),
+        "max_visible": ints[:, 3],
+        "max_horizon": ints[:, 4],
+        "work_facets_scanned": ints[:, 5],
+        "work_facets_made": ints[:, 6],
+    }

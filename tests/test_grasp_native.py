@@ -1,0 +1,129 @@
+"""The fused per-grasp kernel (``epa_kernel.cu``) through its host build (``backend="c"``), against the
+same independent float64 references as the XLA kernel: Qhull of the k-edge wrench set, the inscribed and
+circumscribed pyramids around exact cones, and analytic degenerate cases.  The CUDA build compiles the
+same source (``backend="cuda"`` runs only where CuPy and a GPU exist; see experiments/check_backends.py).
+"""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import test_grasp_quality as T
+
+from patchtree_jax.errors import ParameterError
+from patchtree_jax.grasp import force_closure, grasp_quality
+from patchtree_jax.grasp.native import evaluate_native
+from patchtree_jax.grasp.quality import default_max_iter
+
+pytestmark = pytest.mark.skipif(
+    not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler on PATH"
+)
+
+
+def _grasps(seed: int, batch: int, m: int):
+    rng = np.random.default_rng(seed)
+    p1, n1 = T.ellipsoid_grasps(rng, batch // 2, m)
+    p2, n2 = T.ellipsoid_grasps(rng, batch - batch // 2, m, spread=True)
+    return np.concatenate([p1, p2]), np.concatenate([n1, n2])
+
+
+def test_c_backend_cone8_matches_qhull_float32():
+    p, n = _grasps(10, 800, 3)
+    info = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, return_info=True, backend="c")
+    ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(len(p))])
+    assert info.quality.dtype == np.float32
+    assert np.sum(ref > 1e-4) > 200
+    np.testing.assert_array_less(np.abs(info.quality - ref), 2e-4 + 1e-3 * ref)
+    assert np.all(info.force_closure[ref > 1e-4])
+    assert not np.any(info.force_closure[ref == 0])
+    assert np.all(info.converged)
+    assert np.all(info.lower <= ref + 1e-5 + 1e-4 * ref)
+    assert np.all(np.maximum(info.upper, 0) >= ref - 1e-5 - 1e-4 * ref)
+
+
+@pytest.mark.parametrize("m", [3, 4])
+def test_c_backend_float64_matches_qhull(m):
+    """The float64 build (what ``jax_enable_x64`` selects) agrees with Qhull to 1e-6."""
+    p, n = _grasps(11 + m, 300, m)
+    batch = len(p)
+    out = evaluate_native(
+        p, n, np.full(batch, 0.5), np.full(batch, T.RHO), cone=8, tol=1e-10,
+        max_iter=default_max_iter(m, 8), sign_only=False, backend="c", dtype=np.float64,
+    )  # fmt: skip
+    ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(batch)])
+    assert out["quality"].dtype == np.float64
+    assert np.sum(ref > 1e-4) > 50
+    assert np.max(np.abs(out["quality"] - ref)) < 1e-6
+    np.testing.assert_array_equal(out["force_closure"], ref > 1e-9)
+    assert np.all(out["converged"])
+
+
+@pytest.mark.parametrize("k", [8, 16])
+def test_c_backend_exact_cone_between_pyramids(k):
+    """Q_k(mu) <= Q_exact <= Q_k(mu / cos(pi / k)): inscribed and circumscribed k-edge pyramids."""
+    p, n = _grasps(20 + k, 200, 3)
+    info = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone="exact", return_info=True, backend="c")
+    inner = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, k) for i in range(len(p))])
+    outer_mu = 0.5 / np.cos(np.pi / k)
+    outer = np.array([T.reference_quality(p[i], n[i], outer_mu, T.RHO, k) for i in range(len(p))])
+    ok = info.converged
+    assert ok.mean() > 0.95
+    slack = 3e-4 + 2e-3 * outer
+    assert np.all(info.quality[ok] >= inner[ok] - slack[ok])
+    assert np.all(info.quality[ok] <= outer[ok] + slack[ok])
+    assert np.all(info.force_closure[inner > 1e-3])  # inside the inscribed pyramid's closure
+
+
+def test_c_backend_force_closure_agrees_with_lp():
+    p, n = _grasps(30, 200, 3)
+    verdict = force_closure(p, n, mu=0.5, rho=T.RHO, cone=8, backend="c")
+    for i in range(len(p)):
+        fc_ref, t = T.reference_lp_force_closure(p[i], n[i], 0.5, T.RHO, 8)
+        if abs(t) > 1e-4:  # clear-cut cases only (t* near 0 is on the boundary)
+            assert verdict[i] == fc_ref, (i, t)
+
+
+def test_c_backend_invariances():
+    """Permuting contacts and rotating the whole grasp leave Q unchanged; Q grows with mu."""
+    p, n = _grasps(40, 200, 4)
+    q = grasp_quality(p, n, mu=0.5, rho=T.RHO, backend="c")[1]
+    perm = np.random.default_rng(0).permutation(4)
+    q_perm = grasp_quality(p[:, perm], n[:, perm], mu=0.5, rho=T.RHO, backend="c")[1]
+    np.testing.assert_allclose(q_perm, q, atol=2e-4, rtol=2e-3)
+    a = np.random.default_rng(1).normal(size=(3, 3))
+    rot, _ = np.linalg.qr(a)
+    rot *= np.sign(np.linalg.det(rot))
+    q_rot = grasp_quality(p @ rot.T, n @ rot.T, mu=0.5, rho=T.RHO, backend="c")[1]
+    np.testing.assert_allclose(q_rot, q, atol=2e-4, rtol=2e-3)
+    q_more = grasp_quality(p, n, mu=0.7, rho=T.RHO, backend="c")[1]
+    assert np.all(q_more >= q - 2e-4 - 2e-3 * q)
+
+
+def test_c_backend_degenerate_grasps_score_zero():
+    rng = np.random.default_rng(5)
+    p, n = T.ellipsoid_grasps(rng, 64, 3, spread=True)
+    cases = {
+        "two contacts": (p[:, :2], n[:, :2], 0.5),
+        "frictionless": (p, n, 0.0),
+        "coincident": (np.repeat(p[:, :1], 3, axis=1), np.repeat(n[:, :1], 3, axis=1), 0.5),
+        "half-space": (p, np.abs(n) * [1, 1, 1] + [0, 0, 3], 0.5),  # every normal has n_z > 0
+    }
+    for name, (pp, nn, mu) in cases.items():
+        info = grasp_quality(pp, nn, mu=mu, rho=T.RHO, return_info=True, backend="c")
+        assert not info.force_closure.any(), name
+        assert np.all(info.quality == 0), name
+
+
+def test_backend_errors():
+    p, n = _grasps(50, 4, 3)
+    with pytest.raises(ParameterError, match="backend"):
+        grasp_quality(p, n, backend="fortran")
+    with pytest.raises(ParameterError, match="devices"):
+        grasp_quality(p, n, backend="c", devices=2)
+    try:
+        import cupy  # noqa: F401
+    except ImportError:
+        with pytest.raises(ParameterError, match="CuPy"):
+            grasp_quality(p, n, backend="cuda")
