@@ -164,6 +164,7 @@ def evaluate_native(
         block, min_blocks = _cuda_launch()
         fn = _cuda_function((*defines, f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}"))
         import cupy  # importable: _cuda_function checked
+
         args_d = [cupy.asarray(a) for a in (p, n, mu, rho)]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)
