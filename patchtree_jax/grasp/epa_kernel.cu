@@ -62,8 +62,10 @@ PT_FN unsigned long long vertex_mask(const unsigned char* v) {
 
 #ifdef __CUDACC__
 PT_FN int lowest_bit(unsigned long long m) { return __ffsll((long long)m) - 1; }
+PT_FN int bit_count(unsigned long long m) { return __popcll(m); }
 #else
 PT_FN int lowest_bit(unsigned long long m) { return __builtin_ctzll(m); }
+PT_FN int bit_count(unsigned long long m) { return __builtin_popcountll(m); }
 #endif
 
 PT_FN real inv_sqrt(real x) { return (real)1 / sqrt(x > (real)PT_TINY ? x : (real)PT_TINY); }
@@ -141,7 +143,8 @@ PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real ve
 // each of the new facet's ridges through s, the horizon ridge of the new facet across it).  Writes
 // nothing but the visible facets' neighbour entries (they are about to go).  False: inconsistent
 // adjacency (the caller stops with the bracket so far).
-PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6], short nbr[][6],
+PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6],
+                        const unsigned long long* fmask, short nbr[][6],
                         real vert[][DIM], const real* s, const real* interior, real tol, int n_vis,
                         int n_hz, const short* hz_f, const unsigned char* hz_c, short* hz_g,
                         unsigned char* hz_cg, unsigned char hz_v[][5], real hz_n[][DIM], real* hz_b,
@@ -169,24 +172,20 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6], s
       int cur = hz_f[r];
       int e = hz_v[r][i];        // leave cur across its ridge that drops e
       int o = fv[cur][hz_c[r]];  // cur's other vertex off the 3-face
-      unsigned long long in_cur = vertex_mask(fv[cur]);
       int found = -1;
       for (int step = 0; step <= n_vis && found < 0; ++step) {
-        int pos = 0;
-        while (pos < 6 && fv[cur][pos] != e) ++pos;
-        if (pos == 6) return false;
+        // fv is ascending, so e's position is the number of cur's vertices below e.
+        int pos = bit_count(fmask[cur] & ((1ull << e) - 1));
         int nx = nbr[cur][pos];
         if (nx < 0) {
           found = -nx - 1;
           break;
         }
-        unsigned long long in_nx = vertex_mask(fv[nx]);
-        unsigned long long extra = in_nx & ~in_cur;  // the vertex of nx that cur lacks
+        unsigned long long extra = fmask[nx] & ~fmask[cur];  // the vertex of nx that cur lacks
         if (extra == 0) return false;
         e = o;
         o = lowest_bit(extra);
         cur = nx;
-        in_cur = in_nx;
       }
       if (found < 0) return false;
       hz_m[r][i] = (short)found;
@@ -270,6 +269,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
 
   // --- initial simplex: 7 points of the pool, each farthest from the affine hull of those before ---
   real vert[MAXV][DIM];
+  real qb[DIM][DIM], rmat[DIM][DIM];
   {
     real mean[DIM] = {0, 0, 0, 0, 0, 0};
     for (int q = 0; q < PT_POOL; ++q)
@@ -286,29 +286,33 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
         first = q;
       }
     }
-    real resid[PT_POOL][DIM];
-    for (int q = 0; q < PT_POOL; ++q)
+    // Greedy Gram-Schmidt: q[a] is the unit residual of the point chosen in round a; R[a][b] the
+    // component of (vertex b+1 - vertex 0) along q[a], so that the edge matrix is Q R (R upper
+    // triangular).  Squared residual lengths are updated, not recomputed (the chosen one's is exact).
+    real resid[PT_POOL][DIM], d2[PT_POOL], proj[PT_POOL][DIM];
+    for (int q = 0; q < PT_POOL; ++q) {
       for (int c = 0; c < DIM; ++c) resid[q][c] = pool[q][c] - pool[first][c];
+      d2[q] = dot6(resid[q], resid[q]);
+    }
     for (int c = 0; c < DIM; ++c) vert[0][c] = pool[first][c];
     bool independent = true;
-    for (int r = 1; r <= DIM; ++r) {
+    for (int a = 0; a < DIM; ++a) {
       int arg = 0;
-      real d2max = -1;
-      for (int q = 0; q < PT_POOL; ++q) {
-        real d2 = dot6(resid[q], resid[q]);
-        if (d2 > d2max) {
-          d2max = d2;
-          arg = q;
-        }
-      }
+      for (int q = 1; q < PT_POOL; ++q)
+        if (d2[q] > d2[arg]) arg = q;
+      real d2max = dot6(resid[arg], resid[arg]);
       independent = independent && d2max > eps_simplex * eps_simplex;
-      for (int c = 0; c < DIM; ++c) vert[r][c] = pool[arg][c];
-      real qv[DIM];
+      for (int c = 0; c < DIM; ++c) vert[a + 1][c] = pool[arg][c];
+      for (int b = 0; b < a; ++b) rmat[b][a] = proj[arg][b];
+      rmat[a][a] = sqrt(d2max);
       real rn = inv_sqrt(d2max);
-      for (int c = 0; c < DIM; ++c) qv[c] = resid[arg][c] * rn;
+      for (int c = 0; c < DIM; ++c) qb[a][c] = resid[arg][c] * rn;
       for (int q = 0; q < PT_POOL; ++q) {
-        real d = dot6(resid[q], qv);
-        for (int c = 0; c < DIM; ++c) resid[q][c] = resid[q][c] - d * qv[c];
+        real d = dot6(resid[q], qb[a]);
+        proj[q][a] = d;
+        for (int c = 0; c < DIM; ++c) resid[q][c] = resid[q][c] - d * qb[a][c];
+        real left = d2[q] - d * d;
+        d2[q] = left > 0 ? left : (real)0;
       }
     }
     if (!independent) {  // rank-deficient grasp: quality 0, not force closure, converged
@@ -329,27 +333,64 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   unsigned char fv[PT_FACETS][6];
   unsigned char fstate[PT_FACETS];  // 0 free, 1 valid, 2 visible from the point being inserted
   short nbr[PT_FACETS][6];          // the facet across the ridge that drops vertex position c
+  unsigned long long fmask[PT_FACETS];  // the facet's vertices as bits
   int hw = 7;                       // slots at and above hw have never been used
   int n_valid = 7;
+  // Facet j lacks vertex j.  With the edge matrix E = Q R, row j-1 of E^-1 = R^-1 Q^T is orthogonal to
+  // every edge but edge j: the normal of facet j (j >= 1); their sum is the normal of facet 0.
+  real rinv[DIM][DIM];
+  for (int i = DIM - 1; i >= 0; --i) {
+    for (int j = 0; j < DIM; ++j) rinv[i][j] = 0;
+    rinv[i][i] = (real)1 / rmat[i][i];
+    for (int j = i + 1; j < DIM; ++j) {
+      real acc = 0;
+      for (int k = i; k < j; ++k) acc = acc + rinv[i][k] * rmat[k][j];
+      rinv[i][j] = -acc / rmat[j][j];
+    }
+  }
+  real dual_sum[DIM] = {0, 0, 0, 0, 0, 0};
   for (int j = 0; j < 7; ++j) {
     int col = 0;
     for (int v = 0; v < 7; ++v)
       if (v != j) fv[j][col++] = (unsigned char)v;
-    real rows[5][DIM];
-    for (int r = 0; r < 5; ++r)
-      for (int c = 0; c < DIM; ++c) rows[r][c] = vert[fv[j][r]][c] - vert[fv[j][5]][c];
     real n[DIM];
-    facet_normal(rows, n);
+    if (j > 0) {
+      for (int c = 0; c < DIM; ++c) {
+        real acc = 0;
+        for (int k = j - 1; k < DIM; ++k) acc = acc + rinv[j - 1][k] * qb[k][c];
+        n[c] = acc;
+        dual_sum[c] = dual_sum[c] + acc;
+      }
+    }
+    for (int c = 0; c < DIM; ++c) fn[j][c] = n[c];  // facet 0 is filled in below
+  }
+  for (int c = 0; c < DIM; ++c) fn[0][c] = dual_sum[c];
+  for (int j = 0; j < 7; ++j) {
+    real* n = fn[j];
+    real r = inv_sqrt(dot6(n, n));
+    for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
     real b = dot6(n, vert[fv[j][5]]);
+    real miss = 0;
+    for (int i = 0; i < 5; ++i) {
+      real d = fabs(dot6(n, vert[fv[j][i]]) - b);
+      miss = d > miss ? d : miss;
+    }
+    if (!(miss <= (real)0.25 * atol)) {  // ill-conditioned simplex: from the vertices instead
+      real rows[5][DIM];
+      for (int i = 0; i < 5; ++i)
+        for (int c = 0; c < DIM; ++c) rows[i][c] = vert[fv[j][i]][c] - vert[fv[j][5]][c];
+      facet_normal(rows, n);
+      b = dot6(n, vert[fv[j][5]]);
+    }
     if (dot6(n, interior) > b) {
       for (int c = 0; c < DIM; ++c) n[c] = -n[c];
       b = -b;
     }
-    for (int c = 0; c < DIM; ++c) fn[j][c] = n[c];
     fb[j] = b;
     fstate[j] = 1;
-    // Facet j of the simplex lacks vertex j: across its ridge without vertex v lies facet v.
+    // Across facet j's ridge without vertex v lies facet v.
     for (int c = 0; c < 6; ++c) nbr[j][c] = (short)fv[j][c];
+    fmask[j] = vertex_mask(fv[j]);
   }
   int nv = 7;
   real lower = fb[0];
@@ -449,7 +490,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
     bool fits = n_hz <= PT_HORIZON && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
     if (fits)
-      fits = cone_horizon(fn, fb, fv, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
+      fits = cone_horizon(fn, fb, fv, fmask, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
                           hz_g, hz_cg, hz_v, hz_n, hz_b, hz_m);
     if (!fits) {
       for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
@@ -470,6 +511,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
       int t = hz_slot[r];
       for (int i = 0; i < 5; ++i) fv[t][i] = hz_v[r][i];
       fv[t][5] = (unsigned char)nv;
+      fmask[t] = vertex_mask(fv[t]);
       for (int c = 0; c < DIM; ++c) fn[t][c] = hz_n[r][c];
       fb[t] = hz_b[r];
       for (int i = 0; i < 5; ++i) nbr[t][i] = hz_slot[hz_m[r][i]];

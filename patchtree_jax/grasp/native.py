@@ -23,6 +23,7 @@ import ctypes
 import functools
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -82,7 +83,11 @@ def _compiler() -> str:
 def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
     """Compile (once, cached on disk) and load the host build of the kernel for these defines."""
     cxx = _compiler()
-    base = [cxx, "-x", "c++", "-std=c++17", "-O3", "-shared", "-fPIC", *defines]
+    # -fno-math-errno lets sqrt compile to one instruction (same results); every x86-64 CPU since 2008
+    # has popcnt, which the rotation walks use.
+    base = [cxx, "-x", "c++", "-std=c++17", "-O3", "-fno-math-errno", "-shared", "-fPIC", *defines]
+    if platform.machine() in ("x86_64", "AMD64"):
+        base.append("-mpopcnt")
     source = SOURCE.read_bytes()
     for openmp in (["-fopenmp"], []):  # OpenMP when the compiler has it, else one thread
         flags = base + openmp
