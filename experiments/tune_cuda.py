@@ -43,14 +43,18 @@ def main(argv: list[str] | None = None) -> int:
     for block, min_blocks in CONFIGS:
         os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}"
         kernel_s, e2e_s = [], []
-        for _ in range(args.repeats + 1):  # the first call compiles
-            info: dict = {}
-            kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
-            out = evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info)
-            kernel_s.append(info["kernel_s"])
-            t0 = time.perf_counter()
-            evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
-            e2e_s.append(time.perf_counter() - t0)
+        try:
+            for _ in range(args.repeats + 1):  # the first call compiles
+                info: dict = {}
+                kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
+                out = evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info)
+                kernel_s.append(info["kernel_s"])
+                t0 = time.perf_counter()
+                evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
+                e2e_s.append(time.perf_counter() - t0)
+        except Exception as err:  # a launch that cannot run (e.g. out of memory) is reported, not fatal
+            print(f"{block:>5} {min_blocks:>6} failed: {type(err).__name__}: {err}", flush=True)
+            continue
         if ref is None:
             ref = out
         same = all(np.array_equal(ref[k], out[k]) for k in ref)
