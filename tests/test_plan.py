@@ -342,3 +342,17 @@ def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree)
         ra = random_vertex_sampling(small_mesh, 3, 400, ev, seed=2, count_force_closure=count)
         assert ra.quality == pytest.approx(rb.quality, rel=1e-12)
         assert ra.force_closure == (rb.force_closure if count else None)
+
+
+@pytest.mark.skipif(
+    not any(__import__("shutil").which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler"
+)
+def test_plan_with_fused_c_kernel_matches_qhull_brute_force(small_mesh, small_tree):
+    """``kernel="c"`` (the fused C++ quality kernel) in the planner, with 4-edge cones, against brute
+    force over every leaf tuple with the float64 Qhull reference of the same cones."""
+    res = plan(small_mesh, fingers=3, tree=small_tree, cone=4, kernel="c")
+    brute = brute_force_best(small_tree, small_mesh, 3, QhullQuality(0.5, small_mesh.rho, edges=4))
+    assert res.quality_gstar >= 0.99 * brute.quality
+    assert res.quality_g0 <= brute.quality * (1 + 1e-4) + 1e-6  # a certified lower bound never beats it
+    with pytest.raises(Exception, match="kernel"):
+        plan(small_mesh, fingers=3, tree=small_tree, kernel="opencl")
