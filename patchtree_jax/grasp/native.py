@@ -1,13 +1,18 @@
 """Fused one-grasp-per-thread backends of the quality kernel: CUDA (``backend="cuda"``) and C++ (``"c"``).
 
-``epa_kernel.cu`` holds the algorithm of ``hull.py`` (the same simplex, support queries, beneath–beyond
-insertion, tolerances and certified bracket) as one sequential function per grasp, so that a grasp's
-polytope stays in its own thread's memory for the whole run instead of going through memory at every step
-of a batched XLA loop.  One capacity (the largest tier of ``capacity_tiers``) serves every grasp: a thread
-only ever scans the facet slots its own polytope has used.
+``epa_kernel.cu`` holds the algorithm of ``hull.py`` (the same seed simplex, support queries, stopping
+rule, tolerances and certified bracket) as one sequential function per grasp, so that a grasp's polytope
+stays in its own thread's memory for the whole run instead of going through memory at every step of a
+batched XLA loop.  Its beneath–beyond insertion keeps facet adjacency (horizon by neighbours, new facets
+linked by rotating about 3-faces) instead of sorting ridge keys, and derives each new normal from the two
+facets at its horizon ridge, checked against the ridge's vertices (recomputed from them if it misses).
+One capacity (the largest tier of ``capacity_tiers``) serves every grasp: a thread only ever scans the
+facet slots its own polytope has used.
 
 * ``"cuda"``: compiled at first use by NVRTC through CuPy (``pip install cupy-cuda12x`` or
-  ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.
+  ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.  Each thread's polytope lives in local memory
+  (about 70 KB for m = 3, 140 KB for m >= 4), which the driver reserves for every resident thread: in a
+  process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
   OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
   ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
