@@ -125,9 +125,11 @@ def write_report(
     backend: str = "auto",
     progress: bool = False,
     hand_candidates: int = 256,
+    kernel: str = "jax",
 ) -> dict[str, Any]:
     """Run plan (with the Shadow Hand) and the shake tests on one object; write the report folder.
-    ``hand_candidates``: best force-closure grasps the hand IK checks (see ``plan``).
+    ``hand_candidates``: best force-closure grasps the hand IK checks; ``kernel``: the quality kernel's
+    backend (see ``plan``).
 
     Returns a dict with the folder, the files written and the headline numbers.
     """
@@ -155,6 +157,7 @@ def write_report(
         backend=backend,
         progress=progress,
         hand_candidates=hand_candidates,
+        kernel=kernel,
     )
     plan_json = to_jsonable(plan_result.to_json())
     plan_json.setdefault("mesh", str(mesh_or_name))

@@ -82,24 +82,25 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--max-evaluations", type=_positive_int, default=None, help="stop after this many leaf tuples"
     )
     parser.add_argument(
-        "--kernel",
-        choices=("jax", "c", "cuda"),
-        default="jax",
-        help="quality kernel: jax (XLA, default), c (fused C++, compiled at first use), cuda (CuPy, GPU)",
-    )
-    parser.add_argument(
         "--png",
         default=None,
         help="PNG of the patch-coloured mesh with contacts, normals and friction cones; with --hand shadow "
         "the hand holding the object (the contacts picture then goes to <name>_contacts.png)",
     )
-    add_hand_candidates(parser)
+    add_search_options(parser)
     parser.add_argument("--out", default=None, help="write the plan as JSON to this file")
     return parser
 
 
-def add_hand_candidates(parser: argparse.ArgumentParser) -> None:
-    """``--hand-candidates N``: the planner's ``hand_candidates`` (plan, shake and report share it)."""
+def add_search_options(parser: argparse.ArgumentParser) -> None:
+    """``--hand-candidates N`` and ``--kernel``: the planner's ``hand_candidates`` and ``kernel``
+    (plan, shake and report share them)."""
+    parser.add_argument(
+        "--kernel",
+        choices=("jax", "c", "cuda"),
+        default="jax",
+        help="quality kernel: jax (XLA, default), c (fused C++, compiled at first use), cuda (CuPy, GPU)",
+    )
     parser.add_argument(
         "--hand-candidates",
         type=_positive_int,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from patchtree_jax.commands.plan import add_hand_candidates
+from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError
 
 
@@ -28,7 +28,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
     )
     parser.add_argument("--full", action="store_true", help="the full shake protocol (default: quick)")
-    add_hand_candidates(parser)
+    add_search_options(parser)
     return parser
 
 
@@ -46,5 +46,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         full=args.full,
         backend=args.backend,
         hand_candidates=args.hand_candidates,
+        kernel=args.kernel,
         progress=not (args.quiet or args.json),
     )

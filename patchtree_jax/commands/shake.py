@@ -15,7 +15,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from patchtree_jax.commands.plan import add_hand_candidates
+from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError, SimulationError
 
 
@@ -36,7 +36,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--no-ordinary", action="store_true", help="test the optimal grasp only")
     parser.add_argument("--quick", action="store_true", help="small fast configuration (CI)")
     parser.add_argument("--png", help="save polytopes and acceleration-vs-time traces to this PNG")
-    add_hand_candidates(parser)
+    add_search_options(parser)
     return parser
 
 
@@ -105,6 +105,7 @@ def run(args) -> dict:
         optimal=optimal,
         mesh=mesh,
         hand_candidates=args.hand_candidates,
+        kernel=args.kernel,
     )
     out = dict(sim.result)
     out["mesh"] = str(args.mesh)

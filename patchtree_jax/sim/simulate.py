@@ -156,9 +156,11 @@ def plan_and_simulate(
     optimal: GraspToTest | None = None,
     mesh=None,
     hand_candidates: int = 256,
+    kernel: str = "jax",
 ):
     """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
-    pick an ordinary grasp, and simulate both. Returns ``(SimulationRun, PlanResult or None)``."""
+    pick an ordinary grasp, and simulate both. ``hand_candidates``, ``kernel``: passed to ``plan``.
+    Returns ``(SimulationRun, PlanResult or None)``."""
     plan_result = None
     if optimal is None:
         from patchtree_jax.search import plan
@@ -171,6 +173,7 @@ def plan_and_simulate(
             seed=seed,
             progress=progress,
             hand_candidates=hand_candidates,
+            kernel=kernel,
         )
         if plan_result.hand is None or not plan_result.hand.feasible:
             raise SimulationError(
