@@ -44,6 +44,7 @@ BACKENDS = ("jax", "c", "cuda")
 # CUDA launch: threads per block and the resident blocks per multiprocessor asked of the compiler
 # (__launch_bounds__; more blocks cap the registers).  PATCHTREE_CUDA_LAUNCH="128,2" overrides (tuning).
 _CUDA_LAUNCH = (128, 1)
+_HOST_CHUNK = 1 << 16
 
 
 def _cuda_launch() -> tuple[int, int]:
@@ -163,11 +164,14 @@ def evaluate_native(
         ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
         real_t = ctypes.c_double if dtype == np.float64 else ctypes.c_float
         t0 = time.perf_counter()
-        lib.epa_quality_host(
-            ptr(p), ptr(n), ptr(mu), ptr(rho), real_t(tol), ctypes.c_int(max_iter),
-            ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges), ctypes.c_longlong(batch),
-            ptr(lower), ptr(upper), ptr(ints),
-        )  # fmt: skip
+        # Chunks of 2^16 grasps: the call releases the GIL, and Ctrl-C is seen between chunks.
+        for s0 in range(0, batch, _HOST_CHUNK):
+            sl = slice(s0, min(batch, s0 + _HOST_CHUNK))
+            lib.epa_quality_host(
+                ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), real_t(tol), ctypes.c_int(max_iter),
+                ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges), ctypes.c_longlong(sl.stop - s0),
+                ptr(lower[sl]), ptr(upper[sl]), ptr(ints[sl]),
+            )  # fmt: skip
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
