@@ -140,10 +140,11 @@ PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real ve
 // ridge by its visible facet and the position of the vertex it drops).  For horizon ridge r it fills
 // hz_g / hz_cg (the facet across it, and that facet's position of the ridge), hz_v (the ridge's 5
 // vertices, ascending), hz_n / hz_b (the plane of the new facet through the ridge and s) and hz_m (for
-// each of the new facet's ridges through s, the horizon ridge of the new facet across it).  Writes
+// each of the new facet's ridges through s, the horizon ridge of the new facet across it); fdist holds
+// every valid facet's signed distance to s (from the visibility scan).  Writes
 // nothing but the visible facets' neighbour entries (they are about to go).  False: inconsistent
 // adjacency (the caller stops with the bracket so far).
-PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6],
+PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, unsigned char fv[][6],
                         const unsigned long long* fmask, short nbr[][6],
                         real vert[][DIM], const real* s, const real* interior, real tol, int n_vis,
                         int n_hz, const short* hz_f, const unsigned char* hz_c, short* hz_g,
@@ -161,8 +162,7 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fb, unsigned char fv[][6],
     int col = 0;
     for (int k = 0; k < 6; ++k)
       if (k != c) hz_v[r][col++] = fv[f][k];
-    ridge_plane(fn[f], dot6(fn[f], s) - fb[f], fn[g], dot6(fn[g], s) - fb[g], vert, hz_v[r], s,
-                interior, tol, hz_n[r], &hz_b[r]);
+    ridge_plane(fn[f], fdist[f], fn[g], fdist[g], vert, hz_v[r], s, interior, tol, hz_n[r], &hz_b[r]);
   }
   for (int r = 0; r < n_hz; ++r) nbr[hz_f[r]][hz_c[r]] = (short)(-(r + 1));  // mark the crossings
   for (int r = 0; r < n_hz; ++r) {
@@ -334,6 +334,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   unsigned char fstate[PT_FACETS];  // 0 free, 1 valid, 2 visible from the point being inserted
   short nbr[PT_FACETS][6];          // the facet across the ridge that drops vertex position c
   unsigned long long fmask[PT_FACETS];  // the facet's vertices as bits
+  real fdist[PT_FACETS];                // signed distance of the point being inserted to each plane
   int hw = 7;                       // slots at and above hw have never been used
   int n_valid = 7;
   // Facet j lacks vertex j.  With the edge matrix E = Q R, row j-1 of E^-1 = R^-1 Q^T is orthogonal to
@@ -463,11 +464,14 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     // Beneath-beyond insertion of s: visible facets go, horizon ridges are coned to s.
     out.scanned += hw;
     int n_vis = 0;
-    for (int f = 0; f < hw; ++f)
-      if (fstate[f] && dot6(fn[f], s) - fb[f] > atol) {
+    for (int f = 0; f < hw; ++f) {
+      if (!fstate[f]) continue;
+      fdist[f] = dot6(fn[f], s) - fb[f];
+      if (fdist[f] > atol) {
         if (n_vis < PT_VISIBLE) vis[n_vis] = f;
         ++n_vis;
       }
+    }
     out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
     if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {  // a capacity ran out: stop, bracket kept
       overflow = true;
@@ -490,7 +494,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
     bool fits = n_hz <= PT_HORIZON && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
     if (fits)
-      fits = cone_horizon(fn, fb, fv, fmask, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
+      fits = cone_horizon(fn, fdist, fv, fmask, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
                           hz_g, hz_cg, hz_v, hz_n, hz_b, hz_m);
     if (!fits) {
       for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
