@@ -1,6 +1,7 @@
 """Launch configurations of the fused CUDA quality kernel (``backend="cuda"``), timed on one batch.
 
-For each (threads per block, resident blocks per multiprocessor asked of the compiler) it prints the
+For each (threads per block, resident blocks per multiprocessor asked of the compiler, one grasp per
+thread or grasps taken from a counter by persistent threads) it prints the
 registers and local memory per thread of the compiled kernel, the kernel's own rate (CUDA events) and the
 end-to-end rate of ``evaluate`` (validation, transfers and all), and checks that every configuration gives
 bit-identical results to the first.
@@ -24,7 +25,10 @@ from bench_quality import MU, RHO, make_grasps  # noqa: E402
 from patchtree_jax.grasp.native import evaluate_native  # noqa: E402
 from patchtree_jax.grasp.quality import _dtype, _validate, evaluate  # noqa: E402
 
-CONFIGS = [(128, 1), (128, 2), (128, 3), (128, 4), (64, 4), (64, 8), (256, 1), (256, 2), (32, 8)]
+CONFIGS = [
+    (128, 1, ""), (128, 2, ""), (128, 3, ""), (128, 4, ""), (64, 4, ""), (256, 1, ""),
+    (128, 1, "persistent"), (128, 2, "persistent"), (128, 4, "persistent"),
+]  # fmt: skip
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,10 +42,13 @@ def main(argv: list[str] | None = None) -> int:
     p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
     pv, nv, mu, rho, cone, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
     print(f"# tune_cuda batch={args.batch} m={args.m} cone={cone}")
-    print(f"{'block':>5} {'minblk':>6} {'regs':>5} {'local B':>8} {'kernel g/s':>12} {'e2e g/s':>12} same")
+    print(
+        f"{'block':>5} {'minblk':>6} {'mode':>10} {'regs':>5} {'local B':>8} {'kernel g/s':>12} "
+        f"{'e2e g/s':>12} same"
+    )
     ref = None
-    for block, min_blocks in CONFIGS:
-        os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}"
+    for block, min_blocks, mode in CONFIGS:
+        os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}" + (f",{mode}" if mode else "")
         kernel_s, e2e_s = [], []
         try:
             for _ in range(args.repeats + 1):  # the first call compiles
@@ -53,13 +60,14 @@ def main(argv: list[str] | None = None) -> int:
                 evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
                 e2e_s.append(time.perf_counter() - t0)
         except Exception as err:  # a launch that cannot run (e.g. out of memory) is reported, not fatal
-            print(f"{block:>5} {min_blocks:>6} failed: {type(err).__name__}: {err}", flush=True)
+            print(f"{block:>5} {min_blocks:>6} {mode:>10} failed: {type(err).__name__}: {err}", flush=True)
             continue
         if ref is None:
             ref = out
         same = all(np.array_equal(ref[k], out[k]) for k in ref)
         print(
-            f"{block:>5} {min_blocks:>6} {info['registers']!s:>5} {info['local_bytes']!s:>8} "
+            f"{block:>5} {min_blocks:>6} {mode or 'one each':>10} {info['registers']!s:>5} "
+            f"{info['local_bytes']!s:>8} "
             f"{args.batch / np.median(kernel_s[1:]):>12.4g} "
             f"{args.batch / np.median(e2e_s[1:]):>12.4g} {same}",
             flush=True,

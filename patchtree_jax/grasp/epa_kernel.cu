@@ -10,7 +10,7 @@
 // Compile-time constants (-D): PT_REAL (float or double), PT_EPS, PT_TINY (machine epsilon and least
 // normal number of PT_REAL), PT_M (contacts), PT_POOL (points of W kept: 4 per disk for exact cones,
 // k per disk for k-edge cones), PT_FACETS, PT_VISIBLE, PT_HORIZON (capacities, as capacity_tiers);
-// for CUDA also PT_BLOCK and PT_MIN_BLOCKS (launch bounds).
+// for CUDA also PT_BLOCK and PT_MIN_BLOCKS (launch bounds) and PT_PERSISTENT (grasps from a counter).
 //
 // Conventions are those of wrench.py / DESIGN.md: tangent frame s = normalize(n x a), t = n x s with
 // a = e_x unless |n_x| >= 0.9 (then e_y); disk W_i = {c_i + A_i f : |f| <= mu}, c_i = (n; p x n / rho),
@@ -569,15 +569,31 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
 #ifndef PT_MIN_BLOCKS
 #define PT_MIN_BLOCKS 1  // resident blocks per multiprocessor the compiler must allow (caps registers)
 #endif
-extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS) epa_quality(const real* points, const real* normals, const real* mu,
-                                       const real* rho, real tol, int max_iter, int sign_only,
-                                       int k_edges, long long batch, real* lower, real* upper,
-                                       int* ints) {
+#ifndef PT_PERSISTENT
+#define PT_PERSISTENT 0  // 1: each thread takes the next grasp from a counter until none is left
+#endif
+// `next` (one zeroed counter) is used only by the persistent variant: a thread whose grasp converged
+// early takes another instead of idling until the slowest lane of its warp is done.
+extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
+    epa_quality(const real* points, const real* normals, const real* mu, const real* rho, real tol,
+                int max_iter, int sign_only, int k_edges, long long batch, real* lower, real* upper,
+                int* ints, unsigned long long* next) {
+#if PT_PERSISTENT
+  for (;;) {
+    long long b = (long long)atomicAdd(next, 1ull);
+    if (b >= batch) return;
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+                     sign_only, k_edges);
+    store(b, o, lower, upper, ints);
+  }
+#else
+  (void)next;
   long long b = (long long)blockIdx.x * blockDim.x + threadIdx.x;
   if (b >= batch) return;
   Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
                    sign_only, k_edges);
   store(b, o, lower, upper, ints);
+#endif
 }
 #else
 extern "C" void epa_quality_host(const real* points, const real* normals, const real* mu,

@@ -11,7 +11,7 @@ facet slots its own polytope has used.
 
 * ``"cuda"``: compiled at first use by NVRTC through CuPy (``pip install cupy-cuda12x`` or
   ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.  Each thread's polytope lives in local memory
-  (about 70 KB for m = 3, 140 KB for m >= 4), which the driver reserves for every resident thread: in a
+  (about 76 KB for m = 3, 145 KB for m >= 4), which the driver reserves for every resident thread: in a
   process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
   OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
@@ -41,9 +41,22 @@ from patchtree_jax.errors import ParameterError
 
 SOURCE = Path(__file__).with_name("epa_kernel.cu")
 BACKENDS = ("jax", "c", "cuda")
-# CUDA launch: threads per block and the resident blocks per multiprocessor asked of the compiler
-# (__launch_bounds__; more blocks cap the registers).  PATCHTREE_CUDA_LAUNCH="128,2" overrides (tuning).
-_CUDA_LAUNCH = (128, 1)
+# CUDA launch: threads per block, the resident blocks per multiprocessor asked of the compiler
+# (__launch_bounds__; more blocks cap the registers), and whether threads take grasps from a counter
+# (persistent) or one each.  PATCHTREE_CUDA_LAUNCH="128,2" or "128,2,persistent" overrides (tuning).
+_CUDA_LAUNCH = (128, 1, False)
+
+
+def _cuda_launch() -> tuple[int, int, bool]:
+    text = os.environ.get("PATCHTREE_CUDA_LAUNCH")
+    if not text:
+        return _CUDA_LAUNCH
+    parts = text.split(",")
+    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "persistent"):
+        raise ParameterError(f'PATCHTREE_CUDA_LAUNCH must be "BLOCK,MIN_BLOCKS[,persistent]", not {text!r}')
+    return int(parts[0]), int(parts[1]), len(parts) == 3
+
+
 _HOST_CHUNK = 1 << 16
 
 
@@ -175,21 +188,31 @@ def evaluate_native(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        block, min_blocks = _cuda_launch()
-        fn = _cuda_function((*defines, f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}"))
+        block, min_blocks, persistent = _cuda_launch()
+        launch = (
+            f"-DPT_BLOCK={block}",
+            f"-DPT_MIN_BLOCKS={min_blocks}",
+            f"-DPT_PERSISTENT={int(persistent)}",
+        )
+        fn = _cuda_function((*defines, *launch))
         import cupy  # importable: _cuda_function checked
 
         args_d = [cupy.asarray(a) for a in (p, n, mu, rho)]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)
         ints_d = cupy.empty((batch, 7), np.int32)
-        grid = (max(1, -(-batch // block)),)
+        next_d = cupy.zeros(1, np.uint64)
+        blocks = max(1, -(-batch // block))
+        if persistent:  # as many blocks as can be resident at once; each thread then loops
+            props = cupy.cuda.runtime.getDeviceProperties(cupy.cuda.Device().id)
+            blocks = min(blocks, props["multiProcessorCount"] * max(1, 2048 // block))
+        grid = (blocks,)
         start, stop = cupy.cuda.Event(), cupy.cuda.Event()
         start.record()
         fn(
             grid, (block,),
             (*args_d, scalar(tol), np.int32(max_iter), np.int32(int(sign_only)), np.int32(k_edges),
-             np.int64(batch), lower_d, upper_d, ints_d),
+             np.int64(batch), lower_d, upper_d, ints_d, next_d),
         )  # fmt: skip
         stop.record()
         lower, upper, ints = lower_d.get(), upper_d.get(), ints_d.get()
