@@ -127,3 +127,32 @@ def test_backend_errors():
     except ImportError:
         with pytest.raises(ParameterError, match="CuPy"):
             grasp_quality(p, n, backend="cuda")
+
+
+def test_compiler_failure_is_one_clear_error(monkeypatch, tmp_path):
+    """A compiler that fails names the kernel source and the compiler; nothing half-written is left."""
+    from patchtree_jax.grasp import native
+
+    fake = tmp_path / "fakecxx"
+    fake.write_text("#!/bin/sh\necho 'fakecxx: fatal error: no such thing' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CXX", str(fake))
+    monkeypatch.setenv("PATCHTREE_CACHE", str(tmp_path / "cache"))
+    native._host_library.cache_clear()
+    try:
+        p, n = _grasps(60, 4, 3)
+        with pytest.raises(ParameterError, match=r"epa_kernel\.cu: the C\+\+ compiler .*fakecxx failed"):
+            grasp_quality(p, n, backend="c")
+        assert not list((tmp_path / "cache").glob("*.so"))
+    finally:
+        native._host_library.cache_clear()
+
+
+def test_cuda_launch_setting_is_validated(monkeypatch):
+    from patchtree_jax.grasp.native import _cuda_launch
+
+    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,persistent")
+    assert _cuda_launch() == (64, 4, True)
+    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,sometimes")
+    with pytest.raises(ParameterError, match="PATCHTREE_CUDA_LAUNCH"):
+        _cuda_launch()

@@ -60,14 +60,6 @@ def _cuda_launch() -> tuple[int, int, bool]:
 _HOST_CHUNK = 1 << 16
 
 
-def _cuda_launch() -> tuple[int, int]:
-    text = os.environ.get("PATCHTREE_CUDA_LAUNCH")
-    if not text:
-        return _CUDA_LAUNCH
-    block, min_blocks = (int(x) for x in text.split(","))
-    return block, min_blocks
-
-
 def _defines(m: int, cone: str | int, dtype: np.dtype) -> list[str]:
     from patchtree_jax.grasp.quality import capacity_tiers
 
