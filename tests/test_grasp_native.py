@@ -156,3 +156,69 @@ def test_cuda_launch_setting_is_validated(monkeypatch):
     monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,sometimes")
     with pytest.raises(ParameterError, match="PATCHTREE_CUDA_LAUNCH"):
         _cuda_launch()
+
+
+class _FakeArray(np.ndarray):
+    def get(self):
+        return np.asarray(self)
+
+
+def _fake_cupy(host_lib):
+    """A stand-in for CuPy whose RawModule runs the host build: checks the Python side of
+    ``backend="cuda"`` (argument order and types, output layout) on a machine without a GPU."""
+    import ctypes
+    import types
+
+    def array(a, dtype=None):
+        return np.ascontiguousarray(a, dtype).view(_FakeArray)
+
+    def launch(grid, block, args):
+        assert len(args) == 13 and isinstance(args[-1], np.ndarray) and args[-1].dtype == np.uint64
+        assert grid[0] * block[0] >= int(args[8])  # every grasp gets a thread
+        ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+        p, n, mu, rho, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints, _ = args
+        assert isinstance(tol, np.float32) and isinstance(batch, np.int64)
+        host_lib.epa_quality_host(
+            ptr(p), ptr(n), ptr(mu), ptr(rho), ctypes.c_float(tol), ctypes.c_int(max_iter),
+            ctypes.c_int(sign_only), ctypes.c_int(k_edges), ctypes.c_longlong(batch),
+            ptr(lower), ptr(upper), ptr(ints),
+        )  # fmt: skip
+
+    class RawModule:
+        def __init__(self, code, options):
+            assert 'extern "C" __global__' in code and "-std=c++17" in options
+
+        def get_function(self, name):
+            assert name == "epa_quality"
+            return launch
+
+    class Event:
+        def record(self):
+            pass
+
+    cuda = types.SimpleNamespace(Event=Event, get_elapsed_time=lambda a, b: 1.0)
+    return types.SimpleNamespace(
+        RawModule=RawModule,
+        asarray=array,
+        empty=lambda shape, dtype: np.empty(shape, dtype).view(_FakeArray),
+        zeros=lambda shape, dtype: np.zeros(shape, dtype).view(_FakeArray),
+        cuda=cuda,
+    )
+
+
+def test_cuda_glue_against_the_host_build(monkeypatch):
+    import sys
+
+    from patchtree_jax.grasp import native
+
+    p, n = _grasps(70, 300, 3)
+    host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
+    defines = tuple(native._defines(3, "exact", np.dtype(np.float32)))
+    monkeypatch.setitem(sys.modules, "cupy", _fake_cupy(native._host_library(defines)))
+    native._cuda_function.cache_clear()
+    try:
+        cuda = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="cuda")
+    finally:
+        native._cuda_function.cache_clear()
+    for field in ("force_closure", "quality", "upper", "converged", "iterations"):
+        np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
