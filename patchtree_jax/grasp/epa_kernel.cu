@@ -107,33 +107,40 @@ PT_FN void facet_normal(real rows[5][DIM], real* n) {
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
 }
 
-// The plane through a horizon ridge and s, from the two facets that meet at the ridge: both normals
-// are orthogonal to the ridge, so the new normal is dist_f n_g - dist_g n_f (dist: signed distance of s
-// to each facet's plane; dist_f > 0 >= dist_g makes it outward).  If that plane misses one of the
-// ridge's vertices by more than tol (nearly coplanar facets), it is recomputed from the vertices.
-PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real vert[][DIM],
-                       const unsigned char* ridge, const real* s, const real* interior, real tol,
-                       real* n, real* b) {
-  for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
+// Finishes a candidate normal n (any length) of the facet through `anchor` and the 5 vertices `others`:
+// normalises it, sets the offset b = n.anchor, recomputes n from the vertices (Gram-Schmidt) if the
+// plane misses one of them by more than tol, and turns it outward (away from `interior`).
+PT_FN void settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
+                        const real* interior, real tol, real* b) {
   real r = inv_sqrt(dot6(n, n));
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
-  *b = dot6(n, s);
+  *b = dot6(n, anchor);
   real miss = 0;
   for (int i = 0; i < 5; ++i) {
-    real d = fabs(dot6(n, vert[ridge[i]]) - *b);
+    real d = fabs(dot6(n, vert[others[i]]) - *b);
     miss = d > miss ? d : miss;
   }
   if (!(miss <= tol)) {
     real rows[5][DIM];
     for (int i = 0; i < 5; ++i)
-      for (int c = 0; c < DIM; ++c) rows[i][c] = vert[ridge[i]][c] - s[c];
+      for (int c = 0; c < DIM; ++c) rows[i][c] = vert[others[i]][c] - anchor[c];
     facet_normal(rows, n);
-    *b = dot6(n, s);
+    *b = dot6(n, anchor);
   }
   if (dot6(n, interior) > *b) {
     for (int c = 0; c < DIM; ++c) n[c] = -n[c];
     *b = -*b;
   }
+}
+
+// The plane through a horizon ridge and s, from the two facets that meet at the ridge: both normals
+// are orthogonal to the ridge, so the new normal is dist_f n_g - dist_g n_f (dist: signed distance of s
+// to each facet's plane; dist_f > 0 >= dist_g makes it outward), then settled against the ridge.
+PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real vert[][DIM],
+                       const unsigned char* ridge, const real* s, const real* interior, real tol,
+                       real* n, real* b) {
+  for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
+  settle_plane(n, vert, ridge, s, interior, tol, b);
 }
 
 // Plans the cone from s over the horizon (visible facets have fstate 2; hz_f, hz_c name each horizon
@@ -367,26 +374,9 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   }
   for (int c = 0; c < DIM; ++c) fn[0][c] = dual_sum[c];
   for (int j = 0; j < 7; ++j) {
-    real* n = fn[j];
-    real r = inv_sqrt(dot6(n, n));
-    for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
-    real b = dot6(n, vert[fv[j][5]]);
-    real miss = 0;
-    for (int i = 0; i < 5; ++i) {
-      real d = fabs(dot6(n, vert[fv[j][i]]) - b);
-      miss = d > miss ? d : miss;
-    }
-    if (!(miss <= (real)0.25 * atol)) {  // ill-conditioned simplex: from the vertices instead
-      real rows[5][DIM];
-      for (int i = 0; i < 5; ++i)
-        for (int c = 0; c < DIM; ++c) rows[i][c] = vert[fv[j][i]][c] - vert[fv[j][5]][c];
-      facet_normal(rows, n);
-      b = dot6(n, vert[fv[j][5]]);
-    }
-    if (dot6(n, interior) > b) {
-      for (int c = 0; c < DIM; ++c) n[c] = -n[c];
-      b = -b;
-    }
+    // An ill-conditioned simplex gets its normal from the vertices instead.
+    real b;
+    settle_plane(fn[j], vert, fv[j], vert[fv[j][5]], interior, (real)0.25 * atol, &b);
     fb[j] = b;
     fstate[j] = 1;
     // Across facet j's ridge without vertex v lies facet v.
