@@ -173,13 +173,14 @@ def _fake_cupy(host_lib):
         return np.ascontiguousarray(a, dtype).view(_FakeArray)
 
     def launch(grid, block, args):
-        assert len(args) == 13 and isinstance(args[-1], np.ndarray) and args[-1].dtype == np.uint64
-        assert grid[0] * block[0] >= int(args[8])  # every grasp gets a thread
+        assert len(args) == 14 and isinstance(args[-1], np.ndarray) and args[-1].dtype == np.uint64
+        assert grid[0] * block[0] >= int(args[9])  # every grasp gets a thread
         ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
-        p, n, mu, rho, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints, _ = args
+        p, n, mu, rho, edge_cs, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints, _ = args
         assert isinstance(tol, np.float32) and isinstance(batch, np.int64)
+        assert edge_cs.shape == (4 if k_edges == 0 else k_edges, 2)
         host_lib.epa_quality_host(
-            ptr(p), ptr(n), ptr(mu), ptr(rho), ctypes.c_float(tol), ctypes.c_int(max_iter),
+            ptr(p), ptr(n), ptr(mu), ptr(rho), ptr(edge_cs), ctypes.c_float(tol), ctypes.c_int(max_iter),
             ctypes.c_int(sign_only), ctypes.c_int(k_edges), ctypes.c_longlong(batch),
             ptr(lower), ptr(upper), ptr(ints),
         )  # fmt: skip

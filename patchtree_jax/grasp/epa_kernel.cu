@@ -107,69 +107,97 @@ PT_FN void facet_normal(real rows[5][DIM], real* n) {
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
 }
 
+// The largest misfit |n.v - b| of the plane (n, b) at the 5 vertices `others`.
+PT_FN real plane_misfit(const real* n, real b, real vert[][DIM], const unsigned char* others) {
+  real miss = 0;
+  for (int i = 0; i < 5; ++i) {
+    real d = fabs(dot6(n, vert[others[i]]) - b);
+    miss = d > miss ? d : miss;
+  }
+  return miss;
+}
+
 // Finishes a candidate normal n (any length) of the facet through `anchor` and the 5 vertices `others`:
 // normalises it, sets the offset b = n.anchor, recomputes n from the vertices (Gram-Schmidt) if the
-// plane misses one of them by more than tol, and turns it outward (away from `interior`).
-PT_FN void settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
+// plane misses one of them by more than tol, and turns it outward (away from `interior`).  Returns the
+// plane's misfit at the vertices as measured (the misfit bound the facet starts with, less rounding).
+PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
                         const real* interior, real tol, real* b) {
   real r = inv_sqrt(dot6(n, n));
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
   *b = dot6(n, anchor);
-  real miss = 0;
-  for (int i = 0; i < 5; ++i) {
-    real d = fabs(dot6(n, vert[others[i]]) - *b);
-    miss = d > miss ? d : miss;
-  }
+  real miss = plane_misfit(n, *b, vert, others);
   if (!(miss <= tol)) {
     real rows[5][DIM];
     for (int i = 0; i < 5; ++i)
       for (int c = 0; c < DIM; ++c) rows[i][c] = vert[others[i]][c] - anchor[c];
     facet_normal(rows, n);
     *b = dot6(n, anchor);
+    miss = plane_misfit(n, *b, vert, others);
   }
   if (dot6(n, interior) > *b) {
     for (int c = 0; c < DIM; ++c) n[c] = -n[c];
     *b = -*b;
   }
+  return miss;
 }
 
 // The plane through a horizon ridge and s, from the two facets that meet at the ridge: both normals
 // are orthogonal to the ridge, so the new normal is dist_f n_g - dist_g n_f (dist: signed distance of s
-// to each facet's plane; dist_f > 0 >= dist_g makes it outward), then settled against the ridge.
-PT_FN void ridge_plane(const real* nf, real df, const real* ng, real dg, real vert[][DIM],
-                       const unsigned char* ridge, const real* s, const real* interior, real tol,
-                       real* n, real* b) {
+// to each facet's plane; dist_f > 0 >= dist_g makes it outward).  Its misfit at the ridge's vertices is
+// (dist_f miss_g - dist_g miss_f) / |n| plus rounding: with the parents' misfit bounds ef, eg that
+// gives the new facet's bound (returned).  Only when that bound exceeds `bound_tol` is the plane
+// measured against the ridge (and recomputed from it if it misses by more than tol: settle_plane).
+// `round_tol` is the rounding of one generation, per unit of (dist_f - dist_g) / |n| and in all.
+PT_FN real ridge_plane(const real* nf, real df, real ef, const real* ng, real dg, real eg,
+                       real vert[][DIM], const unsigned char* ridge, const real* s,
+                       const real* interior, real tol, real bound_tol, real round_tol, real* n,
+                       real* b) {
   for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
-  settle_plane(n, vert, ridge, s, interior, tol, b);
+  real r = inv_sqrt(dot6(n, n));
+  real bound = ((df * eg - dg * ef) + (df - dg) * round_tol) * r + round_tol;
+  if (bound <= bound_tol) {
+    for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
+    *b = dot6(n, s);
+    if (dot6(n, interior) > *b) {  // never for exact arithmetic (df > 0 >= dg); kept for rounding
+      for (int c = 0; c < DIM; ++c) n[c] = -n[c];
+      *b = -*b;
+    }
+    return bound;
+  }
+  return settle_plane(n, vert, ridge, s, interior, tol, b) + round_tol;
 }
 
 // Plans the cone from s over the horizon (visible facets have fstate 2; hz_f, hz_c name each horizon
 // ridge by its visible facet and the position of the vertex it drops).  For horizon ridge r it fills
 // hz_g / hz_cg (the facet across it, and that facet's position of the ridge), hz_v (the ridge's 5
-// vertices, ascending), hz_n / hz_b (the plane of the new facet through the ridge and s) and hz_m (for
-// each of the new facet's ridges through s, the horizon ridge of the new facet across it); fdist holds
-// every valid facet's signed distance to s (from the visibility scan).  Writes
-// nothing but the visible facets' neighbour entries (they are about to go).  False: inconsistent
-// adjacency (the caller stops with the bracket so far).
-PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, unsigned char fv[][6],
-                        const unsigned long long* fmask, short nbr[][6],
-                        real vert[][DIM], const real* s, const real* interior, real tol, int n_vis,
-                        int n_hz, const short* hz_f, const unsigned char* hz_c, short* hz_g,
-                        unsigned char* hz_cg, unsigned char hz_v[][5], real hz_n[][DIM], real* hz_b,
+// vertices, ascending), hz_n / hz_b / hz_e (the plane of the new facet through the ridge and s, and
+// its misfit bound) and hz_m (for each of the new facet's ridges through s, the horizon ridge of the
+// new facet across it); fdist holds every valid facet's signed distance to s (from the visibility
+// scan), ferr every facet's misfit bound.  Writes nothing but the visible facets' neighbour entries
+// (they are about to go).  False: inconsistent adjacency (the caller stops with the bracket so far).
+PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, unsigned char fv[][6],
+                        const unsigned long long* fmask, short nbr[][6], real vert[][DIM],
+                        const real* s, const real* interior, real tol, real bound_tol,
+                        real round_tol, int n_vis, int n_hz, const short* hz_f,
+                        const unsigned char* hz_c, short* hz_g, unsigned char* hz_cg,
+                        unsigned char hz_v[][5], real hz_n[][DIM], real* hz_b, real* hz_e,
                         short hz_m[][5]) {
   for (int r = 0; r < n_hz; ++r) {
     int f = hz_f[r], c = hz_c[r];
     int g = nbr[f][c];
-    int cg = -1;
-    for (int k = 0; k < 6; ++k)
-      if (nbr[g][k] == f) cg = k;
-    if (cg < 0) return false;
+    // g's position of the ridge: that of its one vertex f lacks (fv is ascending).
+    unsigned long long extra = fmask[g] & ~fmask[f];
+    if (bit_count(extra) != 1) return false;
+    int cg = bit_count(fmask[g] & (extra - 1));
+    if (nbr[g][cg] != f) return false;
     hz_g[r] = (short)g;
     hz_cg[r] = (unsigned char)cg;
     int col = 0;
     for (int k = 0; k < 6; ++k)
       if (k != c) hz_v[r][col++] = fv[f][k];
-    ridge_plane(fn[f], fdist[f], fn[g], fdist[g], vert, hz_v[r], s, interior, tol, hz_n[r], &hz_b[r]);
+    hz_e[r] = ridge_plane(fn[f], fdist[f], ferr[f], fn[g], fdist[g], ferr[g], vert, hz_v[r], s,
+                          interior, tol, bound_tol, round_tol, hz_n[r], &hz_b[r]);
   }
   for (int r = 0; r < n_hz; ++r) nbr[hz_f[r]][hz_c[r]] = (short)(-(r + 1));  // mark the crossings
   for (int r = 0; r < n_hz; ++r) {
@@ -207,8 +235,8 @@ struct Output {
   int scanned, created;  // work done: facet slots scanned for visibility, facets made (benchmarks' floor)
 };
 
-PT_FN Output solve(const real* points, const real* normals, real mu, real rho, real tol, int max_iter,
-                   int sign_only, int k_edges) {
+PT_FN Output solve(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
+                   real tol, int max_iter, int sign_only, int k_edges) {
   const bool exact = k_edges == 0;
   const real eps = (real)PT_EPS;
   Output out;
@@ -255,16 +283,15 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
       ax1[i][c + 3] = pt[c] / rho;
     }
   }
-  // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case).
+  // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case), one
+  // row per coordinate so that the loops over points vectorise; edge_cs holds cos, sin of the angles.
   const int per_disk = PT_POOL / PT_M;
-  real pool[PT_POOL][DIM];
-  for (int j = 0; j < per_disk; ++j) {
-    real th = ((real)6.283185307179586 * (real)j) / (real)per_disk;
-    real cs = cos(th), sn = sin(th);
-    for (int i = 0; i < PT_M; ++i)
-      for (int c = 0; c < DIM; ++c)
-        pool[i * per_disk + j][c] = cen[i][c] + mu * (ax0[i][c] * cs + ax1[i][c] * sn);
-  }
+  real pool[DIM][PT_POOL];
+  for (int i = 0; i < PT_M; ++i)
+    for (int c = 0; c < DIM; ++c)
+      for (int j = 0; j < per_disk; ++j)
+        pool[c][i * per_disk + j] =
+            cen[i][c] + mu * (ax0[i][c] * edge_cs[2 * j] + ax1[i][c] * edge_cs[2 * j + 1]);
   real scale = 0;
   for (int i = 0; i < PT_M; ++i) {
     real r = sqrt(dot6(cen[i], cen[i]));
@@ -273,52 +300,57 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   scale = scale * ((real)1 + mu);
   const real atol = (real)256 * eps * scale;
   const real eps_simplex = (real)1e3 * eps * scale;
+  // Planes are measured against their vertices, and recomputed from them if they miss by more than
+  // plane_tol; a new facet's plane is measured only when its misfit bound exceeds bound_tol (both well
+  // inside the visibility tolerance atol).  round_tol: one generation's rounding (see ridge_plane).
+  const real plane_tol = (real)0.25 * atol;
+  const real bound_tol = (real)0.5 * atol;
+  const real round_tol = (real)12 * eps * scale;
 
   // --- initial simplex: 7 points of the pool, each farthest from the affine hull of those before ---
   real vert[MAXV][DIM];
   real qb[DIM][DIM], rmat[DIM][DIM];
   {
-    real mean[DIM] = {0, 0, 0, 0, 0, 0};
-    for (int q = 0; q < PT_POOL; ++q)
-      for (int c = 0; c < DIM; ++c) mean[c] = mean[c] + pool[q][c];
-    for (int c = 0; c < DIM; ++c) mean[c] = mean[c] / (real)PT_POOL;
-    int first = 0;
-    real best = -1;
-    for (int q = 0; q < PT_POOL; ++q) {
-      real d[DIM];
-      for (int c = 0; c < DIM; ++c) d[c] = pool[q][c] - mean[c];
-      real d2 = dot6(d, d);
-      if (d2 > best) {
-        best = d2;
-        first = q;
-      }
+    real d2[PT_POOL];
+    for (int q = 0; q < PT_POOL; ++q) d2[q] = 0;
+    for (int c = 0; c < DIM; ++c) {
+      real mean = 0;
+      for (int q = 0; q < PT_POOL; ++q) mean = mean + pool[c][q];
+      mean = mean / (real)PT_POOL;
+      for (int q = 0; q < PT_POOL; ++q) d2[q] = d2[q] + (pool[c][q] - mean) * (pool[c][q] - mean);
     }
+    int first = 0;
+    for (int q = 1; q < PT_POOL; ++q) first = d2[q] > d2[first] ? q : first;
     // Greedy Gram-Schmidt: q[a] is the unit residual of the point chosen in round a; R[a][b] the
     // component of (vertex b+1 - vertex 0) along q[a], so that the edge matrix is Q R (R upper
     // triangular).  Squared residual lengths are updated, not recomputed (the chosen one's is exact).
-    real resid[PT_POOL][DIM], d2[PT_POOL], proj[PT_POOL][DIM];
-    for (int q = 0; q < PT_POOL; ++q) {
-      for (int c = 0; c < DIM; ++c) resid[q][c] = pool[q][c] - pool[first][c];
-      d2[q] = dot6(resid[q], resid[q]);
-    }
-    for (int c = 0; c < DIM; ++c) vert[0][c] = pool[first][c];
+    real resid[DIM][PT_POOL], proj[DIM][PT_POOL];
+    for (int q = 0; q < PT_POOL; ++q) d2[q] = 0;
+    for (int c = 0; c < DIM; ++c)
+      for (int q = 0; q < PT_POOL; ++q) {
+        resid[c][q] = pool[c][q] - pool[c][first];
+        d2[q] = d2[q] + resid[c][q] * resid[c][q];
+      }
+    for (int c = 0; c < DIM; ++c) vert[0][c] = pool[c][first];
     bool independent = true;
     for (int a = 0; a < DIM; ++a) {
       int arg = 0;
-      for (int q = 1; q < PT_POOL; ++q)
-        if (d2[q] > d2[arg]) arg = q;
-      real d2max = dot6(resid[arg], resid[arg]);
+      for (int q = 1; q < PT_POOL; ++q) arg = d2[q] > d2[arg] ? q : arg;
+      real d2max = 0;
+      for (int c = 0; c < DIM; ++c) d2max = d2max + resid[c][arg] * resid[c][arg];
       independent = independent && d2max > eps_simplex * eps_simplex;
-      for (int c = 0; c < DIM; ++c) vert[a + 1][c] = pool[arg][c];
-      for (int b = 0; b < a; ++b) rmat[b][a] = proj[arg][b];
+      for (int c = 0; c < DIM; ++c) vert[a + 1][c] = pool[c][arg];
+      for (int b = 0; b < a; ++b) rmat[b][a] = proj[b][arg];
       rmat[a][a] = sqrt(d2max);
       real rn = inv_sqrt(d2max);
-      for (int c = 0; c < DIM; ++c) qb[a][c] = resid[arg][c] * rn;
+      for (int c = 0; c < DIM; ++c) qb[a][c] = resid[c][arg] * rn;
+      for (int q = 0; q < PT_POOL; ++q) proj[a][q] = 0;
+      for (int c = 0; c < DIM; ++c)
+        for (int q = 0; q < PT_POOL; ++q) proj[a][q] = proj[a][q] + resid[c][q] * qb[a][c];
+      for (int c = 0; c < DIM; ++c)
+        for (int q = 0; q < PT_POOL; ++q) resid[c][q] = resid[c][q] - proj[a][q] * qb[a][c];
       for (int q = 0; q < PT_POOL; ++q) {
-        real d = dot6(resid[q], qb[a]);
-        proj[q][a] = d;
-        for (int c = 0; c < DIM; ++c) resid[q][c] = resid[q][c] - d * qb[a][c];
-        real left = d2[q] - d * d;
+        real left = d2[q] - proj[a][q] * proj[a][q];
         d2[q] = left > 0 ? left : (real)0;
       }
     }
@@ -342,6 +374,9 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   short nbr[PT_FACETS][6];          // the facet across the ridge that drops vertex position c
   unsigned long long fmask[PT_FACETS];  // the facet's vertices as bits
   real fdist[PT_FACETS];                // signed distance of the point being inserted to each plane
+  real ferr[PT_FACETS];  // bound on the plane's misfit |n.v - b| at the facet's vertices (rounding)
+  short free_slot[PT_FACETS];  // slots below hw of deleted facets not yet reused, ascending
+  int n_free = 0;
   int hw = 7;                       // slots at and above hw have never been used
   int n_valid = 7;
   // Facet j lacks vertex j.  With the edge matrix E = Q R, row j-1 of E^-1 = R^-1 Q^T is orthogonal to
@@ -376,7 +411,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   for (int j = 0; j < 7; ++j) {
     // An ill-conditioned simplex gets its normal from the vertices instead.
     real b;
-    settle_plane(fn[j], vert, fv[j], vert[fv[j][5]], interior, (real)0.25 * atol, &b);
+    ferr[j] = settle_plane(fn[j], vert, fv[j], vert[fv[j][5]], interior, plane_tol, &b) + round_tol;
     fb[j] = b;
     fstate[j] = 1;
     // Across facet j's ridge without vertex v lies facet v.
@@ -384,8 +419,9 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     fmask[j] = vertex_mask(fv[j]);
   }
   int nv = 7;
-  real lower = fb[0];
-  for (int j = 1; j < 7; ++j) lower = fb[j] < lower ? fb[j] : lower;
+  int jmin = 0;  // the nearest facet (least offset; the lowest slot among equals)
+  for (int j = 1; j < 7; ++j) jmin = fb[j] < fb[jmin] ? j : jmin;
+  real lower = fb[jmin];
   real upper = (real)3.0e38;
   bool converged = false, overflow = false;
   int iterations = 0;
@@ -396,17 +432,11 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
   // ridges of its 5 neighbours among the new facets, and its slot.
   short hz_f[PT_HORIZON], hz_g[PT_HORIZON], hz_m[PT_HORIZON][5], hz_slot[PT_HORIZON];
   unsigned char hz_c[PT_HORIZON], hz_cg[PT_HORIZON], hz_v[PT_HORIZON][5];
-  real hz_n[PT_HORIZON][DIM], hz_b[PT_HORIZON];
+  real hz_n[PT_HORIZON][DIM], hz_b[PT_HORIZON], hz_e[PT_HORIZON];
 
   while (iterations < max_iter) {
     // Nearest facet: its offset bounds d from below, the support value along its normal from above.
-    int jmin = -1;
-    real bmin = 0;
-    for (int f = 0; f < hw; ++f)
-      if (fstate[f] && (jmin < 0 || fb[f] < bmin)) {
-        jmin = f;
-        bmin = fb[f];
-      }
+    const real bmin = fb[jmin];
     const real* u = fn[jmin];
     real h, s[DIM];
     if (exact) {
@@ -429,16 +459,14 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
       real d0 = a0best / dn, d1 = a1best / dn;
       for (int c = 0; c < DIM; ++c) s[c] = cen[arg][c] + mu * (ax0[arg][c] * d0 + ax1[arg][c] * d1);
     } else {
+      real hq[PT_POOL];
+      for (int q = 0; q < PT_POOL; ++q) hq[q] = pool[0][q] * u[0];
+      for (int c = 1; c < DIM; ++c)
+        for (int q = 0; q < PT_POOL; ++q) hq[q] = hq[q] + pool[c][q] * u[c];
       int arg = 0;
-      h = dot6(pool[0], u);
-      for (int q = 1; q < PT_POOL; ++q) {
-        real hq = dot6(pool[q], u);
-        if (hq > h) {
-          h = hq;
-          arg = q;
-        }
-      }
-      for (int c = 0; c < DIM; ++c) s[c] = pool[arg][c];
+      for (int q = 1; q < PT_POOL; ++q) arg = hq[q] > hq[arg] ? q : arg;
+      h = hq[arg];
+      for (int c = 0; c < DIM; ++c) s[c] = pool[c][arg];
     }
     upper = h < upper ? h : upper;
     lower = bmin > lower ? bmin : lower;
@@ -452,14 +480,18 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     }
 
     // Beneath-beyond insertion of s: visible facets go, horizon ridges are coned to s.
+    // The same pass finds the nearest facet among those that stay (the new ones are compared below).
     out.scanned += hw;
-    int n_vis = 0;
+    int n_vis = 0, jnext = -1;
     for (int f = 0; f < hw; ++f) {
       if (!fstate[f]) continue;
-      fdist[f] = dot6(fn[f], s) - fb[f];
-      if (fdist[f] > atol) {
+      real d = dot6(fn[f], s) - fb[f];
+      fdist[f] = d;
+      if (d > atol) {
         if (n_vis < PT_VISIBLE) vis[n_vis] = f;
         ++n_vis;
+      } else if (jnext < 0 || fb[f] < fb[jnext]) {
+        jnext = f;
       }
     }
     out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
@@ -484,22 +516,34 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
     out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
     bool fits = n_hz <= PT_HORIZON && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
     if (fits)
-      fits = cone_horizon(fn, fdist, fv, fmask, nbr, vert, s, interior, (real)0.25 * atol, n_vis, n_hz, hz_f, hz_c,
-                          hz_g, hz_cg, hz_v, hz_n, hz_b, hz_m);
+      fits = cone_horizon(fn, fdist, ferr, fv, fmask, nbr, vert, s, interior, plane_tol, bound_tol,
+                          round_tol, n_vis, n_hz, hz_f, hz_c, hz_g, hz_cg, hz_v, hz_n, hz_b, hz_e,
+                          hz_m);
     if (!fits) {
       for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
       overflow = true;
       break;
     }
-    // Write the new facets into the lowest free slots (visible slots first become free).
+    // Write the new facets into the lowest free slots (visible slots first become free): merge the
+    // visible slots (ascending) into the free list, take from its front, then from hw up.
     for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 0;
-    int slot = 0;
-    for (int r = 0; r < n_hz; ++r) {
-      while (slot < hw && fstate[slot] != 0) ++slot;
-      hz_slot[r] = (short)slot;
-      fstate[slot] = 1;
-      ++slot;
-      hw = slot > hw ? slot : hw;
+    {
+      short merged[PT_FACETS];
+      int a = 0, v = 0, k = 0;
+      int take = n_hz < n_free + n_vis ? n_hz : n_free + n_vis;
+      while (k < take) {  // the `take` lowest of free_slot and vis
+        bool from_free = v >= n_vis || (a < n_free && free_slot[a] < vis[v]);
+        hz_slot[k++] = from_free ? free_slot[a++] : (short)vis[v++];
+      }
+      int left = 0;  // what is not taken stays free, ascending
+      while (a < n_free || v < n_vis) {
+        bool from_free = v >= n_vis || (a < n_free && free_slot[a] < vis[v]);
+        merged[left++] = from_free ? free_slot[a++] : (short)vis[v++];
+      }
+      for (int i = 0; i < left; ++i) free_slot[i] = merged[i];
+      n_free = left;
+      for (int r = take; r < n_hz; ++r) hz_slot[r] = (short)hw++;
+      for (int r = 0; r < n_hz; ++r) fstate[hz_slot[r]] = 1;
     }
     for (int r = 0; r < n_hz; ++r) {
       int t = hz_slot[r];
@@ -508,11 +552,14 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, r
       fmask[t] = vertex_mask(fv[t]);
       for (int c = 0; c < DIM; ++c) fn[t][c] = hz_n[r][c];
       fb[t] = hz_b[r];
+      ferr[t] = hz_e[r];
+      if (jnext < 0 || fb[t] < fb[jnext] || (fb[t] == fb[jnext] && t < jnext)) jnext = t;
       for (int i = 0; i < 5; ++i) nbr[t][i] = hz_slot[hz_m[r][i]];
       nbr[t][5] = hz_g[r];
       nbr[hz_g[r]][hz_cg[r]] = (short)t;
     }
     n_valid += n_hz - n_vis;
+    jmin = jnext;
     out.created += n_hz;
     for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
     ++nv;
@@ -550,7 +597,8 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
   row[6] = o.created;
 }
 
-// points, normals [batch, PT_M, 3]; mu, rho [batch]; lower, upper [batch]; ints [batch, 7]
+// points, normals [batch, PT_M, 3]; mu, rho [batch]; edge_cs [PT_POOL / PT_M, 2] (cos, sin of the pool
+// points' angles on each disk); lower, upper [batch]; ints [batch, 7]
 // (flags, iterations, n_facets, max_visible, max_horizon, scanned, created).  k_edges = 0: exact cones.
 #ifdef __CUDACC__
 #ifndef PT_BLOCK
@@ -565,14 +613,14 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
 // `next` (one zeroed counter) is used only by the persistent variant: a thread whose grasp converged
 // early takes another instead of idling until the slowest lane of its warp is done.
 extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
-    epa_quality(const real* points, const real* normals, const real* mu, const real* rho, real tol,
+    epa_quality(const real* points, const real* normals, const real* mu, const real* rho, const real* edge_cs, real tol,
                 int max_iter, int sign_only, int k_edges, long long batch, real* lower, real* upper,
                 int* ints, unsigned long long* next) {
 #if PT_PERSISTENT
   for (;;) {
     long long b = (long long)atomicAdd(next, 1ull);
     if (b >= batch) return;
-    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
                      sign_only, k_edges);
     store(b, o, lower, upper, ints);
   }
@@ -580,18 +628,19 @@ extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
   (void)next;
   long long b = (long long)blockIdx.x * blockDim.x + threadIdx.x;
   if (b >= batch) return;
-  Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+  Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
                    sign_only, k_edges);
   store(b, o, lower, upper, ints);
 #endif
 }
 #else
 extern "C" void epa_quality_host(const real* points, const real* normals, const real* mu,
-                                 const real* rho, real tol, int max_iter, int sign_only, int k_edges,
+                                 const real* rho, const real* edge_cs, real tol, int max_iter,
+                                 int sign_only, int k_edges,
                                  long long batch, real* lower, real* upper, int* ints) {
 #pragma omp parallel for schedule(dynamic, 16)
   for (long long b = 0; b < batch; ++b) {
-    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], tol, max_iter,
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
                      sign_only, k_edges);
     store(b, o, lower, upper, ints);
   }

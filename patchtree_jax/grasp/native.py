@@ -80,6 +80,14 @@ def _defines(m: int, cone: str | int, dtype: np.dtype) -> list[str]:
     ]
 
 
+def _edge_angles(cone: str | int, dtype: np.dtype) -> np.ndarray:
+    """``[per_disk, 2]`` cos, sin of the angles ``2 pi j / per_disk`` of the points each disk puts in the
+    kernel's pool: the k cone edges of DESIGN.md, or 4 seed points per disk for exact cones."""
+    per_disk = 4 if cone == "exact" else int(cone)
+    theta = 2.0 * np.pi * np.arange(per_disk) / per_disk
+    return np.ascontiguousarray(np.stack([np.cos(theta), np.sin(theta)], -1), dtype)
+
+
 def _cache_dir() -> Path:
     return Path(os.environ.get("PATCHTREE_CACHE", Path.home() / ".cache" / "patchtree_jax"))
 
@@ -161,6 +169,7 @@ def evaluate_native(
     n = np.ascontiguousarray(normals, dtype)
     mu = np.ascontiguousarray(mu, dtype)
     rho = np.ascontiguousarray(rho, dtype)
+    edge_cs = _edge_angles(cone, dtype)
     scalar = dtype.type
     if backend == "c":
         lib = _host_library(defines)
@@ -174,7 +183,7 @@ def evaluate_native(
         for s0 in range(0, batch, _HOST_CHUNK):
             sl = slice(s0, min(batch, s0 + _HOST_CHUNK))
             lib.epa_quality_host(
-                ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), real_t(tol), ctypes.c_int(max_iter),
+                ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), ptr(edge_cs), real_t(tol), ctypes.c_int(max_iter),
                 ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges), ctypes.c_longlong(sl.stop - s0),
                 ptr(lower[sl]), ptr(upper[sl]), ptr(ints[sl]),
             )  # fmt: skip
@@ -190,7 +199,7 @@ def evaluate_native(
         fn = _cuda_function((*defines, *launch))
         import cupy  # importable: _cuda_function checked
 
-        args_d = [cupy.asarray(a) for a in (p, n, mu, rho)]
+        args_d = [cupy.asarray(a) for a in (p, n, mu, rho, edge_cs)]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)
         ints_d = cupy.empty((batch, 7), np.int32)
