@@ -183,8 +183,9 @@ def evaluate_native(
         for s0 in range(0, batch, _HOST_CHUNK):
             sl = slice(s0, min(batch, s0 + _HOST_CHUNK))
             lib.epa_quality_host(
-                ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), ptr(edge_cs), real_t(tol), ctypes.c_int(max_iter),
-                ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges), ctypes.c_longlong(sl.stop - s0),
+                ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), ptr(edge_cs), real_t(tol),
+                ctypes.c_int(max_iter), ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges),
+                ctypes.c_longlong(sl.stop - s0),
                 ptr(lower[sl]), ptr(upper[sl]), ptr(ints[sl]),
             )  # fmt: skip
         if timings is not None:
