@@ -35,9 +35,7 @@ using std::sin;
 
 typedef PT_REAL real;
 #define DIM 6
-#define MAXV 64  // vertex indices take 6 bits in a ridge key (5 x 6 = 30 bits)
-#define KEYBITS 6
-#define NO_KEY 0x7fffffff
+#define MAXV 64  // vertices of the polytope: a facet's vertex set is a 64-bit mask
 
 PT_FN bool is_finite(real x) { return x == x && (x - x) == (real)0; }
 
@@ -203,27 +201,22 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, uns
   for (int r = 0; r < n_hz; ++r) {
     // The new facet's ridges through s: rotate about the 3-face (the ridge minus its vertex i) through
     // the visible facets until a horizon crossing is met; the new facet there is the neighbour.
+    const int f = hz_f[r], c = hz_c[r];
+    const int o0 = fv[f][c];  // f's other vertex off each 3-face
     for (int i = 0; i < 5; ++i) {
-      int cur = hz_f[r];
-      int e = hz_v[r][i];        // leave cur across its ridge that drops e
-      int o = fv[cur][hz_c[r]];  // cur's other vertex off the 3-face
-      int found = -1;
-      for (int step = 0; step <= n_vis && found < 0; ++step) {
-        // fv is ascending, so e's position is the number of cur's vertices below e.
-        int pos = bit_count(fmask[cur] & ((1ull << e) - 1));
-        int nx = nbr[cur][pos];
-        if (nx < 0) {
-          found = -nx - 1;
-          break;
-        }
+      // First step: ridge vertex i sits at position i of f, or i + 1 past the dropped position c.
+      int nx = nbr[f][i + (i >= c ? 1 : 0)];
+      int cur = f, o = o0;
+      for (int step = 0; nx >= 0; ++step) {
         unsigned long long extra = fmask[nx] & ~fmask[cur];  // the vertex of nx that cur lacks
-        if (extra == 0) return false;
-        e = o;
+        if (extra == 0 || step >= n_vis) return false;
+        int e = o;  // leave nx across its ridge that drops cur's other vertex
         o = lowest_bit(extra);
         cur = nx;
+        // fv is ascending, so e's position is the number of cur's vertices below e.
+        nx = nbr[cur][bit_count(fmask[cur] & ((1ull << e) - 1))];
       }
-      if (found < 0) return false;
-      hz_m[r][i] = (short)found;
+      hz_m[r][i] = (short)(-nx - 1);
     }
   }
   return true;
@@ -281,6 +274,43 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
       ax0[i][c + 3] = ps[c] / rho;
       ax1[i][c] = t[c];
       ax1[i][c + 3] = pt[c] / rho;
+    }
+  }
+  // --- quick exit: every cone's forces in one open half-space {f : v.f < 0} ---
+  // Then the wrench direction (v, 0) has support value h <= 0 on W: no combination of contact wrenches
+  // balances a force along -v, so the grasp is not force closure (what the iteration below would
+  // conclude, later).  Directions tried: minus the sum of all normals, and minus each pair's sum.  The
+  // exact cone's support value, n.v + mu |v - (n.v) n|, bounds that of the k-edge cone inscribed in it.
+  {
+    real best = (real)3.0e38;
+    for (int a = 0; a < PT_M; ++a)
+      for (int b = a; b < PT_M; ++b) {
+        if (b == a && a > 0) continue;  // (0, 0): all normals; a < b: the pair
+        real v[3], vv = 0;
+        for (int c = 0; c < 3; ++c) {
+          real sum = cen[a][c] + cen[b][c];
+          if (b == a) {
+            sum = 0;
+            for (int i = 0; i < PT_M; ++i) sum = sum + cen[i][c];
+          }
+          v[c] = -sum;
+          vv = vv + v[c] * v[c];
+        }
+        if (!(vv > (real)1e3 * eps)) continue;
+        real h = -(real)3.0e38;
+        for (int i = 0; i < PT_M; ++i) {
+          real d = cen[i][0] * v[0] + cen[i][1] * v[1] + cen[i][2] * v[2];
+          real perp2 = vv - d * d;
+          real hi = d + mu * sqrt(perp2 > 0 ? perp2 : (real)0);
+          h = hi > h ? hi : h;
+        }
+        h = h * inv_sqrt(vv);
+        best = h < best ? h : best;
+      }
+    if (best <= 0) {
+      out.upper = best;
+      out.flags = 2;  // converged, not force closure
+      return out;
     }
   }
   // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case), one
