@@ -142,22 +142,24 @@ PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, 
 
 // The plane through a horizon ridge and s, from the two facets that meet at the ridge: both normals
 // are orthogonal to the ridge, so the new normal is dist_f n_g - dist_g n_f (dist: signed distance of s
-// to each facet's plane; dist_f > 0 >= dist_g makes it outward).  Its misfit at the ridge's vertices is
+// to each facet's plane; dist_f > 0 >= dist_g makes it outward, and dist_g may be up to the visibility
+// tolerance, so it is oriented afterwards).  Its misfit at the ridge's vertices is
 // (dist_f miss_g - dist_g miss_f) / |n| plus rounding: with the parents' misfit bounds ef, eg that
 // gives the new facet's bound (returned).  Only when that bound exceeds `bound_tol` is the plane
 // measured against the ridge (and recomputed from it if it misses by more than tol: settle_plane).
-// `round_tol` is the rounding of one generation, per unit of (dist_f - dist_g) / |n| and in all.
+// `round_tol` is the rounding of one generation, per unit of (|dist_f| + |dist_g|) / |n| and in all.
 PT_FN real ridge_plane(const real* nf, real df, real ef, const real* ng, real dg, real eg,
                        real vert[][DIM], const unsigned char* ridge, const real* s,
                        const real* interior, real tol, real bound_tol, real round_tol, real* n,
                        real* b) {
   for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
   real r = inv_sqrt(dot6(n, n));
-  real bound = ((df * eg - dg * ef) + (df - dg) * round_tol) * r + round_tol;
+  real adg = fabs(dg);  // dg <= atol, not always <= 0
+  real bound = ((df * eg + adg * ef) + (df + adg) * round_tol) * r + round_tol;
   if (bound <= bound_tol) {
     for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
     *b = dot6(n, s);
-    if (dot6(n, interior) > *b) {  // never for exact arithmetic (df > 0 >= dg); kept for rounding
+    if (dot6(n, interior) > *b) {  // dg may be positive (up to atol): then n can point inward
       for (int c = 0; c < DIM; ++c) n[c] = -n[c];
       *b = -*b;
     }
@@ -191,9 +193,7 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, uns
     if (nbr[g][cg] != f) return false;
     hz_g[r] = (short)g;
     hz_cg[r] = (unsigned char)cg;
-    int col = 0;
-    for (int k = 0; k < 6; ++k)
-      if (k != c) hz_v[r][col++] = fv[f][k];
+    for (int k = 0; k < 5; ++k) hz_v[r][k] = fv[f][k + (k >= c ? 1 : 0)];
     hz_e[r] = ridge_plane(fn[f], fdist[f], ferr[f], fn[g], fdist[g], ferr[g], vert, hz_v[r], s,
                           interior, tol, bound_tol, round_tol, hz_n[r], &hz_b[r]);
   }
