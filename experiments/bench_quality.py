@@ -78,12 +78,21 @@ def flops_per_iteration(m: int, cone: str | int) -> float:
 
 def flops_fused(out: dict, m: int, cone: str | int) -> float:
     """Mean FLOPs per grasp of the fused kernels (``backend="c"``/``"cuda"``), from the work they count:
-    per facet slot scanned, the argmin and the visibility test (15); per facet made, the two signed
-    distances, the pencil normal, its normalisation, offset, the 5-vertex plane check and orientation
-    (149); per support query as for the XLA kernel.  Integer work (rotation walks) is not counted."""
+    per facet slot scanned, the visibility test and the nearest-facet comparison (15); per facet made,
+    the pencil normal of the two facets at its ridge, its length, misfit bound, normalisation, offset and
+    orientation (68); per plane measured against its vertices (when the misfit bound is too loose), the
+    re-normalisation, offset, 5-vertex misfit and orientation (107); per support query as for the XLA
+    kernel; the quick half-space test (pairs and triples of normals, 12 per contact and 15 each); and
+    the 7-facet simplex.  Integer work (rotation walks, adjacency) is not counted."""
     support = m * 40 if cone == "exact" else m * int(cone) * 12
-    per_grasp = 15 * out["work_facets_scanned"] + 149 * out["work_facets_made"] + support * out["iterations"]
-    return float(per_grasp.mean()) + 8 * 560  # + the 7-facet simplex
+    per_grasp = (
+        15 * out["work_facets_scanned"]
+        + 68 * out["work_facets_made"]
+        + 107 * out["work_planes_checked"]
+        + support * out["iterations"]
+    )
+    quick = (math.comb(m, 2) + math.comb(m, 3)) * (12 * m + 15)
+    return float(per_grasp.mean()) + quick + 8 * 560  # + the 7-facet simplex
 
 
 def peak_flops(backend: str) -> tuple[float, str]:

@@ -85,6 +85,36 @@ def test_c_backend_force_closure_agrees_with_lp():
             assert verdict[i] == fc_ref, (i, t)
 
 
+def test_c_backend_near_the_force_cone_half_space_boundary():
+    """Three contacts on a sphere whose normals lie on a cone of half-angle theta: the friction cones'
+    forces lie in one open half-space exactly when theta < 90 deg - atan(mu) (the kernel's quick exit).
+    On a grid of theta through that boundary, randomly rotated, the kernel agrees with Qhull (k = 8)
+    and the exact-cone quality stays between the inscribed and circumscribed pyramids."""
+    rng = np.random.default_rng(7)
+    mu = 0.5
+    boundary = np.pi / 2 - np.arctan(mu)
+    theta = boundary + np.linspace(-0.15, 0.35, 60)
+    phi = 2 * np.pi * np.arange(3) / 3 + rng.uniform(-0.2, 0.2, (len(theta), 3))
+    d = np.stack([np.sin(theta)[:, None] * np.cos(phi), np.sin(theta)[:, None] * np.sin(phi),
+                  np.cos(theta)[:, None] * np.ones_like(phi)], -1)  # fmt: skip
+    rot, _ = np.linalg.qr(rng.normal(size=(len(theta), 3, 3)))
+    d = np.einsum("bij,bmj->bmi", rot, d)
+    p, n = 0.04 * d, d
+    q8 = grasp_quality(p, n, mu=mu, rho=T.RHO, cone=8, backend="c")[1]
+    ref8 = np.array([T.reference_quality(p[i], n[i], mu, T.RHO, 8) for i in range(len(p))])
+    np.testing.assert_array_less(np.abs(q8 - ref8), 2e-4 + 1e-3 * ref8)
+    assert np.sum(ref8 > 1e-3) > 10 and np.all(ref8[theta < boundary] == 0)
+    info = grasp_quality(p, n, mu=mu, rho=T.RHO, cone="exact", return_info=True, backend="c")
+    outer = np.array([T.reference_quality(p[i], n[i], mu / np.cos(np.pi / 16), T.RHO, 16)
+                      for i in range(len(p))])  # fmt: skip
+    inner = np.array([T.reference_quality(p[i], n[i], mu, T.RHO, 16) for i in range(len(p))])
+    ok = info.converged  # the symmetric grasps near the boundary are slow to close (capacity)
+    assert ok.mean() > 0.8
+    assert np.all(info.quality[ok] <= outer[ok] + 3e-4 + 2e-3 * outer[ok])
+    assert np.all(info.quality[ok] >= inner[ok] - 3e-4 - 2e-3 * outer[ok])
+    assert not np.any(info.force_closure[theta < boundary - 1e-3])
+
+
 def test_c_backend_invariances():
     """Permuting contacts and rotating the whole grasp leave Q unchanged; Q grows with mu."""
     p, n = _grasps(40, 200, 4)

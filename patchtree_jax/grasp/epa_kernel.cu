@@ -19,7 +19,7 @@
 // Outputs per grasp: the certified bracket lower <= d <= upper (lower is 0 unless force closure),
 // flags (bit 0 force closure, bit 1 converged, bit 2 overflow: a capacity ran out), support queries
 // made, facets of the final polytope, most facets visible from one point, most horizon ridges, and the
-// work done (facet slots scanned, facets made).
+// work done (facet slots scanned, facets made, new planes measured against their vertices).
 
 #ifdef __CUDACC__
 #define PT_FN __device__ __forceinline__
@@ -151,7 +151,7 @@ PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, 
 PT_FN real ridge_plane(const real* nf, real df, real ef, const real* ng, real dg, real eg,
                        real vert[][DIM], const unsigned char* ridge, const real* s,
                        const real* interior, real tol, real bound_tol, real round_tol, real* n,
-                       real* b) {
+                       real* b, int* checked) {
   for (int c = 0; c < DIM; ++c) n[c] = df * ng[c] - dg * nf[c];
   real r = inv_sqrt(dot6(n, n));
   real adg = fabs(dg);  // dg <= atol, not always <= 0
@@ -165,6 +165,7 @@ PT_FN real ridge_plane(const real* nf, real df, real ef, const real* ng, real dg
     }
     return bound;
   }
+  ++*checked;
   return settle_plane(n, vert, ridge, s, interior, tol, b) + round_tol;
 }
 
@@ -182,7 +183,7 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, uns
                         real round_tol, int n_vis, int n_hz, const short* hz_f,
                         const unsigned char* hz_c, short* hz_g, unsigned char* hz_cg,
                         unsigned char hz_v[][5], real hz_n[][DIM], real* hz_b, real* hz_e,
-                        short hz_m[][5]) {
+                        short hz_m[][5], int* checked) {
   for (int r = 0; r < n_hz; ++r) {
     int f = hz_f[r], c = hz_c[r];
     int g = nbr[f][c];
@@ -195,7 +196,7 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, uns
     hz_cg[r] = (unsigned char)cg;
     for (int k = 0; k < 5; ++k) hz_v[r][k] = fv[f][k + (k >= c ? 1 : 0)];
     hz_e[r] = ridge_plane(fn[f], fdist[f], ferr[f], fn[g], fdist[g], ferr[g], vert, hz_v[r], s,
-                          interior, tol, bound_tol, round_tol, hz_n[r], &hz_b[r]);
+                          interior, tol, bound_tol, round_tol, hz_n[r], &hz_b[r], checked);
   }
   for (int r = 0; r < n_hz; ++r) nbr[hz_f[r]][hz_c[r]] = (short)(-(r + 1));  // mark the crossings
   for (int r = 0; r < n_hz; ++r) {
@@ -222,10 +223,25 @@ PT_FN bool cone_horizon(real fn[][DIM], const real* fdist, const real* ferr, uns
   return true;
 }
 
+// The support value of the circular friction cones' unit-normal-force disks along the force direction
+// -w (unit): max_i -n_i.w + mu |w - (n_i.w) n_i| over the unit normals cen[i][0..2]; 3e38 if w ~ 0.
+PT_FN real cone_force_support(const real cen[][DIM], real mu, const real* w) {
+  real ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
+  if (!(ww > (real)1e3 * (real)PT_EPS)) return (real)3.0e38;
+  real h = -(real)3.0e38;
+  for (int i = 0; i < PT_M; ++i) {
+    real d = cen[i][0] * w[0] + cen[i][1] * w[1] + cen[i][2] * w[2];
+    real perp2 = ww - d * d;
+    real hi = -d + mu * sqrt(perp2 > 0 ? perp2 : (real)0);
+    h = hi > h ? hi : h;
+  }
+  return h * inv_sqrt(ww);
+}
+
 struct Output {
   real lower, upper;
   int flags, iterations, n_facets, max_visible, max_horizon;
-  int scanned, created;  // work done: facet slots scanned for visibility, facets made (benchmarks' floor)
+  int scanned, created, checked;  // work done: slots scanned, facets made, planes measured (the floor)
 };
 
 PT_FN Output solve(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
@@ -242,6 +258,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   out.max_horizon = 0;
   out.scanned = 0;
   out.created = 0;
+  out.checked = 0;
 
   // --- validation (invalid grasps: quality 0, not force closure, not converged) ---
   bool bad = !(is_finite(mu) && mu >= 0 && is_finite(rho) && rho > 0);
@@ -276,37 +293,34 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
       ax1[i][c + 3] = pt[c] / rho;
     }
   }
-  // --- quick exit: every cone's forces in one open half-space {f : v.f < 0} ---
-  // Then the wrench direction (v, 0) has support value h <= 0 on W: no combination of contact wrenches
-  // balances a force along -v, so the grasp is not force closure (what the iteration below would
-  // conclude, later).  Directions tried: minus the sum of all normals, and minus each pair's sum.  The
-  // exact cone's support value, n.v + mu |v - (n.v) n|, bounds that of the k-edge cone inscribed in it.
+  // --- quick exit: every cone's forces in one open half-space ---
+  // If the friction cones' forces all lie in an open half-space {f : v.f < 0}, the wrench direction
+  // (v, 0) has support value h <= 0 on W: nothing balances a force along -v, so the grasp is not force
+  // closure (what the iteration would conclude, later).  For circular cones that happens exactly when
+  // the unit normals fit in a spherical cap of angular radius below 90 deg - atan(mu); the least cap
+  // around m points is centred on a pair's midpoint or on a triple's circumcentre, so v is minus each
+  // of those.  The circular cone's support value bounds that of the k-edge cone inscribed in it.
   {
     real best = (real)3.0e38;
     for (int a = 0; a < PT_M; ++a)
-      for (int b = a; b < PT_M; ++b) {
-        if (b == a && a > 0) continue;  // (0, 0): all normals; a < b: the pair
-        real v[3], vv = 0;
-        for (int c = 0; c < 3; ++c) {
-          real sum = cen[a][c] + cen[b][c];
-          if (b == a) {
-            sum = 0;
-            for (int i = 0; i < PT_M; ++i) sum = sum + cen[i][c];
+      for (int b = a + 1; b < PT_M; ++b)
+        for (int k = b; k < PT_M; ++k) {  // k == b: the pair (a, b); k > b: the triple (a, b, k)
+          real w[3];
+          if (k == b) {
+            for (int c = 0; c < 3; ++c) w[c] = cen[a][c] + cen[b][c];
+          } else {
+            real e1[3], e2[3];
+            for (int c = 0; c < 3; ++c) {
+              e1[c] = cen[b][c] - cen[a][c];
+              e2[c] = cen[k][c] - cen[a][c];
+            }
+            cross3(e1, e2, w);
+            if (w[0] * cen[a][0] + w[1] * cen[a][1] + w[2] * cen[a][2] < 0)
+              for (int c = 0; c < 3; ++c) w[c] = -w[c];
           }
-          v[c] = -sum;
-          vv = vv + v[c] * v[c];
+          real h = cone_force_support(cen, mu, w);
+          best = h < best ? h : best;
         }
-        if (!(vv > (real)1e3 * eps)) continue;
-        real h = -(real)3.0e38;
-        for (int i = 0; i < PT_M; ++i) {
-          real d = cen[i][0] * v[0] + cen[i][1] * v[1] + cen[i][2] * v[2];
-          real perp2 = vv - d * d;
-          real hi = d + mu * sqrt(perp2 > 0 ? perp2 : (real)0);
-          h = hi > h ? hi : h;
-        }
-        h = h * inv_sqrt(vv);
-        best = h < best ? h : best;
-      }
     if (best <= 0) {
       out.upper = best;
       out.flags = 2;  // converged, not force closure
@@ -548,7 +562,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     if (fits)
       fits = cone_horizon(fn, fdist, ferr, fv, fmask, nbr, vert, s, interior, plane_tol, bound_tol,
                           round_tol, n_vis, n_hz, hz_f, hz_c, hz_g, hz_cg, hz_v, hz_n, hz_b, hz_e,
-                          hz_m);
+                          hz_m, &out.checked);
     if (!fits) {
       for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
       overflow = true;
@@ -617,7 +631,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
 PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* ints) {
   lower[b] = o.lower;
   upper[b] = o.upper;
-  int* row = ints + 7 * b;
+  int* row = ints + 8 * b;
   row[0] = o.flags;
   row[1] = o.iterations;
   row[2] = o.n_facets;
@@ -625,11 +639,13 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
   row[4] = o.max_horizon;
   row[5] = o.scanned;
   row[6] = o.created;
+  row[7] = o.checked;
 }
 
 // points, normals [batch, PT_M, 3]; mu, rho [batch]; edge_cs [PT_POOL / PT_M, 2] (cos, sin of the pool
 // points' angles on each disk); lower, upper [batch]; ints [batch, 7]
-// (flags, iterations, n_facets, max_visible, max_horizon, scanned, created).  k_edges = 0: exact cones.
+// (flags, iterations, n_facets, max_visible, max_horizon, scanned, created, checked).  k_edges = 0:
+// exact cones.
 #ifdef __CUDACC__
 #ifndef PT_BLOCK
 #define PT_BLOCK 128  // threads per block (the launch must use this many)

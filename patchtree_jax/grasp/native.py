@@ -5,7 +5,10 @@ rule, tolerances and certified bracket) as one sequential function per grasp, so
 stays in its own thread's memory for the whole run instead of going through memory at every step of a
 batched XLA loop.  Its beneath–beyond insertion keeps facet adjacency (horizon by neighbours, new facets
 linked by rotating about 3-faces) instead of sorting ridge keys, and derives each new normal from the two
-facets at its horizon ridge, checked against the ridge's vertices (recomputed from them if it misses).
+facets at its horizon ridge.  Every facet carries a bound on its plane's misfit at its vertices (rounding
+that compounds over generations of such normals); a new plane whose bound is too loose is measured
+against the ridge's vertices, and recomputed from them if it misses.  Grasps whose friction cones' forces
+all lie in one open half-space are answered (not force closure) before any polytope is built.
 One capacity (the largest tier of ``capacity_tiers``) serves every grasp: a thread only ever scans the
 facet slots its own polytope has used.
 
@@ -19,8 +22,9 @@ facet slots its own polytope has used.
   ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
 
 Both take host arrays and return host arrays: the fields of ``hull.HullResult``, and the work done per
-grasp (``work_facets_scanned``: facet slots tested for visibility; ``work_facets_made``), which the
-benchmarks turn into an operation count.
+grasp (``work_facets_scanned``: facet slots tested for visibility; ``work_facets_made``;
+``work_planes_checked``: new planes measured against their vertices), which the benchmarks turn into an
+operation count.
 """
 
 from __future__ import annotations
@@ -175,7 +179,7 @@ def evaluate_native(
         lib = _host_library(defines)
         lower = np.empty(batch, dtype)
         upper = np.empty(batch, dtype)
-        ints = np.empty((batch, 7), np.int32)
+        ints = np.empty((batch, 8), np.int32)
         ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
         real_t = ctypes.c_double if dtype == np.float64 else ctypes.c_float
         t0 = time.perf_counter()
@@ -203,7 +207,7 @@ def evaluate_native(
         args_d = [cupy.asarray(a) for a in (p, n, mu, rho, edge_cs)]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)
-        ints_d = cupy.empty((batch, 7), np.int32)
+        ints_d = cupy.empty((batch, 8), np.int32)
         next_d = cupy.zeros(1, np.uint64)
         blocks = max(1, -(-batch // block))
         if persistent:  # as many blocks as can be resident at once; each thread then loops
@@ -239,4 +243,5 @@ def evaluate_native(
         "max_horizon": ints[:, 4],
         "work_facets_scanned": ints[:, 5],
         "work_facets_made": ints[:, 6],
+        "work_planes_checked": ints[:, 7],
     }
