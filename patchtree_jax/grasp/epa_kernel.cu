@@ -572,19 +572,21 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     // visible slots (ascending) into the free list, take from its front, then from hw up.
     for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 0;
     {
-      short merged[PT_FACETS];
       int a = 0, v = 0, k = 0;
       int take = n_hz < n_free + n_vis ? n_hz : n_free + n_vis;
       while (k < take) {  // the `take` lowest of free_slot and vis
         bool from_free = v >= n_vis || (a < n_free && free_slot[a] < vis[v]);
         hz_slot[k++] = from_free ? free_slot[a++] : (short)vis[v++];
       }
-      int left = 0;  // what is not taken stays free, ascending
-      while (a < n_free || v < n_vis) {
-        bool from_free = v >= n_vis || (a < n_free && free_slot[a] < vis[v]);
-        merged[left++] = from_free ? free_slot[a++] : (short)vis[v++];
+      // What is not taken stays free, ascending: the free slots left move to the front, then the
+      // visible ones left merge in from the back (in place: the write position never passes the read).
+      int nf = n_free - a;
+      for (int i = 0; i < nf; ++i) free_slot[i] = free_slot[a + i];
+      int left = nf + (n_vis - v);
+      for (int w = left - 1, rf = nf - 1, rv = n_vis - 1; w >= 0; --w) {
+        bool from_free = rv < v || (rf >= 0 && free_slot[rf] > vis[rv]);
+        free_slot[w] = from_free ? free_slot[rf--] : (short)vis[rv--];
       }
-      for (int i = 0; i < left; ++i) free_slot[i] = merged[i];
       n_free = left;
       for (int r = take; r < n_hz; ++r) hz_slot[r] = (short)hw++;
       for (int r = 0; r < n_hz; ++r) fstate[hz_slot[r]] = 1;

@@ -14,7 +14,7 @@ facet slots its own polytope has used.
 
 * ``"cuda"``: compiled at first use by NVRTC through CuPy (``pip install cupy-cuda12x`` or
   ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.  Each thread's polytope lives in local
-  memory (about 76 KB for m = 3, 151 to 153 KB for m = 4 and 5), which the driver reserves for every
+  memory (about 84 KB for m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every
   resident thread: in a process where JAX has preallocated most of the GPU, set
   ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
