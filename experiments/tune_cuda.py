@@ -7,6 +7,7 @@ end-to-end rate of ``evaluate`` (validation, transfers and all), and checks that
 bit-identical results to the first.
 
     python experiments/tune_cuda.py [--batch 1000000] [--m 3] [--cone exact]
+                                    [--configs "128,4;128,4,persistent;128,8"]
 """
 
 from __future__ import annotations
@@ -37,7 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--m", type=int, default=3)
     ap.add_argument("--cone", default="exact")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--configs", default=None, help='"BLOCK,MIN_BLOCKS[,persistent];..." (default: a sweep)')
     args = ap.parse_args(argv)
+    configs = CONFIGS
+    if args.configs:
+        configs = [tuple(c.split(",")) for c in args.configs.split(";")]
+        configs = [(int(c[0]), int(c[1]), c[2] if len(c) > 2 else "") for c in configs]
     cone = args.cone if args.cone == "exact" else int(args.cone)
     p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
     pv, nv, mu, rho, cone, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
@@ -47,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{'e2e g/s':>12} same"
     )
     ref = None
-    for block, min_blocks, mode in CONFIGS:
+    for block, min_blocks, mode in configs:
         os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}" + (f",{mode}" if mode else "")
         kernel_s, e2e_s = [], []
         try:

@@ -49,7 +49,9 @@ BACKENDS = ("jax", "c", "cuda")
 # CUDA launch: threads per block, the resident blocks per multiprocessor asked of the compiler
 # (__launch_bounds__; more blocks cap the registers), and whether threads take grasps from a counter
 # (persistent) or one each.  PATCHTREE_CUDA_LAUNCH="128,2" or "128,2,persistent" overrides (tuning).
-_CUDA_LAUNCH = (128, 1, False)
+# (128, 4): 128 registers a thread, 512 resident threads a multiprocessor; on an H200 it ran m = 3
+# exact cones at 1.56x the rate of (128, 1) (experiments/tune_cuda.py, BENCHMARKS.md).
+_CUDA_LAUNCH = (128, 4, False)
 
 
 def _cuda_launch() -> tuple[int, int, bool]:
