@@ -115,6 +115,72 @@ def test_c_backend_near_the_force_cone_half_space_boundary():
     assert not np.any(info.force_closure[theta < boundary - 1e-3])
 
 
+def test_inconsistent_float32_polytopes_are_redone_in_float64():
+    """Grasps whose float32 polytope became inconsistent under rounding are computed again in float64:
+    the others are untouched, most redone ones converge, and their brackets still hold the exact-cone
+    quality between the inscribed and circumscribed 16-edge pyramids (Qhull)."""
+    p, n = _grasps(50, 2000, 4)
+    batch = len(p)
+    kw = dict(cone="exact", tol=1e-4, max_iter=default_max_iter(4, "exact"), sign_only=False,
+              backend="c", dtype=np.float32)  # fmt: skip
+    args = (p, n, np.full(batch, 0.5, np.float32), np.full(batch, T.RHO, np.float32))
+    plain = evaluate_native(*args, **kw, redo_float64=False)
+    out = evaluate_native(*args, **kw)
+    redone = out["redone_float64"]
+    assert 10 < redone.sum() < 0.1 * batch
+    assert not plain["converged"][redone].any()
+    for key in ("lower", "upper", "converged", "force_closure"):
+        np.testing.assert_array_equal(out[key][~redone], plain[key][~redone])
+    assert out["lower"].dtype == np.float32
+    assert out["converged"][redone].mean() > 0.8
+    idx = np.flatnonzero(redone)
+    inner = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 16) for i in idx])
+    outer = np.array([T.reference_quality(p[i], n[i], 0.5 / np.cos(np.pi / 16), T.RHO, 16) for i in idx])
+    assert np.all(out["lower"][idx] <= outer + 1e-6)
+    assert np.all(np.maximum(out["upper"][idx], 0) >= inner - 1e-6)
+    # Both passes' brackets hold the same d: each one's lower bound is below the other's upper bound.
+    assert np.all(plain["lower"][idx] <= np.maximum(out["upper"][idx], 0) + 1e-6)
+    assert np.all(out["lower"][idx] <= np.maximum(plain["upper"][idx], 0) + 1e-6)
+
+
+def test_float64_redo_without_memory_keeps_the_float32_results(monkeypatch):
+    """If the float64 redo runs out of (GPU) memory, the float32 results stay, flagged unconverged, with
+    one warning; any other error still raises."""
+    from patchtree_jax.grasp import native
+
+    p, n = _grasps(50, 600, 4)
+    batch = len(p)
+    kw = dict(cone="exact", tol=1e-4, max_iter=default_max_iter(4, "exact"), sign_only=False,
+              backend="c", dtype=np.float32)  # fmt: skip
+    args = (p, n, np.full(batch, 0.5, np.float32), np.full(batch, T.RHO, np.float32))
+    plain = evaluate_native(*args, **kw, redo_float64=False)
+    real_run = native._run
+
+    class OutOfMemoryError(Exception):
+        pass
+
+    def failing(*a, dtype, **k):
+        if dtype == np.float64:
+            raise OutOfMemoryError("out of memory allocating 17 GB")
+        return real_run(*a, dtype=dtype, **k)
+
+    monkeypatch.setattr(native, "_run", failing)
+    with pytest.warns(RuntimeWarning, match="float64 redo"):
+        out = evaluate_native(*args, **kw)
+    assert not out["redone_float64"].any()
+    np.testing.assert_array_equal(out["lower"], plain["lower"])
+    np.testing.assert_array_equal(out["converged"], plain["converged"])
+
+    def broken(*a, dtype, **k):
+        if dtype == np.float64:
+            raise ValueError("a bug")
+        return real_run(*a, dtype=dtype, **k)
+
+    monkeypatch.setattr(native, "_run", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        evaluate_native(*args, **kw)
+
+
 def test_c_backend_invariances():
     """Permuting contacts and rotating the whole grasp leave Q unchanged; Q grows with mu."""
     p, n = _grasps(40, 200, 4)

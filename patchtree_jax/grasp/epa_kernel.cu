@@ -17,7 +17,8 @@
 // A_i = [(s; p x s / rho), (t; p x t / rho)]; cone edges at angles 2 pi j / k.
 //
 // Outputs per grasp: the certified bracket lower <= d <= upper (lower is 0 unless force closure),
-// flags (bit 0 force closure, bit 1 converged, bit 2 overflow: a capacity ran out), support queries
+// flags (bit 0 force closure, bit 1 converged, bit 2 overflow: a capacity ran out or the polytope
+// became inconsistent, bit 3 the latter: native.py computes those again in float64), support queries
 // made, facets of the final polytope, most facets visible from one point, most horizon ridges, and the
 // work done (facet slots scanned, facets made, new planes measured against their vertices).
 
@@ -467,7 +468,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   for (int j = 1; j < 7; ++j) jmin = fb[j] < fb[jmin] ? j : jmin;
   real lower = fb[jmin];
   real upper = (real)3.0e38;
-  bool converged = false, overflow = false;
+  bool converged = false, overflow = false, inconsistent = false;
   int iterations = 0;
 
   int vis[PT_VISIBLE];
@@ -559,10 +560,12 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
       }
     out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
     bool fits = n_hz <= PT_HORIZON && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
-    if (fits)
+    if (fits) {
       fits = cone_horizon(fn, fdist, ferr, fv, fmask, nbr, vert, s, interior, plane_tol, bound_tol,
                           round_tol, n_vis, n_hz, hz_f, hz_c, hz_g, hz_cg, hz_v, hz_n, hz_b, hz_e,
                           hz_m, &out.checked);
+      inconsistent = !fits;
+    }
     if (!fits) {
       for (int v = 0; v < n_vis; ++v) fstate[vis[v]] = 1;
       overflow = true;
@@ -624,7 +627,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   bool fc = lower_raw > atol && upper > 0;
   out.lower = fc ? lower_raw : (real)0;
   out.upper = upper;
-  out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0);
+  out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
   out.iterations = iterations;
   out.n_facets = n_facets;
   return out;

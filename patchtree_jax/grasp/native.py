@@ -38,6 +38,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -162,11 +163,84 @@ def evaluate_native(
     backend: str,
     dtype: np.dtype,
     timings: dict | None = None,
+    redo_float64: bool = True,
 ) -> dict:
     """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
     ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
     ``timings``, if given, receives ``kernel_s``: the kernel's own seconds (CUDA events on the GPU; no
-    transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread."""
+    transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread.
+
+    In float32, a grasp whose polytope became inconsistent under rounding (a rotation walk found no
+    horizon crossing: flag bit 3) is computed again in float64 when ``redo_float64``, and its bracket
+    rounded outward to float32 (``redone_float64`` marks them).  That happens to 0.3 % (m = 3) to 6 %
+    (m = 5) of the benchmark's exact-cone grasps, and most of them then converge."""
+    lower, upper, ints = _run(
+        points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter, sign_only=sign_only,
+        backend=backend, dtype=np.dtype(dtype), timings=timings,
+    )  # fmt: skip
+    redone = np.zeros(len(lower), bool)
+    if redo_float64 and np.dtype(dtype) == np.float32:
+        redone = (ints[:, 0] & 8) != 0
+        if redone.any():
+            extra: dict = {}
+            try:
+                lo64, up64, ints64 = _run(
+                    points[redone], normals[redone], mu[redone], rho[redone], cone=cone, tol=tol,
+                    max_iter=max_iter, sign_only=sign_only, backend=backend,
+                    dtype=np.dtype(np.float64), timings=extra,
+                )  # fmt: skip
+            except Exception as err:  # the float64 build's larger stacks may not fit beside JAX
+                if "OutOfMemory" not in type(err).__name__:
+                    raise
+                warnings.warn(
+                    f"epa_kernel: no GPU memory for the float64 redo of {int(redone.sum())} grasps "
+                    "(they stay unconverged); set XLA_PYTHON_CLIENT_PREALLOCATE=false",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+                redone[:] = False
+        if redone.any():
+            lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
+            lower[redone] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
+            upper[redone] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
+            ints[redone] = ints64
+            if timings is not None:
+                timings["kernel_s"] = timings.get("kernel_s", 0.0) + extra.get("kernel_s", 0.0)
+    flags = ints[:, 0]
+    return {
+        "force_closure": (flags & 1).astype(bool),
+        "quality": lower,
+        "lower": lower,
+        "upper": upper,
+        "converged": (flags & 2).astype(bool),
+        "iterations": ints[:, 1],
+        "n_facets": ints[:, 2],
+        "overflow": (flags & 4).astype(bool),
+        "max_visible": ints[:, 3],
+        "max_horizon": ints[:, 4],
+        "work_facets_scanned": ints[:, 5],
+        "work_facets_made": ints[:, 6],
+        "work_planes_checked": ints[:, 7],
+        "redone_float64": redone,
+    }
+
+
+def _run(
+    points: np.ndarray,
+    normals: np.ndarray,
+    mu: np.ndarray,
+    rho: np.ndarray,
+    *,
+    cone: str | int,
+    tol: float,
+    max_iter: int,
+    sign_only: bool,
+    backend: str,
+    dtype: np.dtype,
+    timings: dict | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One pass of the kernel in ``dtype``: ``lower, upper [B]`` and the per-grasp integers ``[B, 8]``
+    (flags, iterations, n_facets, max_visible, max_horizon, scanned, made, checked)."""
     batch, m = points.shape[:2]
     dtype = np.dtype(dtype)
     defines = tuple(_defines(m, cone, dtype))
@@ -231,19 +305,4 @@ def evaluate_native(
             timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
     else:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    flags = ints[:, 0]
-    return {
-        "force_closure": (flags & 1).astype(bool),
-        "quality": lower,
-        "lower": lower,
-        "upper": upper,
-        "converged": (flags & 2).astype(bool),
-        "iterations": ints[:, 1],
-        "n_facets": ints[:, 2],
-        "overflow": (flags & 4).astype(bool),
-        "max_visible": ints[:, 3],
-        "max_horizon": ints[:, 4],
-        "work_facets_scanned": ints[:, 5],
-        "work_facets_made": ints[:, 6],
-        "work_planes_checked": ints[:, 7],
-    }
+    return lower, upper, ints
