@@ -115,15 +115,22 @@ def test_c_backend_near_the_force_cone_half_space_boundary():
     assert not np.any(info.force_closure[theta < boundary - 1e-3])
 
 
+def _m4_exact_float32(batch: int):
+    """Positional and keyword arguments of ``evaluate_native`` for ``batch`` m = 4 exact-cone float32
+    grasps (about 3 % of them end with an inconsistent float32 polytope)."""
+    p, n = _grasps(50, batch, 4)
+    kw = dict(cone="exact", tol=1e-4, max_iter=default_max_iter(4, "exact"), sign_only=False,
+              backend="c", dtype=np.float32)  # fmt: skip
+    return (p, n, np.full(batch, 0.5, np.float32), np.full(batch, T.RHO, np.float32)), kw
+
+
 def test_inconsistent_float32_polytopes_are_redone_in_float64():
     """Grasps whose float32 polytope became inconsistent under rounding are computed again in float64:
     the others are untouched, most redone ones converge, and their brackets still hold the exact-cone
     quality between the inscribed and circumscribed 16-edge pyramids (Qhull)."""
-    p, n = _grasps(50, 2000, 4)
+    args, kw = _m4_exact_float32(2000)
+    p, n = args[:2]
     batch = len(p)
-    kw = dict(cone="exact", tol=1e-4, max_iter=default_max_iter(4, "exact"), sign_only=False,
-              backend="c", dtype=np.float32)  # fmt: skip
-    args = (p, n, np.full(batch, 0.5, np.float32), np.full(batch, T.RHO, np.float32))
     plain = evaluate_native(*args, **kw, redo_float64=False)
     out = evaluate_native(*args, **kw)
     redone = out["redone_float64"]
@@ -148,35 +155,29 @@ def test_float64_redo_without_memory_keeps_the_float32_results(monkeypatch):
     one warning; any other error still raises."""
     from patchtree_jax.grasp import native
 
-    p, n = _grasps(50, 600, 4)
-    batch = len(p)
-    kw = dict(cone="exact", tol=1e-4, max_iter=default_max_iter(4, "exact"), sign_only=False,
-              backend="c", dtype=np.float32)  # fmt: skip
-    args = (p, n, np.full(batch, 0.5, np.float32), np.full(batch, T.RHO, np.float32))
+    args, kw = _m4_exact_float32(600)
     plain = evaluate_native(*args, **kw, redo_float64=False)
     real_run = native._run
+
+    def float64_raises(error: Exception):
+        def run(grasps, call, dtype, timings):
+            if dtype == np.float64:
+                raise error
+            return real_run(grasps, call, dtype, timings)
+
+        return run
 
     class OutOfMemoryError(Exception):
         pass
 
-    def failing(*a, dtype, **k):
-        if dtype == np.float64:
-            raise OutOfMemoryError("out of memory allocating 17 GB")
-        return real_run(*a, dtype=dtype, **k)
-
-    monkeypatch.setattr(native, "_run", failing)
+    monkeypatch.setattr(native, "_run", float64_raises(OutOfMemoryError("out of memory allocating 17 GB")))
     with pytest.warns(RuntimeWarning, match="float64 redo"):
         out = evaluate_native(*args, **kw)
     assert not out["redone_float64"].any()
     np.testing.assert_array_equal(out["lower"], plain["lower"])
     np.testing.assert_array_equal(out["converged"], plain["converged"])
 
-    def broken(*a, dtype, **k):
-        if dtype == np.float64:
-            raise ValueError("a bug")
-        return real_run(*a, dtype=dtype, **k)
-
-    monkeypatch.setattr(native, "_run", broken)
+    monkeypatch.setattr(native, "_run", float64_raises(ValueError("a bug")))
     with pytest.raises(ValueError, match="a bug"):
         evaluate_native(*args, **kw)
 

@@ -52,7 +52,7 @@ PT_FN void cross3(const real* a, const real* b, real* out) {
   out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
-// Vertex indices (< 64) of a facet as bits, and the index of the lowest set bit of a nonzero mask.
+// Vertex indices (< 64) of a facet as bits; below, the lowest set bit and the bit count of a mask.
 PT_FN unsigned long long vertex_mask(const unsigned char* v) {
   unsigned long long m = 0;
   for (int k = 0; k < 6; ++k) m |= 1ull << v[k];
@@ -116,6 +116,14 @@ PT_FN real plane_misfit(const real* n, real b, real vert[][DIM], const unsigned 
   return miss;
 }
 
+// Turns the plane (n, b) outward: away from the interior point.
+PT_FN void orient_outward(real* n, real* b, const real* interior) {
+  if (dot6(n, interior) > *b) {
+    for (int c = 0; c < DIM; ++c) n[c] = -n[c];
+    *b = -*b;
+  }
+}
+
 // Finishes a candidate normal n (any length) of the facet through `anchor` and the 5 vertices `others`:
 // normalises it, sets the offset b = n.anchor, recomputes n from the vertices (Gram-Schmidt) if the
 // plane misses one of them by more than tol, and turns it outward (away from `interior`).  Returns the
@@ -134,10 +142,7 @@ PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, 
     *b = dot6(n, anchor);
     miss = plane_misfit(n, *b, vert, others);
   }
-  if (dot6(n, interior) > *b) {
-    for (int c = 0; c < DIM; ++c) n[c] = -n[c];
-    *b = -*b;
-  }
+  orient_outward(n, b, interior);
   return miss;
 }
 
@@ -160,10 +165,7 @@ PT_FN real ridge_plane(const real* nf, real df, real ef, const real* ng, real dg
   if (bound <= bound_tol) {
     for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
     *b = dot6(n, s);
-    if (dot6(n, interior) > *b) {  // dg may be positive (up to atol): then n can point inward
-      for (int c = 0; c < DIM; ++c) n[c] = -n[c];
-      *b = -*b;
-    }
+    orient_outward(n, b, interior);  // dg may be positive (up to atol): then n can point inward
     return bound;
   }
   ++*checked;
@@ -441,16 +443,14 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     int col = 0;
     for (int v = 0; v < 7; ++v)
       if (v != j) fv[j][col++] = (unsigned char)v;
-    real n[DIM];
-    if (j > 0) {
+    if (j > 0) {  // facet 0 is filled in below
       for (int c = 0; c < DIM; ++c) {
         real acc = 0;
         for (int k = j - 1; k < DIM; ++k) acc = acc + rinv[j - 1][k] * qb[k][c];
-        n[c] = acc;
+        fn[j][c] = acc;
         dual_sum[c] = dual_sum[c] + acc;
       }
     }
-    for (int c = 0; c < DIM; ++c) fn[j][c] = n[c];  // facet 0 is filled in below
   }
   for (int c = 0; c < DIM; ++c) fn[0][c] = dual_sum[c];
   for (int j = 0; j < 7; ++j) {
@@ -615,21 +615,15 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     ++iterations;
   }
 
-  // The last query may have been followed by an insertion: the final polytope's least offset counts.
-  real final_lower = (real)3.0e38;
-  int n_facets = 0;
-  for (int f = 0; f < hw; ++f)
-    if (fstate[f]) {
-      final_lower = fb[f] < final_lower ? fb[f] : final_lower;
-      ++n_facets;
-    }
-  real lower_raw = final_lower > lower ? final_lower : lower;
+  // The last query may have been followed by an insertion: the final polytope's least offset counts
+  // (jmin is its nearest facet, n_valid its facet count, both kept up to date by the insertions).
+  real lower_raw = fb[jmin] > lower ? fb[jmin] : lower;
   bool fc = lower_raw > atol && upper > 0;
   out.lower = fc ? lower_raw : (real)0;
   out.upper = upper;
   out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
   out.iterations = iterations;
-  out.n_facets = n_facets;
+  out.n_facets = n_valid;
   return out;
 }
 
@@ -648,7 +642,7 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
 }
 
 // points, normals [batch, PT_M, 3]; mu, rho [batch]; edge_cs [PT_POOL / PT_M, 2] (cos, sin of the pool
-// points' angles on each disk); lower, upper [batch]; ints [batch, 7]
+// points' angles on each disk); lower, upper [batch]; ints [batch, 8]
 // (flags, iterations, n_facets, max_visible, max_horizon, scanned, created, checked).  k_edges = 0:
 // exact cones.
 #ifdef __CUDACC__

@@ -39,6 +39,7 @@ import subprocess
 import tempfile
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -150,6 +151,17 @@ def _cuda_function(defines: tuple[str, ...]):
     return module.get_function("epa_quality")
 
 
+@dataclass(frozen=True)
+class _Call:
+    """What a kernel pass computes, besides the grasps and the precision."""
+
+    cone: str | int
+    tol: float
+    max_iter: int
+    sign_only: bool
+    backend: str
+
+
 def evaluate_native(
     points: np.ndarray,
     normals: np.ndarray,
@@ -174,38 +186,12 @@ def evaluate_native(
     horizon crossing: flag bit 3) is computed again in float64 when ``redo_float64``, and its bracket
     rounded outward to float32 (``redone_float64`` marks them).  That happens to 0.3 % (m = 3) to 6 %
     (m = 5) of the benchmark's exact-cone grasps, and most of them then converge."""
-    lower, upper, ints = _run(
-        points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter, sign_only=sign_only,
-        backend=backend, dtype=np.dtype(dtype), timings=timings,
-    )  # fmt: skip
+    call = _Call(cone, tol, max_iter, sign_only, backend)
+    grasps = (points, normals, mu, rho)
+    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings)
     redone = np.zeros(len(lower), bool)
     if redo_float64 and np.dtype(dtype) == np.float32:
-        redone = (ints[:, 0] & 8) != 0
-        if redone.any():
-            extra: dict = {}
-            try:
-                lo64, up64, ints64 = _run(
-                    points[redone], normals[redone], mu[redone], rho[redone], cone=cone, tol=tol,
-                    max_iter=max_iter, sign_only=sign_only, backend=backend,
-                    dtype=np.dtype(np.float64), timings=extra,
-                )  # fmt: skip
-            except Exception as err:  # the float64 build's larger stacks may not fit beside JAX
-                if "OutOfMemory" not in type(err).__name__:
-                    raise
-                warnings.warn(
-                    f"epa_kernel: no GPU memory for the float64 redo of {int(redone.sum())} grasps "
-                    "(they stay unconverged); set XLA_PYTHON_CLIENT_PREALLOCATE=false",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
-                redone[:] = False
-        if redone.any():
-            lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
-            lower[redone] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-            upper[redone] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
-            ints[redone] = ints64
-            if timings is not None:
-                timings["kernel_s"] = timings.get("kernel_s", 0.0) + extra.get("kernel_s", 0.0)
+        redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
     flags = ints[:, 0]
     return {
         "force_closure": (flags & 1).astype(bool),
@@ -225,22 +211,48 @@ def evaluate_native(
     }
 
 
+def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | None) -> np.ndarray:
+    """Computes again in float64 the grasps of a float32 pass flagged inconsistent (bit 3), writing
+    their results into ``lower, upper [B]`` (rounded outward to float32) and ``ints [B, 8]`` in place.
+    Returns the mask of grasps redone; none if the GPU has no memory for the float64 build (a warning)."""
+    redone = (ints[:, 0] & 8) != 0
+    if not redone.any():
+        return redone
+    extra: dict = {}
+    try:
+        lo64, up64, ints64 = _run(tuple(a[redone] for a in grasps), call, np.dtype(np.float64), extra)
+    except Exception as err:  # the float64 build's larger stacks may not fit beside JAX
+        if "OutOfMemory" not in type(err).__name__:
+            raise
+        warnings.warn(
+            f"epa_kernel: no GPU memory for the float64 redo of {int(redone.sum())} grasps "
+            "(they stay unconverged); set XLA_PYTHON_CLIENT_PREALLOCATE=false",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return np.zeros_like(redone)
+    lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
+    lower[redone] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
+    upper[redone] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
+    ints[redone] = ints64
+    if timings is not None:
+        timings["kernel_s"] = timings.get("kernel_s", 0.0) + extra.get("kernel_s", 0.0)
+    return redone
+
+
 def _run(
-    points: np.ndarray,
-    normals: np.ndarray,
-    mu: np.ndarray,
-    rho: np.ndarray,
-    *,
-    cone: str | int,
-    tol: float,
-    max_iter: int,
-    sign_only: bool,
-    backend: str,
+    grasps: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    call: _Call,
     dtype: np.dtype,
     timings: dict | None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One pass of the kernel in ``dtype``: ``lower, upper [B]`` and the per-grasp integers ``[B, 8]``
-    (flags, iterations, n_facets, max_visible, max_horizon, scanned, made, checked)."""
+    """One pass of the kernel in ``dtype`` over ``grasps = (points, normals [B, m, 3], mu, rho [B])``:
+    ``lower, upper [B]`` and the per-grasp integers ``[B, 8]`` (flags, iterations, n_facets,
+    max_visible, max_horizon, scanned, made, checked)."""
+    points, normals, mu, rho = grasps
+    cone, tol, max_iter, sign_only, backend = (
+        call.cone, call.tol, call.max_iter, call.sign_only, call.backend
+    )  # fmt: skip
     batch, m = points.shape[:2]
     dtype = np.dtype(dtype)
     defines = tuple(_defines(m, cone, dtype))
