@@ -1,6 +1,7 @@
 """Compile the fused CUDA kernel with NVRTC (what CuPy's RawModule uses) without a GPU, for every
-configuration the backend builds, and print the compiler log: catches NVRTC-only errors on a machine with
-no GPU.  Needs a libnvrtc: the CUDA toolkit's, or the ``nvidia-cuda-nvrtc`` wheel's (``--lib PATH``).
+configuration the backend builds (thread and warp drivers), and print the compiler log: catches
+NVRTC-only errors on a machine with no GPU.  Needs a libnvrtc: the CUDA toolkit's, or the
+``nvidia-cuda-nvrtc`` wheel's (``--lib PATH``).
 
     python experiments/check_nvrtc.py [--lib /path/to/libnvrtc.so.13] [--arch sm_90]
 """
@@ -14,9 +15,15 @@ import sys
 
 import numpy as np
 
-from patchtree_jax.grasp.native import SOURCE, _defines
+from patchtree_jax.grasp.native import SOURCE, _defines, _warp_scratch_bytes
 
-CONFIGS = [(m, cone, dt) for m in (3, 4, 5) for cone in ("exact", 8) for dt in (np.float32, np.float64)]
+CONFIGS = [
+    (m, cone, dt, driver)
+    for m in (3, 4, 5)
+    for cone in ("exact", 8)
+    for dt in (np.float32, np.float64)
+    for driver in ("thread", "warp")
+]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,10 +37,12 @@ def main(argv: list[str] | None = None) -> int:
     lib = ctypes.CDLL(args.lib)
     source = SOURCE.read_bytes()
     failures = 0
-    for m, cone, dtype in CONFIGS:
+    for m, cone, dtype, driver in CONFIGS:
         prog = ctypes.c_void_p()
         lib.nvrtcCreateProgram(ctypes.byref(prog), source, SOURCE.name.encode(), 0, None, None)
         defines = [*_defines(m, cone, np.dtype(dtype)), "-DPT_BLOCK=128", "-DPT_MIN_BLOCKS=1"]
+        if driver == "warp":
+            defines += ["-DPT_WARP=1", f"-DPT_SCRATCH={_warp_scratch_bytes(m, cone, np.dtype(dtype))}"]
         opts = [b"-std=c++17", f"--gpu-architecture={args.arch}".encode(), *(d.encode() for d in defines)]
         result = lib.nvrtcCompileProgram(prog, len(opts), (ctypes.c_char_p * len(opts))(*opts))
         size = ctypes.c_size_t()
@@ -43,7 +52,8 @@ def main(argv: list[str] | None = None) -> int:
         lib.nvrtcDestroyProgram(ctypes.byref(prog))
         status = "ok" if result == 0 else f"FAILED ({result})"
         failures += result != 0
-        print(f"m={m} cone={cone} {np.dtype(dtype).name}: {status} {log.value.decode().strip()}")
+        name = np.dtype(dtype).name
+        print(f"m={m} cone={cone} {name} {driver}: {status} {log.value.decode().strip()}")
     return 1 if failures else 0
 
 

@@ -249,10 +249,15 @@ def test_cuda_launch_setting_is_validated(monkeypatch):
     from patchtree_jax.grasp.native import _cuda_launch
 
     monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,persistent")
-    assert _cuda_launch() == (64, 4, True)
-    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,sometimes")
-    with pytest.raises(ParameterError, match="PATCHTREE_CUDA_LAUNCH"):
-        _cuda_launch()
+    assert _cuda_launch() == (64, 4, "persistent")
+    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "128,4,warp")
+    assert _cuda_launch() == (128, 4, "warp")
+    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "128,4")
+    assert _cuda_launch() == (128, 4, "thread")
+    for bad in ("64,4,sometimes", "48,4,warp", "many,4"):
+        monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", bad)
+        with pytest.raises(ParameterError, match="PATCHTREE_CUDA_LAUNCH"):
+            _cuda_launch()
 
 
 class _FakeArray(np.ndarray):
@@ -261,40 +266,64 @@ class _FakeArray(np.ndarray):
 
 
 def _fake_cupy(host_lib):
-    """A stand-in for CuPy whose RawModule runs the host build: checks the Python side of
-    ``backend="cuda"`` (argument order and types, output layout) on a machine without a GPU."""
+    """A stand-in for CuPy whose RawModule runs the host build (the warp kernel: its host emulation):
+    checks the Python side of ``backend="cuda"`` (argument order and types, grid, scratch size, output
+    layout) on a machine without a GPU."""
     import ctypes
     import types
+
+    from patchtree_jax.grasp import native
 
     def array(a, dtype=None):
         return np.ascontiguousarray(a, dtype).view(_FakeArray)
 
-    def launch(grid, block, args):
-        assert len(args) == 14 and isinstance(args[-1], np.ndarray) and args[-1].dtype == np.uint64
-        assert grid[0] * block[0] >= int(args[9])  # every grasp gets a thread
-        ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
-        p, n, mu, rho, edge_cs, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints, _ = args
-        assert isinstance(tol, np.float32) and isinstance(batch, np.int64)
-        assert edge_cs.shape == (4 if k_edges == 0 else k_edges, 2)
-        host_lib.epa_quality_host(
-            ptr(p), ptr(n), ptr(mu), ptr(rho), ptr(edge_cs), ctypes.c_float(tol), ctypes.c_int(max_iter),
-            ctypes.c_int(sign_only), ctypes.c_int(k_edges), ctypes.c_longlong(batch),
-            ptr(lower), ptr(upper), ptr(ints),
-        )  # fmt: skip
+    def launcher(name):
+        warp = name == "epa_quality_warp"
+
+        def launch(grid, block, args):
+            assert len(args) == (15 if warp else 14) and args[13].dtype == np.uint64
+            p, n, mu, rho, edge_cs, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints = args[:13]
+            m = p.shape[1]
+            if warp:  # persistent warps, one scratch area each
+                cone = "exact" if k_edges == 0 else int(k_edges)
+                scratch = native._warp_scratch_bytes(m, cone, p.dtype)
+                assert block[0] % 32 == 0 and args[14].nbytes == grid[0] * block[0] // 32 * scratch
+                assert grid[0] <= 132 * native._resident_blocks(launch, block[0])
+            else:
+                assert grid[0] * block[0] >= int(batch)  # every grasp gets a thread
+            assert isinstance(tol, np.float32) and isinstance(batch, np.int64)
+            assert edge_cs.shape == (4 if k_edges == 0 else k_edges, 2)
+            ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+            entry = host_lib.epa_quality_warp_host if warp else host_lib.epa_quality_host
+            entry(
+                ptr(p), ptr(n), ptr(mu), ptr(rho), ptr(edge_cs), ctypes.c_float(tol),
+                ctypes.c_int(max_iter), ctypes.c_int(sign_only), ctypes.c_int(k_edges),
+                ctypes.c_longlong(batch), ptr(lower), ptr(upper), ptr(ints),
+            )  # fmt: skip
+
+        launch.num_regs = 128
+        launch.local_size_bytes = 0
+        return launch
 
     class RawModule:
         def __init__(self, code, options):
             assert 'extern "C" __global__' in code and "-std=c++17" in options
 
         def get_function(self, name):
-            assert name == "epa_quality"
-            return launch
+            assert name in ("epa_quality", "epa_quality_warp")
+            return launcher(name)
 
     class Event:
         def record(self):
             pass
 
-    cuda = types.SimpleNamespace(Event=Event, get_elapsed_time=lambda a, b: 1.0)
+    runtime = types.SimpleNamespace(getDeviceProperties=lambda i: {"multiProcessorCount": 132})
+    cuda = types.SimpleNamespace(
+        Event=Event,
+        get_elapsed_time=lambda a, b: 1.0,
+        runtime=runtime,
+        Device=lambda: types.SimpleNamespace(id=0),
+    )
     return types.SimpleNamespace(
         RawModule=RawModule,
         asarray=array,
@@ -304,15 +333,17 @@ def _fake_cupy(host_lib):
     )
 
 
-def test_cuda_glue_against_the_host_build(monkeypatch):
+@pytest.mark.parametrize("launch", ["128,4", "128,4,warp"])
+def test_cuda_glue_against_the_host_build(monkeypatch, launch):
     import sys
 
     from patchtree_jax.grasp import native
 
     p, n = _grasps(70, 300, 3)
     host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
-    defines = tuple(native._defines(3, "exact", np.dtype(np.float32)))
+    defines = (*native._defines(3, "exact", np.dtype(np.float32)), "-DPT_WARP=1")
     monkeypatch.setitem(sys.modules, "cupy", _fake_cupy(native._host_library(defines)))
+    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", launch)
     native._cuda_function.cache_clear()
     try:
         cuda = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="cuda")
@@ -320,3 +351,34 @@ def test_cuda_glue_against_the_host_build(monkeypatch):
         native._cuda_function.cache_clear()
     for field in ("force_closure", "quality", "upper", "converged", "iterations"):
         np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
+
+
+@pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (3, 8), (4, "exact"), (5, 8)])
+def test_warp_driver_emulated_on_the_host(m, cone):
+    """The CUDA warp driver (``PATCHTREE_CUDA_LAUNCH=...,warp``), its lanes emulated by one on the host:
+    its phases (ballot compaction, lane-shared loops, slot allocation by scanning) reproduce the thread
+    driver's polytope bit for bit, in float32 (with the float64 redo) and float64, and it meets Qhull."""
+    p, n = _grasps(90 + m, 600, m)
+    batch = len(p)
+    kw = dict(cone=cone, tol=1e-4, max_iter=default_max_iter(m, cone), sign_only=False, backend="c")
+    args = (p, n, np.full(batch, 0.5), np.full(batch, T.RHO))
+    for dtype in (np.float32, np.float64):
+        thread = evaluate_native(*args, **kw, dtype=np.dtype(dtype))
+        warp = evaluate_native(*args, **kw, dtype=np.dtype(dtype), emulate_warp=True)
+        for key in thread:
+            np.testing.assert_array_equal(warp[key], thread[key], err_msg=key)
+    if cone == 8:
+        ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(batch)])
+        np.testing.assert_array_less(np.abs(warp["quality"] - ref), 1e-6 + 1e-4 * ref)
+
+
+@pytest.mark.parametrize(("m", "cone", "dtype"), [(3, "exact", np.float32), (5, 8, np.float64)])
+def test_warp_scratch_size_matches_the_kernel_layout(m, cone, dtype):
+    import ctypes
+
+    from patchtree_jax.grasp import native
+
+    defines = (*native._defines(m, cone, np.dtype(dtype)), "-DPT_WARP=1")
+    lib = native._host_library(defines)
+    lib.epa_warp_scratch_bytes.restype = ctypes.c_longlong
+    assert lib.epa_warp_scratch_bytes() == native._warp_scratch_bytes(m, cone, np.dtype(dtype))

@@ -34,6 +34,10 @@ using std::cos;
 using std::sin;
 #endif
 
+#ifndef PT_WARP
+#define PT_WARP 0  // 1: also the warp driver (CUDA kernel epa_quality_warp; host emulation)
+#endif
+
 typedef PT_REAL real;
 #define DIM 6
 #define MAXV 64  // vertices of the polytope: a facet's vertex set is a 64-bit mask
@@ -247,10 +251,7 @@ struct Output {
   int scanned, created, checked;  // work done: slots scanned, facets made, planes measured (the floor)
 };
 
-PT_FN Output solve(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
-                   real tol, int max_iter, int sign_only, int k_edges) {
-  const bool exact = k_edges == 0;
-  const real eps = (real)PT_EPS;
+PT_FN Output empty_output() {
   Output out;
   out.lower = 0;
   out.upper = 0;
@@ -262,19 +263,52 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   out.scanned = 0;
   out.created = 0;
   out.checked = 0;
+  return out;
+}
+
+// What a grasp's iteration needs, computed once (by both drivers): the wrench disks (centre, axes),
+// the pool of disk-boundary points, the tolerances, the seed simplex (its 7 vertices; facet j lacks
+// vertex j) with its planes and misfit bounds, and the interior point.
+struct Setup {
+  real cen[PT_M][DIM], ax0[PT_M][DIM], ax1[PT_M][DIM];
+  real pool[DIM][PT_POOL];  // one row per coordinate, so that the loops over points vectorise
+  real mu;
+  real atol, plane_tol, bound_tol, round_tol;
+  real vert[7][DIM];
+  real seed_n[7][DIM], seed_b[7], seed_e[7];
+  real interior[DIM];
+};
+
+// The 6 vertices (ascending) of seed facet j: all of 0..6 but j.
+PT_FN void seed_facet_vertices(int j, unsigned char* v) {
+  int col = 0;
+  for (int k = 0; k < 7; ++k)
+    if (k != j) v[col++] = (unsigned char)k;
+}
+
+// Validation, wrench disks, the quick exit and the seed simplex of one grasp.  False when `out` already
+// holds the grasp's answer (invalid input, cones in a half-space, rank-deficient); true when the
+// iteration must run from `g`.
+PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
+                       Setup& g, Output& out) {
+  const real eps = (real)PT_EPS;
+  out = empty_output();
+  g.mu = mu;
 
   // --- validation (invalid grasps: quality 0, not force closure, not converged) ---
   bool bad = !(is_finite(mu) && mu >= 0 && is_finite(rho) && rho > 0);
   for (int i = 0; i < 3 * PT_M; ++i) bad = bad || !is_finite(points[i]) || !is_finite(normals[i]);
-  if (bad) return out;
+  if (bad) return false;
 
   // --- wrench disks ---
-  real cen[PT_M][DIM], ax0[PT_M][DIM], ax1[PT_M][DIM];
+  real (*cen)[DIM] = g.cen;
+  real (*ax0)[DIM] = g.ax0;
+  real (*ax1)[DIM] = g.ax1;
   for (int i = 0; i < PT_M; ++i) {
     const real* p = points + 3 * i;
     real n[3] = {normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]};
     real nrm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    if (!(nrm > (real)1e3 * eps)) return out;
+    if (!(nrm > (real)1e3 * eps)) return false;
     for (int c = 0; c < 3; ++c) n[c] = n[c] / nrm;
     real a[3] = {0, 0, 0};
     a[fabs(n[0]) >= (real)0.9 ? 1 : 0] = 1;
@@ -327,13 +361,13 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     if (best <= 0) {
       out.upper = best;
       out.flags = 2;  // converged, not force closure
-      return out;
+      return false;
     }
   }
-  // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case), one
-  // row per coordinate so that the loops over points vectorise; edge_cs holds cos, sin of the angles.
+  // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case);
+  // edge_cs holds cos, sin of the angles.
   const int per_disk = PT_POOL / PT_M;
-  real pool[DIM][PT_POOL];
+  real (*pool)[PT_POOL] = g.pool;
   for (int i = 0; i < PT_M; ++i)
     for (int c = 0; c < DIM; ++c)
       for (int j = 0; j < per_disk; ++j)
@@ -346,16 +380,19 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   }
   scale = scale * ((real)1 + mu);
   const real atol = (real)256 * eps * scale;
+  g.atol = atol;
   const real eps_simplex = (real)1e3 * eps * scale;
   // Planes are measured against their vertices, and recomputed from them if they miss by more than
   // plane_tol; a new facet's plane is measured only when its misfit bound exceeds bound_tol (both well
   // inside the visibility tolerance atol).  round_tol: one generation's rounding (see ridge_plane).
   const real plane_tol = (real)0.25 * atol;
-  const real bound_tol = (real)0.5 * atol;
   const real round_tol = (real)12 * eps * scale;
+  g.plane_tol = plane_tol;
+  g.bound_tol = (real)0.5 * atol;
+  g.round_tol = round_tol;
 
   // --- initial simplex: 7 points of the pool, each farthest from the affine hull of those before ---
-  real vert[MAXV][DIM];
+  real (*vert)[DIM] = g.vert;
   real qb[DIM][DIM], rmat[DIM][DIM];
   {
     real d2[PT_POOL];
@@ -403,15 +440,119 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     }
     if (!independent) {  // rank-deficient grasp: quality 0, not force closure, converged
       out.flags = 2;
-      return out;
+      return false;
     }
   }
-  real interior[DIM];
+  real* interior = g.interior;
   for (int c = 0; c < DIM; ++c) {
     real acc = 0;
     for (int r = 0; r < 7; ++r) acc = acc + vert[r][c];
     interior[c] = acc / (real)7;
   }
+
+  // Facet j lacks vertex j.  With the edge matrix E = Q R, row j-1 of E^-1 = R^-1 Q^T is orthogonal to
+  // every edge but edge j: the normal of facet j (j >= 1); their sum is the normal of facet 0.
+  real rinv[DIM][DIM];
+  for (int i = DIM - 1; i >= 0; --i) {
+    for (int j = 0; j < DIM; ++j) rinv[i][j] = 0;
+    rinv[i][i] = (real)1 / rmat[i][i];
+    for (int j = i + 1; j < DIM; ++j) {
+      real acc = 0;
+      for (int k = i; k < j; ++k) acc = acc + rinv[i][k] * rmat[k][j];
+      rinv[i][j] = -acc / rmat[j][j];
+    }
+  }
+  real dual_sum[DIM] = {0, 0, 0, 0, 0, 0};
+  for (int j = 1; j < 7; ++j)
+    for (int c = 0; c < DIM; ++c) {
+      real acc = 0;
+      for (int k = j - 1; k < DIM; ++k) acc = acc + rinv[j - 1][k] * qb[k][c];
+      g.seed_n[j][c] = acc;
+      dual_sum[c] = dual_sum[c] + acc;
+    }
+  for (int c = 0; c < DIM; ++c) g.seed_n[0][c] = dual_sum[c];
+  for (int j = 0; j < 7; ++j) {
+    // An ill-conditioned simplex gets its normal from the vertices instead.
+    unsigned char v[6];
+    seed_facet_vertices(j, v);
+    g.seed_e[j] =
+        settle_plane(g.seed_n[j], vert, v, vert[v[5]], interior, plane_tol, &g.seed_b[j]) + round_tol;
+  }
+  return true;
+}
+
+// The support value of W along the unit vector u, and the support point s: the closed form of the
+// circular disks (exact cones), or the best pool point (k-edge cones).
+PT_FN real support(const Setup& g, const real* u, bool exact, real* s) {
+  const real mu = g.mu;
+  if (exact) {
+    int arg = 0;
+    real hbest = 0, a0best = 0, a1best = 0, nbest = 0;
+    for (int i = 0; i < PT_M; ++i) {
+      real a0 = dot6(g.ax0[i], u), a1 = dot6(g.ax1[i], u);
+      real an = sqrt(a0 * a0 + a1 * a1);
+      real hi = dot6(g.cen[i], u) + mu * an;
+      if (i == 0 || hi > hbest) {
+        hbest = hi;
+        arg = i;
+        a0best = a0;
+        a1best = a1;
+        nbest = an;
+      }
+    }
+    real dn = nbest > (real)PT_TINY ? nbest : (real)PT_TINY;
+    real d0 = a0best / dn, d1 = a1best / dn;
+    for (int c = 0; c < DIM; ++c)
+      s[c] = g.cen[arg][c] + mu * (g.ax0[arg][c] * d0 + g.ax1[arg][c] * d1);
+    return hbest;
+  }
+  real hq[PT_POOL];
+  for (int q = 0; q < PT_POOL; ++q) hq[q] = g.pool[0][q] * u[0];
+  for (int c = 1; c < DIM; ++c)
+    for (int q = 0; q < PT_POOL; ++q) hq[q] = hq[q] + g.pool[c][q] * u[c];
+  int arg = 0;
+  for (int q = 1; q < PT_POOL; ++q) arg = hq[q] > hq[arg] ? q : arg;
+  for (int c = 0; c < DIM; ++c) s[c] = g.pool[c][arg];
+  return hq[arg];
+}
+
+// The bracket after a support query: h (support value along the nearest facet's normal) bounds d from
+// above, bmin (that facet's offset) from below.  True: stop (gap within tolerance, certified outside,
+// or, for sign_only, certified inside).
+PT_FN bool tighten(real h, real bmin, real tol, real atol, int sign_only, real& lower, real& upper) {
+  upper = h < upper ? h : upper;
+  lower = bmin > lower ? bmin : lower;
+  real lo0 = lower > 0 ? lower : (real)0;
+  real up0 = upper > 0 ? upper : (real)0;
+  return (upper - lo0 <= tol * up0 + atol) || (upper <= 0) || (sign_only && lower > atol);
+}
+
+// The final bracket and flags.  The last query may have been followed by an insertion: the final
+// polytope's least offset (b_near, of its nearest facet) counts.
+PT_FN void finish(real b_near, real lower, real upper, real atol, bool converged, bool overflow,
+                  bool inconsistent, int iterations, int n_valid, Output& out) {
+  real lower_raw = b_near > lower ? b_near : lower;
+  bool fc = lower_raw > atol && upper > 0;
+  out.lower = fc ? lower_raw : (real)0;
+  out.upper = upper;
+  out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
+  out.iterations = iterations;
+  out.n_facets = n_valid;
+}
+
+// The thread driver: one grasp per thread (the host build, and CUDA's "thread" launch).  The polytope
+// lives in the thread's own arrays.
+PT_FN Output solve(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
+                   real tol, int max_iter, int sign_only, int k_edges) {
+  const bool exact = k_edges == 0;
+  Output out;
+  Setup g;
+  if (!setup_grasp(points, normals, mu, rho, edge_cs, g, out)) return out;
+  const real atol = g.atol, plane_tol = g.plane_tol, bound_tol = g.bound_tol, round_tol = g.round_tol;
+  const real* interior = g.interior;
+  real vert[MAXV][DIM];
+  for (int r = 0; r < 7; ++r)
+    for (int c = 0; c < DIM; ++c) vert[r][c] = g.vert[r][c];
 
   // --- facets: unit outward normal, offset (n.x = b on the facet), sorted vertex indices, state ---
   real fn[PT_FACETS][DIM];
@@ -426,38 +567,11 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   int n_free = 0;
   int hw = 7;                       // slots at and above hw have never been used
   int n_valid = 7;
-  // Facet j lacks vertex j.  With the edge matrix E = Q R, row j-1 of E^-1 = R^-1 Q^T is orthogonal to
-  // every edge but edge j: the normal of facet j (j >= 1); their sum is the normal of facet 0.
-  real rinv[DIM][DIM];
-  for (int i = DIM - 1; i >= 0; --i) {
-    for (int j = 0; j < DIM; ++j) rinv[i][j] = 0;
-    rinv[i][i] = (real)1 / rmat[i][i];
-    for (int j = i + 1; j < DIM; ++j) {
-      real acc = 0;
-      for (int k = i; k < j; ++k) acc = acc + rinv[i][k] * rmat[k][j];
-      rinv[i][j] = -acc / rmat[j][j];
-    }
-  }
-  real dual_sum[DIM] = {0, 0, 0, 0, 0, 0};
   for (int j = 0; j < 7; ++j) {
-    int col = 0;
-    for (int v = 0; v < 7; ++v)
-      if (v != j) fv[j][col++] = (unsigned char)v;
-    if (j > 0) {  // facet 0 is filled in below
-      for (int c = 0; c < DIM; ++c) {
-        real acc = 0;
-        for (int k = j - 1; k < DIM; ++k) acc = acc + rinv[j - 1][k] * qb[k][c];
-        fn[j][c] = acc;
-        dual_sum[c] = dual_sum[c] + acc;
-      }
-    }
-  }
-  for (int c = 0; c < DIM; ++c) fn[0][c] = dual_sum[c];
-  for (int j = 0; j < 7; ++j) {
-    // An ill-conditioned simplex gets its normal from the vertices instead.
-    real b;
-    ferr[j] = settle_plane(fn[j], vert, fv[j], vert[fv[j][5]], interior, plane_tol, &b) + round_tol;
-    fb[j] = b;
+    seed_facet_vertices(j, fv[j]);
+    for (int c = 0; c < DIM; ++c) fn[j][c] = g.seed_n[j][c];
+    fb[j] = g.seed_b[j];
+    ferr[j] = g.seed_e[j];
     fstate[j] = 1;
     // Across facet j's ridge without vertex v lies facet v.
     for (int c = 0; c < 6; ++c) nbr[j][c] = (short)fv[j][c];
@@ -483,42 +597,9 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     // Nearest facet: its offset bounds d from below, the support value along its normal from above.
     const real bmin = fb[jmin];
     const real* u = fn[jmin];
-    real h, s[DIM];
-    if (exact) {
-      int arg = 0;
-      real hbest = 0, a0best = 0, a1best = 0, nbest = 0;
-      for (int i = 0; i < PT_M; ++i) {
-        real a0 = dot6(ax0[i], u), a1 = dot6(ax1[i], u);
-        real an = sqrt(a0 * a0 + a1 * a1);
-        real hi = dot6(cen[i], u) + mu * an;
-        if (i == 0 || hi > hbest) {
-          hbest = hi;
-          arg = i;
-          a0best = a0;
-          a1best = a1;
-          nbest = an;
-        }
-      }
-      h = hbest;
-      real dn = nbest > (real)PT_TINY ? nbest : (real)PT_TINY;
-      real d0 = a0best / dn, d1 = a1best / dn;
-      for (int c = 0; c < DIM; ++c) s[c] = cen[arg][c] + mu * (ax0[arg][c] * d0 + ax1[arg][c] * d1);
-    } else {
-      real hq[PT_POOL];
-      for (int q = 0; q < PT_POOL; ++q) hq[q] = pool[0][q] * u[0];
-      for (int c = 1; c < DIM; ++c)
-        for (int q = 0; q < PT_POOL; ++q) hq[q] = hq[q] + pool[c][q] * u[c];
-      int arg = 0;
-      for (int q = 1; q < PT_POOL; ++q) arg = hq[q] > hq[arg] ? q : arg;
-      h = hq[arg];
-      for (int c = 0; c < DIM; ++c) s[c] = pool[c][arg];
-    }
-    upper = h < upper ? h : upper;
-    lower = bmin > lower ? bmin : lower;
-    real lo0 = lower > 0 ? lower : (real)0;
-    real up0 = upper > 0 ? upper : (real)0;
-    bool stop = (upper - lo0 <= tol * up0 + atol) || (upper <= 0) || (sign_only && lower > atol);
-    if (stop) {
+    real s[DIM];
+    const real h = support(g, u, exact, s);
+    if (tighten(h, bmin, tol, atol, sign_only, lower, upper)) {
       converged = true;
       ++iterations;
       break;
@@ -615,15 +696,8 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     ++iterations;
   }
 
-  // The last query may have been followed by an insertion: the final polytope's least offset counts
-  // (jmin is its nearest facet, n_valid its facet count, both kept up to date by the insertions).
-  real lower_raw = fb[jmin] > lower ? fb[jmin] : lower;
-  bool fc = lower_raw > atol && upper > 0;
-  out.lower = fc ? lower_raw : (real)0;
-  out.upper = upper;
-  out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
-  out.iterations = iterations;
-  out.n_facets = n_valid;
+  // jmin is the final polytope's nearest facet, n_valid its facet count (kept up to date).
+  finish(fb[jmin], lower, upper, atol, converged, overflow, inconsistent, iterations, n_valid, out);
   return out;
 }
 
@@ -641,6 +715,331 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
   row[7] = o.checked;
 }
 
+#if PT_WARP
+// ---------------------------------------------------------------------------------------------------
+// The warp driver: one grasp per warp of 32 threads (CUDA's "warp" launch).  The polytope lives in a
+// per-warp scratch area of global memory, one row per coordinate (slot-contiguous), so that the scans
+// over facet slots are coalesced; the lanes share each insertion's loops over facet slots, visible
+// facets, horizon ridges and rotation walks, and execute the rest (setup, support query, stopping
+// rule) redundantly, so that every lane holds the same scalars and takes the same branches.  Between
+// the loops, __syncwarp orders the lanes' memory accesses; within one loop no iteration reads what
+// another writes.  The arithmetic and the order of every choice (visible facets, horizon ridges,
+// slots, the nearest facet: the least offset, then the lowest slot) are those of `solve`, so both
+// drivers compute the same polytope.
+//
+// Built for the host with PT_LANES = 1 (epa_quality_warp_host), the same code runs its loops in
+// order: the tests compare that emulation with the thread driver.
+#ifdef __CUDACC__
+#define PT_LANES 32
+PT_FN int lane_id() { return (int)(threadIdx.x & 31u); }
+PT_FN void warp_sync() { __syncwarp(); }
+PT_FN unsigned warp_ballot(bool p) { return __ballot_sync(0xffffffffu, p); }
+PT_FN int warp_sum(int x) {
+  for (int o = 16; o > 0; o >>= 1) x += __shfl_xor_sync(0xffffffffu, x, o);
+  return x;
+}
+// The least (v, i) over the lanes (i < 0: none), lexicographic, broadcast from lane 0 so that every
+// lane holds the same answer.
+PT_FN void warp_argmin(real& v, int& i) {
+  for (int o = 16; o > 0; o >>= 1) {
+    real ov = __shfl_xor_sync(0xffffffffu, v, o);
+    int oi = __shfl_xor_sync(0xffffffffu, i, o);
+    if (oi >= 0 && (i < 0 || ov < v || (ov == v && oi < i))) {
+      v = ov;
+      i = oi;
+    }
+  }
+  v = __shfl_sync(0xffffffffu, v, 0);
+  i = __shfl_sync(0xffffffffu, i, 0);
+}
+PT_FN int bit_count32(unsigned m) { return __popc(m); }
+#else
+#define PT_LANES 1
+PT_FN int lane_id() { return 0; }
+PT_FN void warp_sync() {}
+PT_FN unsigned warp_ballot(bool p) { return p ? 1u : 0u; }
+PT_FN int warp_sum(int x) { return x; }
+PT_FN void warp_argmin(real&, int&) {}
+PT_FN int bit_count32(unsigned m) { return __builtin_popcount(m); }
+#endif
+
+// body(i) for every i < n, shared among the lanes.
+template <class Body>
+PT_FN void par_for(int n, Body body) {
+  for (int i = lane_id(); i < n; i += PT_LANES) body(i);
+  warp_sync();
+}
+
+// The sum over i < n of body(i) (an int), shared among the lanes; every lane gets the sum.
+template <class Body>
+PT_FN int par_sum(int n, Body body) {
+  int acc = 0;
+  for (int i = lane_id(); i < n; i += PT_LANES) acc += body(i);
+  warp_sync();
+  return warp_sum(acc);
+}
+
+// emit(i, rank) for every i < n with pred(i), rank counting those before it in ascending i (stream
+// compaction by ballots); returns how many there are, in every lane.
+template <class Pred, class Emit>
+PT_FN int compact(int n, Pred pred, Emit emit) {
+  int count = 0;
+  const unsigned below = (1u << lane_id()) - 1u;
+  for (int base = 0; base < n; base += PT_LANES) {
+    const int i = base + lane_id();
+    const bool p = i < n && pred(i);
+    const unsigned mask = warp_ballot(p);
+    if (p) emit(i, count + bit_count32(mask & below));
+    count += bit_count32(mask);
+  }
+  warp_sync();
+  return count;
+}
+
+// A warp's polytope, as arrays in its scratch area: facet rows of PT_FACETS slots (fn, nbr and fv one
+// row per coordinate), the vertices, the horizon's rows of PT_HORIZON and the visible list.
+struct Scratch {
+  unsigned long long* fmask;
+  real *fn, *fb, *fdist, *ferr, *vert, *hz_n, *hz_b, *hz_e;
+  short *nbr, *hz_f, *hz_g, *hz_slot, *hz_m, *vis;
+  unsigned char *fv, *fstate, *hz_c, *hz_cg, *hz_v;
+};
+
+// Carves the scratch area at `base` (8-byte aligned), largest elements first; returns the bytes used
+// (base may be null to count).
+PT_FN unsigned long long scratch_layout(unsigned char* base, Scratch& S) {
+  unsigned long long at = 0;
+  auto take = [&](unsigned long long bytes) {
+    unsigned char* p = base ? base + at : nullptr;
+    at += (bytes + 7ull) & ~7ull;
+    return p;
+  };
+  const unsigned long long F = PT_FACETS, H = PT_HORIZON, R = sizeof(real);
+  S.fmask = (unsigned long long*)take(8 * F);
+  S.fn = (real*)take(R * DIM * F);
+  S.fb = (real*)take(R * F);
+  S.fdist = (real*)take(R * F);
+  S.ferr = (real*)take(R * F);
+  S.vert = (real*)take(R * DIM * MAXV);
+  S.hz_n = (real*)take(R * DIM * H);
+  S.hz_b = (real*)take(R * H);
+  S.hz_e = (real*)take(R * H);
+  S.nbr = (short*)take(2 * 6 * F);
+  S.hz_f = (short*)take(2 * H);
+  S.hz_g = (short*)take(2 * H);
+  S.hz_slot = (short*)take(2 * H);
+  S.hz_m = (short*)take(2 * 5 * H);
+  S.vis = (short*)take(2 * PT_VISIBLE);
+  S.fv = (unsigned char*)take(6 * F);
+  S.fstate = (unsigned char*)take(F);
+  S.hz_c = (unsigned char*)take(H);
+  S.hz_cg = (unsigned char*)take(H);
+  S.hz_v = (unsigned char*)take(5 * H);
+  return at;
+}
+
+PT_FN real dot6_column(const real* rows, int stride, int j, const real* b) {
+  real acc = rows[j] * b[0];
+  for (int c = 1; c < DIM; ++c) acc = acc + rows[c * stride + j] * b[c];
+  return acc;
+}
+
+PT_FN Output solve_warp(const real* points, const real* normals, real mu, real rho, const real* edge_cs,
+                        real tol, int max_iter, int sign_only, int k_edges, const Scratch& S) {
+  const bool exact = k_edges == 0;
+  Output out;
+  Setup g;
+  if (!setup_grasp(points, normals, mu, rho, edge_cs, g, out)) return out;
+  const real atol = g.atol, plane_tol = g.plane_tol, bound_tol = g.bound_tol, round_tol = g.round_tol;
+  const real* interior = g.interior;
+  const int F = PT_FACETS, H = PT_HORIZON;
+  real* const fn = S.fn;
+  real* const fb = S.fb;
+  real* const fdist = S.fdist;
+  real* const ferr = S.ferr;
+  unsigned long long* const fmask = S.fmask;
+  short* const nbr = S.nbr;
+  unsigned char* const fv = S.fv;
+  unsigned char* const fstate = S.fstate;  // 0 free, 1 valid, 2 visible from the point being inserted
+  real (*const vert)[DIM] = (real (*)[DIM])S.vert;
+  short* const vis = S.vis;
+
+  par_for(7, [&](int j) {
+    unsigned char v[6];
+    seed_facet_vertices(j, v);
+    for (int c = 0; c < DIM; ++c) {
+      vert[j][c] = g.vert[j][c];
+      fn[c * F + j] = g.seed_n[j][c];
+    }
+    fb[j] = g.seed_b[j];
+    ferr[j] = g.seed_e[j];
+    fstate[j] = 1;
+    for (int c = 0; c < 6; ++c) {
+      fv[c * F + j] = v[c];
+      nbr[c * F + j] = (short)v[c];  // across facet j's ridge without vertex v lies facet v
+    }
+    fmask[j] = vertex_mask(v);
+  });
+  int nv = 7, hw = 7, n_valid = 7;
+  int jmin = 0;
+  for (int j = 1; j < 7; ++j) jmin = g.seed_b[j] < g.seed_b[jmin] ? j : jmin;
+  real lower = g.seed_b[jmin];
+  real upper = (real)3.0e38;
+  bool converged = false, overflow = false, inconsistent = false;
+  int iterations = 0, checked = 0;
+
+  while (iterations < max_iter) {
+    const real bmin = fb[jmin];
+    real u[DIM], s[DIM];
+    for (int c = 0; c < DIM; ++c) u[c] = fn[c * F + jmin];
+    const real h = support(g, u, exact, s);
+    if (tighten(h, bmin, tol, atol, sign_only, lower, upper)) {
+      converged = true;
+      ++iterations;
+      break;
+    }
+
+    // Visibility of s, and the nearest facet among those that stay.
+    out.scanned += hw;
+    real near_b = 0;
+    int near_f = -1;
+    const int n_vis = compact(
+        hw,
+        [&](int f) {
+          if (!fstate[f]) return false;
+          real d = dot6_column(fn, F, f, s) - fb[f];
+          fdist[f] = d;
+          if (d > atol) return true;
+          if (near_f < 0 || fb[f] < near_b) {
+            near_b = fb[f];
+            near_f = f;
+          }
+          return false;
+        },
+        [&](int f, int rank) {
+          if (rank < PT_VISIBLE) vis[rank] = (short)f;
+        });
+    warp_argmin(near_b, near_f);
+    out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
+    if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {  // a capacity ran out: stop, bracket kept
+      overflow = true;
+      break;
+    }
+    par_for(n_vis, [&](int v) { fstate[vis[v]] = 2; });
+    // Horizon ridges: a visible facet's ridge (k = 6 v + position) whose neighbour is not visible.
+    const int n_hz = compact(
+        6 * n_vis, [&](int k) { return fstate[nbr[(k % 6) * F + vis[k / 6]]] != 2; },
+        [&](int k, int rank) {
+          if (rank < H) {
+            S.hz_f[rank] = vis[k / 6];
+            S.hz_c[rank] = (unsigned char)(k % 6);
+          }
+        });
+    out.max_horizon = n_hz > out.max_horizon ? n_hz : out.max_horizon;
+    bool fits = n_hz <= H && n_hz <= PT_FACETS - n_valid + n_vis && n_hz >= 6;
+    if (fits) {
+      // Each horizon ridge: the facet across it, that facet's position of it, its vertices and the
+      // new facet's plane (cone_horizon's first loop).  1 << 20: inconsistent adjacency.
+      const int res = par_sum(n_hz, [&](int r) -> int {
+        const int f = S.hz_f[r], c = S.hz_c[r];
+        const int gf = nbr[c * F + f];
+        const unsigned long long extra = fmask[gf] & ~fmask[f];
+        if (bit_count(extra) != 1) return 1 << 20;
+        const int cg = bit_count(fmask[gf] & (extra - 1));
+        if (nbr[cg * F + gf] != f) return 1 << 20;
+        S.hz_g[r] = (short)gf;
+        S.hz_cg[r] = (unsigned char)cg;
+        unsigned char* ridge = S.hz_v + 5 * r;
+        for (int k = 0; k < 5; ++k) ridge[k] = fv[(k + (k >= c ? 1 : 0)) * F + f];
+        real nf[DIM], ng[DIM], n[DIM], b;
+        for (int c2 = 0; c2 < DIM; ++c2) {
+          nf[c2] = fn[c2 * F + f];
+          ng[c2] = fn[c2 * F + gf];
+        }
+        int chk = 0;
+        S.hz_e[r] = ridge_plane(nf, fdist[f], ferr[f], ng, fdist[gf], ferr[gf], vert, ridge, s,
+                                interior, plane_tol, bound_tol, round_tol, n, &b, &chk);
+        for (int c2 = 0; c2 < DIM; ++c2) S.hz_n[c2 * H + r] = n[c2];
+        S.hz_b[r] = b;
+        return chk;
+      });
+      checked += res & ((1 << 20) - 1);
+      fits = res < (1 << 20);
+      if (fits) {
+        par_for(n_hz, [&](int r) { nbr[S.hz_c[r] * F + S.hz_f[r]] = (short)(-(r + 1)); });
+        // The rotation walks (cone_horizon's second loop), one per new facet and ridge through s.
+        const int bad = par_sum(5 * n_hz, [&](int k) -> int {
+          const int r = k / 5, i = k % 5;
+          const int f = S.hz_f[r], c = S.hz_c[r];
+          int nx = nbr[(i + (i >= c ? 1 : 0)) * F + f];
+          int cur = f, o = fv[c * F + f];
+          for (int step = 0; nx >= 0; ++step) {
+            const unsigned long long extra = fmask[nx] & ~fmask[cur];
+            if (extra == 0 || step >= n_vis) return 1;
+            const int e = o;
+            o = lowest_bit(extra);
+            cur = nx;
+            nx = nbr[bit_count(fmask[cur] & ((1ull << e) - 1)) * F + cur];
+          }
+          S.hz_m[i * H + r] = (short)(-nx - 1);
+          return 0;
+        });
+        fits = bad == 0;
+      }
+      inconsistent = !fits;
+    }
+    if (!fits) {
+      par_for(n_vis, [&](int v) { fstate[vis[v]] = 1; });
+      overflow = true;
+      break;
+    }
+    // The new facets take the lowest free slots: the visible ones just freed, those freed before
+    // (below hw), then hw up.
+    par_for(n_vis, [&](int v) { fstate[vis[v]] = 0; });
+    const int n_free = compact(
+        hw + n_hz, [&](int f) { return f >= hw || fstate[f] == 0; },
+        [&](int f, int rank) {
+          if (rank < n_hz) S.hz_slot[rank] = (short)f;
+        });
+    const int free_below = n_free - n_hz;
+    hw += free_below < n_hz ? n_hz - free_below : 0;
+    par_for(n_hz, [&](int r) {
+      const int t = S.hz_slot[r];
+      unsigned char v[6];
+      for (int i = 0; i < 5; ++i) v[i] = S.hz_v[5 * r + i];
+      v[5] = (unsigned char)nv;
+      for (int i = 0; i < 6; ++i) fv[i * F + t] = v[i];
+      fmask[t] = vertex_mask(v);
+      for (int c = 0; c < DIM; ++c) fn[c * F + t] = S.hz_n[c * H + r];
+      const real bt = S.hz_b[r];
+      fb[t] = bt;
+      ferr[t] = S.hz_e[r];
+      fstate[t] = 1;
+      if (near_f < 0 || bt < near_b || (bt == near_b && t < near_f)) {
+        near_b = bt;
+        near_f = t;
+      }
+      for (int i = 0; i < 5; ++i) nbr[i * F + t] = S.hz_slot[S.hz_m[i * H + r]];
+      nbr[5 * F + t] = S.hz_g[r];
+      nbr[S.hz_cg[r] * F + S.hz_g[r]] = (short)t;
+    });
+    warp_argmin(near_b, near_f);
+    n_valid += n_hz - n_vis;
+    jmin = near_f;
+    out.created += n_hz;
+    if (lane_id() == 0)
+      for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
+    warp_sync();
+    ++nv;
+    ++iterations;
+  }
+
+  finish(fb[jmin], lower, upper, atol, converged, overflow, inconsistent, iterations, n_valid, out);
+  out.checked = checked;
+  return out;
+}
+#endif  // PT_WARP
+
 // points, normals [batch, PT_M, 3]; mu, rho [batch]; edge_cs [PT_POOL / PT_M, 2] (cos, sin of the pool
 // points' angles on each disk); lower, upper [batch]; ints [batch, 8]
 // (flags, iterations, n_facets, max_visible, max_horizon, scanned, created, checked).  k_edges = 0:
@@ -655,29 +1054,53 @@ PT_FN void store(long long b, const Output& o, real* lower, real* upper, int* in
 #ifndef PT_PERSISTENT
 #define PT_PERSISTENT 0  // 1: each thread takes the next grasp from a counter until none is left
 #endif
+#if PT_WARP
+static_assert(PT_BLOCK % 32 == 0, "the warp driver needs whole warps");
+// Persistent warps: each takes the next grasp from the counter `next` (zeroed) until none is left.
+// `scratch` holds PT_SCRATCH bytes for every warp of the grid.
+extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
+    epa_quality_warp(const real* points, const real* normals, const real* mu, const real* rho,
+                     const real* edge_cs, real tol, int max_iter, int sign_only, int k_edges,
+                     long long batch, real* lower, real* upper, int* ints, unsigned long long* next,
+                     unsigned char* scratch) {
+  const long long warp = ((long long)blockIdx.x * blockDim.x + threadIdx.x) >> 5;
+  Scratch S;
+  scratch_layout(scratch + warp * (long long)PT_SCRATCH, S);
+  for (;;) {
+    unsigned long long taken = 0;
+    if (lane_id() == 0) taken = atomicAdd(next, 1ull);
+    const long long b = (long long)__shfl_sync(0xffffffffu, taken, 0);
+    if (b >= batch) return;
+    Output o = solve_warp(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol,
+                          max_iter, sign_only, k_edges, S);
+    if (lane_id() == 0) store(b, o, lower, upper, ints);
+  }
+}
+#else
 // `next` (one zeroed counter) is used only by the persistent variant: a thread whose grasp converged
 // early takes another instead of idling until the slowest lane of its warp is done.
 extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
-    epa_quality(const real* points, const real* normals, const real* mu, const real* rho, const real* edge_cs, real tol,
-                int max_iter, int sign_only, int k_edges, long long batch, real* lower, real* upper,
-                int* ints, unsigned long long* next) {
+    epa_quality(const real* points, const real* normals, const real* mu, const real* rho,
+                const real* edge_cs, real tol, int max_iter, int sign_only, int k_edges,
+                long long batch, real* lower, real* upper, int* ints, unsigned long long* next) {
 #if PT_PERSISTENT
   for (;;) {
     long long b = (long long)atomicAdd(next, 1ull);
     if (b >= batch) return;
-    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
-                     sign_only, k_edges);
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol,
+                     max_iter, sign_only, k_edges);
     store(b, o, lower, upper, ints);
   }
 #else
   (void)next;
   long long b = (long long)blockIdx.x * blockDim.x + threadIdx.x;
   if (b >= batch) return;
-  Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
-                   sign_only, k_edges);
+  Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol,
+                   max_iter, sign_only, k_edges);
   store(b, o, lower, upper, ints);
 #endif
 }
+#endif  // PT_WARP
 #else
 extern "C" void epa_quality_host(const real* points, const real* normals, const real* mu,
                                  const real* rho, const real* edge_cs, real tol, int max_iter,
@@ -685,9 +1108,36 @@ extern "C" void epa_quality_host(const real* points, const real* normals, const 
                                  long long batch, real* lower, real* upper, int* ints) {
 #pragma omp parallel for schedule(dynamic, 16)
   for (long long b = 0; b < batch; ++b) {
-    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol, max_iter,
-                     sign_only, k_edges);
+    Output o = solve(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol,
+                     max_iter, sign_only, k_edges);
     store(b, o, lower, upper, ints);
   }
 }
+#if PT_WARP
+// The warp driver emulated on the host with one lane (tests): the same arguments as epa_quality_host.
+extern "C" void epa_quality_warp_host(const real* points, const real* normals, const real* mu,
+                                      const real* rho, const real* edge_cs, real tol, int max_iter,
+                                      int sign_only, int k_edges, long long batch, real* lower,
+                                      real* upper, int* ints) {
+#pragma omp parallel
+  {
+    Scratch S;
+    unsigned long long* area = new unsigned long long[(scratch_layout(nullptr, S) + 7) / 8];
+    scratch_layout((unsigned char*)area, S);
+#pragma omp for schedule(dynamic, 16)
+    for (long long b = 0; b < batch; ++b) {
+      Output o = solve_warp(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs,
+                            tol, max_iter, sign_only, k_edges, S);
+      store(b, o, lower, upper, ints);
+    }
+    delete[] area;
+  }
+}
+
+// Bytes of one warp's scratch area (the tests check native._warp_scratch_bytes against it).
+extern "C" long long epa_warp_scratch_bytes() {
+  Scratch S;
+  return (long long)scratch_layout(nullptr, S);
+}
+#endif  // PT_WARP
 #endif

@@ -49,21 +49,43 @@ from patchtree_jax.errors import ParameterError
 SOURCE = Path(__file__).with_name("epa_kernel.cu")
 BACKENDS = ("jax", "c", "cuda")
 # CUDA launch: threads per block, the resident blocks per multiprocessor asked of the compiler
-# (__launch_bounds__; more blocks cap the registers), and whether threads take grasps from a counter
-# (persistent) or one each.  PATCHTREE_CUDA_LAUNCH="128,2" or "128,2,persistent" overrides (tuning).
+# (__launch_bounds__; more blocks cap the registers), and the driver: "thread" (one grasp per thread),
+# "persistent" (threads take grasps from a counter) or "warp" (one grasp per warp of 32 threads, the
+# polytope in global memory shared by the lanes; persistent warps).  PATCHTREE_CUDA_LAUNCH="128,2",
+# "128,2,persistent" or "128,4,warp" overrides (tuning).
 # (128, 4): 128 registers a thread, 512 resident threads a multiprocessor; on an H200 it ran m = 3
 # exact cones at 1.56x the rate of (128, 1) (experiments/tune_cuda.py, BENCHMARKS.md).
-_CUDA_LAUNCH = (128, 4, False)
+_CUDA_LAUNCH = (128, 4, "thread")
+_CUDA_DRIVERS = ("thread", "persistent", "warp")
 
 
-def _cuda_launch() -> tuple[int, int, bool]:
+def _cuda_launch() -> tuple[int, int, str]:
     text = os.environ.get("PATCHTREE_CUDA_LAUNCH")
     if not text:
         return _CUDA_LAUNCH
     parts = text.split(",")
-    if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != "persistent"):
-        raise ParameterError(f'PATCHTREE_CUDA_LAUNCH must be "BLOCK,MIN_BLOCKS[,persistent]", not {text!r}')
-    return int(parts[0]), int(parts[1]), len(parts) == 3
+    ok = len(parts) in (2, 3) and all(p.strip().isdigit() for p in parts[:2])
+    if not ok or (len(parts) == 3 and parts[2] not in _CUDA_DRIVERS[1:]):
+        raise ParameterError(
+            f'PATCHTREE_CUDA_LAUNCH must be "BLOCK,MIN_BLOCKS[,persistent|warp]", not {text!r}'
+        )
+    block, min_blocks = int(parts[0]), int(parts[1])
+    driver = parts[2] if len(parts) == 3 else "thread"
+    if driver == "warp" and block % 32:
+        raise ParameterError(f"PATCHTREE_CUDA_LAUNCH: the warp driver needs whole warps, not {block} threads")
+    return block, min_blocks, driver
+
+
+def _warp_scratch_bytes(m: int, cone: str | int, dtype: np.dtype) -> int:
+    """Bytes of one warp's polytope for the warp driver: ``scratch_layout`` of ``epa_kernel.cu`` (each
+    array rounded up to 8 bytes), for the capacities of ``_defines``."""
+    from patchtree_jax.grasp.quality import capacity_tiers
+
+    caps = capacity_tiers(m, cone)[-1]
+    f, h, r = caps.facets, caps.horizon, np.dtype(dtype).itemsize
+    sizes = [8 * f, r * 6 * f, r * f, r * f, r * f, r * 6 * 64, r * 6 * h, r * h, r * h]
+    sizes += [2 * 6 * f, 2 * h, 2 * h, 2 * h, 2 * 5 * h, 2 * caps.visible, 6 * f, f, h, h, 5 * h]
+    return sum(-(-n // 8) * 8 for n in sizes)
 
 
 _HOST_CHUNK = 1 << 16
@@ -140,7 +162,7 @@ def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
 
 
 @functools.lru_cache(maxsize=32)
-def _cuda_function(defines: tuple[str, ...]):
+def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality"):
     try:
         import cupy
     except ImportError as err:
@@ -148,7 +170,16 @@ def _cuda_function(defines: tuple[str, ...]):
             'backend="cuda" needs CuPy and an NVIDIA GPU (pip install cupy-cuda12x or cupy-cuda13x)'
         ) from err
     module = cupy.RawModule(code=SOURCE.read_text(), options=("-std=c++17", *defines))
-    return module.get_function("epa_quality")
+    return module.get_function(name)
+
+
+def _resident_blocks(fn, block: int) -> int:
+    """Blocks of ``block`` threads that fit on one multiprocessor at once, from the compiled kernel's
+    registers a thread (65,536 registers and 2,048 threads a multiprocessor on every GPU since Volta;
+    allocated in units of 8 a thread).  No shared memory is used."""
+    regs = -(-max(1, int(getattr(fn, "num_regs", 0) or 255)) // 8) * 8
+    threads = min(2048, 65536 // regs)
+    return max(1, threads // block)
 
 
 @dataclass(frozen=True)
@@ -160,6 +191,7 @@ class _Call:
     max_iter: int
     sign_only: bool
     backend: str
+    driver: str = "thread"  # backend "c" only: "warp" runs the CUDA warp driver emulated on one lane
 
 
 def evaluate_native(
@@ -176,6 +208,7 @@ def evaluate_native(
     dtype: np.dtype,
     timings: dict | None = None,
     redo_float64: bool = True,
+    emulate_warp: bool = False,
 ) -> dict:
     """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
     ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
@@ -185,8 +218,11 @@ def evaluate_native(
     In float32, a grasp whose polytope became inconsistent under rounding (a rotation walk found no
     horizon crossing: flag bit 3) is computed again in float64 when ``redo_float64``, and its bracket
     rounded outward to float32 (``redone_float64`` marks them).  That happens to 0.3 % (m = 3) to 6 %
-    (m = 5) of the benchmark's exact-cone grasps, and most of them then converge."""
-    call = _Call(cone, tol, max_iter, sign_only, backend)
+    (m = 5) of the benchmark's exact-cone grasps, and most of them then converge.
+
+    ``emulate_warp`` (``backend="c"``): run the CUDA warp driver's code on the host instead, its lanes
+    emulated by one (tests of that driver on machines without a GPU; slower than the thread driver)."""
+    call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
     lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings)
     redone = np.zeros(len(lower), bool)
@@ -264,7 +300,9 @@ def _run(
     edge_cs = _edge_angles(cone, dtype)
     scalar = dtype.type
     if backend == "c":
-        lib = _host_library(defines)
+        warp = call.driver == "warp"
+        lib = _host_library((*defines, "-DPT_WARP=1") if warp else defines)
+        entry = lib.epa_quality_warp_host if warp else lib.epa_quality_host
         lower = np.empty(batch, dtype)
         upper = np.empty(batch, dtype)
         ints = np.empty((batch, 8), np.int32)
@@ -274,7 +312,7 @@ def _run(
         # Chunks of 2^16 grasps: the call releases the GIL, and Ctrl-C is seen between chunks.
         for s0 in range(0, batch, _HOST_CHUNK):
             sl = slice(s0, min(batch, s0 + _HOST_CHUNK))
-            lib.epa_quality_host(
+            entry(
                 ptr(p[sl]), ptr(n[sl]), ptr(mu[sl]), ptr(rho[sl]), ptr(edge_cs), real_t(tol),
                 ctypes.c_int(max_iter), ctypes.c_int(int(sign_only)), ctypes.c_int(k_edges),
                 ctypes.c_longlong(sl.stop - s0),
@@ -283,13 +321,14 @@ def _run(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        block, min_blocks, persistent = _cuda_launch()
-        launch = (
-            f"-DPT_BLOCK={block}",
-            f"-DPT_MIN_BLOCKS={min_blocks}",
-            f"-DPT_PERSISTENT={int(persistent)}",
-        )
-        fn = _cuda_function((*defines, *launch))
+        block, min_blocks, driver = _cuda_launch()
+        launch = (f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}")
+        if driver == "warp":
+            scratch_bytes = _warp_scratch_bytes(m, cone, dtype)
+            launch += ("-DPT_WARP=1", f"-DPT_SCRATCH={scratch_bytes}")
+        else:
+            launch += (f"-DPT_PERSISTENT={int(driver == 'persistent')}",)
+        fn = _cuda_function((*defines, *launch), "epa_quality_warp" if driver == "warp" else "epa_quality")
         import cupy  # importable: _cuda_function checked
 
         args_d = [cupy.asarray(a) for a in (p, n, mu, rho, edge_cs)]
@@ -297,17 +336,21 @@ def _run(
         upper_d = cupy.empty(batch, dtype)
         ints_d = cupy.empty((batch, 8), np.int32)
         next_d = cupy.zeros(1, np.uint64)
-        blocks = max(1, -(-batch // block))
-        if persistent:  # as many blocks as can be resident at once; each thread then loops
+        per_block = block // 32 if driver == "warp" else block  # grasps a block works on at once
+        blocks = max(1, -(-batch // per_block))
+        if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop
             props = cupy.cuda.runtime.getDeviceProperties(cupy.cuda.Device().id)
-            blocks = min(blocks, props["multiProcessorCount"] * max(1, 2048 // block))
+            blocks = min(blocks, props["multiProcessorCount"] * _resident_blocks(fn, block))
         grid = (blocks,)
+        extra = ()
+        if driver == "warp":
+            extra = (cupy.empty(blocks * (block // 32) * scratch_bytes, np.uint8),)
         start, stop = cupy.cuda.Event(), cupy.cuda.Event()
         start.record()
         fn(
             grid, (block,),
             (*args_d, scalar(tol), np.int32(max_iter), np.int32(int(sign_only)), np.int32(k_edges),
-             np.int64(batch), lower_d, upper_d, ints_d, next_d),
+             np.int64(batch), lower_d, upper_d, ints_d, next_d, *extra),
         )  # fmt: skip
         stop.record()
         lower, upper, ints = lower_d.get(), upper_d.get(), ints_d.get()
