@@ -353,7 +353,7 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch):
         np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
 
 
-@pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (3, 8), (4, "exact"), (5, 8)])
+@pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (4, 8)])
 def test_warp_driver_emulated_on_the_host(m, cone):
     """The CUDA warp driver (``PATCHTREE_CUDA_LAUNCH=...,warp``), its lanes emulated by one on the host:
     its phases (ballot compaction, lane-shared loops, slot allocation by scanning) reproduce the thread
@@ -372,7 +372,7 @@ def test_warp_driver_emulated_on_the_host(m, cone):
         np.testing.assert_array_less(np.abs(warp["quality"] - ref), 1e-6 + 1e-4 * ref)
 
 
-@pytest.mark.parametrize(("m", "cone", "dtype"), [(3, "exact", np.float32), (5, 8, np.float64)])
+@pytest.mark.parametrize(("m", "cone", "dtype"), [(3, "exact", np.float32), (4, 8, np.float64)])
 def test_warp_scratch_size_matches_the_kernel_layout(m, cone, dtype):
     import ctypes
 

@@ -917,15 +917,17 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
           return false;
         },
         [&](int f, int rank) {
+          fstate[f] = 2;  // only this lane reads slot f's state in this loop
           if (rank < PT_VISIBLE) vis[rank] = (short)f;
         });
     warp_argmin(near_b, near_f);
     out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
-    if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {  // a capacity ran out: stop, bracket kept
+    // A capacity ran out: stop, bracket kept (the slots' states past this point are never read: the
+    // next grasp uses slots from 0 up and reads only those it has written).
+    if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {
       overflow = true;
       break;
     }
-    par_for(n_vis, [&](int v) { fstate[vis[v]] = 2; });
     // Horizon ridges: a visible facet's ridge (k = 6 v + position) whose neighbour is not visible.
     const int n_hz = compact(
         6 * n_vis, [&](int k) { return fstate[nbr[(k % 6) * F + vis[k / 6]]] != 2; },
@@ -966,7 +968,12 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       checked += res & ((1 << 20) - 1);
       fits = res < (1 << 20);
       if (fits) {
-        par_for(n_hz, [&](int r) { nbr[S.hz_c[r] * F + S.hz_f[r]] = (short)(-(r + 1)); });
+        // Mark the horizon crossings; free the visible slots (the walks read neither fstate nor
+        // anything written here but the marks, after the loop).
+        par_for(n_hz > n_vis ? n_hz : n_vis, [&](int r) {
+          if (r < n_hz) nbr[S.hz_c[r] * F + S.hz_f[r]] = (short)(-(r + 1));
+          if (r < n_vis) fstate[vis[r]] = 0;
+        });
         // The rotation walks (cone_horizon's second loop), one per new facet and ridge through s.
         const int bad = par_sum(5 * n_hz, [&](int k) -> int {
           const int r = k / 5, i = k % 5;
@@ -988,14 +995,12 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       }
       inconsistent = !fits;
     }
-    if (!fits) {
-      par_for(n_vis, [&](int v) { fstate[vis[v]] = 1; });
+    if (!fits) {  // stop, bracket kept (slot states are not read again, as above)
       overflow = true;
       break;
     }
     // The new facets take the lowest free slots: the visible ones just freed, those freed before
     // (below hw), then hw up.
-    par_for(n_vis, [&](int v) { fstate[vis[v]] = 0; });
     const int n_free = compact(
         hw + n_hz, [&](int f) { return f >= hw || fstate[f] == 0; },
         [&](int f, int rank) {
@@ -1022,14 +1027,13 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       for (int i = 0; i < 5; ++i) nbr[i * F + t] = S.hz_slot[S.hz_m[i * H + r]];
       nbr[5 * F + t] = S.hz_g[r];
       nbr[S.hz_cg[r] * F + S.hz_g[r]] = (short)t;
+      if (r == 0)
+        for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
     });
     warp_argmin(near_b, near_f);
     n_valid += n_hz - n_vis;
     jmin = near_f;
     out.created += n_hz;
-    if (lane_id() == 0)
-      for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
-    warp_sync();
     ++nv;
     ++iterations;
   }
