@@ -1,12 +1,12 @@
 # One device call for the warp driver of the fused CUDA kernel (PATCHTREE_CUDA_LAUNCH=...,warp) beside
 # the thread driver, in priority order, each step bounded and its output kept under $OUT as it goes
-# (run: `bash experiments/gpu_warp_call.sh`, carry .whl).  About 9 minutes at most.  The benchmarks use
+# (run: `bash experiments/gpu_warp_call.sh`, carry .whl).  About 7 minutes at most.  The benchmarks use
 # the warp launch that ran m = 3 exact cones fastest in the first step.
 source experiments/gpu_setup.sh || exit 1
 export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the kernels' polytopes need GPU memory beside JAX
 step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -30; }
-step 120 tune_m3 python3 experiments/tune_cuda.py --batch 1000000 --repeats 2 \
-  --configs "128,4;128,4,warp;128,8,warp;256,4,warp;128,2,warp;64,8,warp;256,8,warp"
+step 100 tune_m3 python3 experiments/tune_cuda.py --batch 1000000 --repeats 2 \
+  --configs "128,4;128,4,warp;128,8,warp;256,4,warp;64,8,warp"
 best=$(python3 - "$OUT/tune_m3.txt" <<'PY'
 import sys
 rows = [l.split() for l in open(sys.argv[1]) if l.split() and l.split()[0].isdigit()]
@@ -18,7 +18,4 @@ echo "warp launch for the benchmarks: $best" | tee "$OUT/launch.txt"
 export PATCHTREE_CUDA_LAUNCH=$best
 step 60 check_warp python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
 step 150 bench_warp_m3 python3 experiments/bench_quality.py --backends cuda --ms 3 --max-batch 10000000
-step 60 tune_m4 python3 experiments/tune_cuda.py --batch 300000 --repeats 2 --m 4 --configs "128,4;$best"
 step 90 bench_warp_m45 python3 experiments/bench_quality.py --backends cuda --ms 4,5 --max-batch 1000000
-unset PATCHTREE_CUDA_LAUNCH
-step 60 bench_thread_m3 python3 experiments/bench_quality.py --backends cuda --ms 3 --cones exact --max-batch 1000000
