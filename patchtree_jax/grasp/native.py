@@ -169,7 +169,10 @@ def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality"):
         raise ParameterError(
             'backend="cuda" needs CuPy and an NVIDIA GPU (pip install cupy-cuda12x or cupy-cuda13x)'
         ) from err
-    module = cupy.RawModule(code=SOURCE.read_text(), options=("-std=c++17", *defines))
+    # PATCHTREE_NVRTC_FLAGS: extra NVRTC options, e.g. "--fmad=false" (no contraction into fused
+    # multiply-adds: the two drivers then give the same bits; experiments/gpu_fmad_call.sh).
+    extra = tuple(os.environ.get("PATCHTREE_NVRTC_FLAGS", "").split())
+    module = cupy.RawModule(code=SOURCE.read_text(), options=("-std=c++17", *defines, *extra))
     return module.get_function(name)
 
 
