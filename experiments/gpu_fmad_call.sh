@@ -7,6 +7,6 @@ export XLA_PYTHON_CLIENT_PREALLOCATE=false
 step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
 export PATCHTREE_NVRTC_FLAGS=--fmad=false
 step 60 fmad_off_m3 python3 experiments/tune_cuda.py --batch 200000 --repeats 1 --configs "128,4;128,4,warp;64,8,warp"
-PATCHTREE_CUDA_LAUNCH=128,4,warp step 50 fmad_off_check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
+step 50 fmad_off_check env PATCHTREE_CUDA_LAUNCH=128,4,warp python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
 step 50 fmad_off_m4_k8 python3 experiments/tune_cuda.py --batch 100000 --repeats 1 --m 4 --cone 8 --configs "128,4;128,4,warp"
 step 50 fmad_off_m5 python3 experiments/tune_cuda.py --batch 100000 --repeats 1 --m 5 --configs "128,4;128,4,warp"
