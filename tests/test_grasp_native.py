@@ -248,6 +248,8 @@ def test_compiler_failure_is_one_clear_error(monkeypatch, tmp_path):
 def test_cuda_launch_setting_is_validated(monkeypatch):
     from patchtree_jax.grasp.native import _cuda_launch
 
+    monkeypatch.delenv("PATCHTREE_CUDA_LAUNCH", raising=False)
+    assert _cuda_launch("exact") == (128, 4, "warp") and _cuda_launch(8) == (128, 4, "thread")
     monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "64,4,persistent")
     assert _cuda_launch() == (64, 4, "persistent")
     monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", "128,4,warp")
@@ -333,7 +335,7 @@ def _fake_cupy(host_lib):
     )
 
 
-@pytest.mark.parametrize("launch", ["128,4", "128,4,warp"])
+@pytest.mark.parametrize("launch", ["", "128,4", "128,4,warp"])
 def test_cuda_glue_against_the_host_build(monkeypatch, launch):
     import sys
 
@@ -343,7 +345,10 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch):
     host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
     defines = (*native._defines(3, "exact", np.dtype(np.float32)), "-DPT_WARP=1")
     monkeypatch.setitem(sys.modules, "cupy", _fake_cupy(native._host_library(defines)))
-    monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", launch)
+    if launch:
+        monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", launch)
+    else:  # the defaults: the warp driver for exact cones
+        monkeypatch.delenv("PATCHTREE_CUDA_LAUNCH", raising=False)
     native._cuda_function.cache_clear()
     try:
         cuda = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="cuda")

@@ -52,17 +52,19 @@ BACKENDS = ("jax", "c", "cuda")
 # (__launch_bounds__; more blocks cap the registers), and the driver: "thread" (one grasp per thread),
 # "persistent" (threads take grasps from a counter) or "warp" (one grasp per warp of 32 threads, the
 # polytope in global memory shared by the lanes; persistent warps).  PATCHTREE_CUDA_LAUNCH="128,2",
-# "128,2,persistent" or "128,4,warp" overrides (tuning).
-# (128, 4): 128 registers a thread, 512 resident threads a multiprocessor; on an H200 it ran m = 3
-# exact cones at 1.56x the rate of (128, 1) (experiments/tune_cuda.py, BENCHMARKS.md).
-_CUDA_LAUNCH = (128, 4, "thread")
+# "128,2,persistent" or "128,4,warp" overrides both defaults (tuning).
+# Defaults, from experiments/tune_cuda.py on an H100 (BENCHMARKS.md): exact cones run the warp driver,
+# 4.7x the thread driver for m = 3 and 6.3x for m = 5 (their large polytopes are where sharing the
+# scans pays); k-edge cones, whose polytopes are small, keep the thread driver (the warp one ran m = 4,
+# k = 8 at 0.92x).  (128, 4): 128 registers a thread, 512 resident threads a multiprocessor.
+_CUDA_LAUNCH = {"exact": (128, 4, "warp"), "edges": (128, 4, "thread")}
 _CUDA_DRIVERS = ("thread", "persistent", "warp")
 
 
-def _cuda_launch() -> tuple[int, int, str]:
+def _cuda_launch(cone: str | int = "exact") -> tuple[int, int, str]:
     text = os.environ.get("PATCHTREE_CUDA_LAUNCH")
     if not text:
-        return _CUDA_LAUNCH
+        return _CUDA_LAUNCH["exact" if cone == "exact" else "edges"]
     parts = text.split(",")
     ok = len(parts) in (2, 3) and all(p.strip().isdigit() for p in parts[:2])
     if not ok or (len(parts) == 3 and parts[2] not in _CUDA_DRIVERS[1:]):
@@ -296,13 +298,13 @@ def _run(
     dtype = np.dtype(dtype)
     defines = tuple(_defines(m, cone, dtype))
     k_edges = 0 if cone == "exact" else int(cone)
-    p = np.ascontiguousarray(points, dtype)
-    n = np.ascontiguousarray(normals, dtype)
     mu = np.ascontiguousarray(mu, dtype)
     rho = np.ascontiguousarray(rho, dtype)
     edge_cs = _edge_angles(cone, dtype)
     scalar = dtype.type
     if backend == "c":
+        p = np.ascontiguousarray(points, dtype)
+        n = np.ascontiguousarray(normals, dtype)
         warp = call.driver == "warp"
         lib = _host_library((*defines, "-DPT_WARP=1") if warp else defines)
         entry = lib.epa_quality_warp_host if warp else lib.epa_quality_host
@@ -324,7 +326,7 @@ def _run(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        block, min_blocks, driver = _cuda_launch()
+        block, min_blocks, driver = _cuda_launch(cone)
         launch = (f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}")
         if driver == "warp":
             scratch_bytes = _warp_scratch_bytes(m, cone, dtype)
@@ -334,7 +336,9 @@ def _run(
         fn = _cuda_function((*defines, *launch), "epa_quality_warp" if driver == "warp" else "epa_quality")
         import cupy  # importable: _cuda_function checked
 
-        args_d = [cupy.asarray(a) for a in (p, n, mu, rho, edge_cs)]
+        # Points and normals go over as they are and are cast on the GPU (no host pass over them).
+        p, n = (cupy.asarray(np.ascontiguousarray(a)).astype(dtype, copy=False) for a in (points, normals))
+        args_d = [p, n, *(cupy.asarray(a) for a in (mu, rho, edge_cs))]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)
         ints_d = cupy.empty((batch, 8), np.int32)
