@@ -13,10 +13,12 @@ One capacity (the largest tier of ``capacity_tiers``) serves every grasp: a thre
 facet slots its own polytope has used.
 
 * ``"cuda"``: compiled at first use by NVRTC through CuPy (``pip install cupy-cuda12x`` or
-  ``cupy-cuda13x``; an NVIDIA GPU), one thread per grasp.  Each thread's polytope lives in local
-  memory (about 84 KB for m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every
-  resident thread: in a process where JAX has preallocated most of the GPU, set
-  ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
+  ``cupy-cuda13x``; an NVIDIA GPU).  Exact cones run the warp driver: one grasp per warp of 32
+  threads, whose lanes share each insertion's loops over a polytope kept in a per-warp scratch area of
+  global memory (80 KB for m = 3; every resident warp gets one).  k-edge cones, whose polytopes are
+  small, run the thread driver: one grasp per thread, the polytope in local memory (about 84 KB for
+  m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every resident thread.  In a
+  process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
   OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
   ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
