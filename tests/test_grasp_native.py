@@ -160,10 +160,10 @@ def test_float64_redo_without_memory_keeps_the_float32_results(monkeypatch):
     real_run = native._run
 
     def float64_raises(error: Exception):
-        def run(grasps, call, dtype, timings):
+        def run(grasps, call, dtype, timings, check_values=False):
             if dtype == np.float64:
                 raise error
-            return real_run(grasps, call, dtype, timings)
+            return real_run(grasps, call, dtype, timings, check_values)
 
         return run
 
@@ -329,6 +329,9 @@ def _fake_cupy(host_lib):
     return types.SimpleNamespace(
         RawModule=RawModule,
         asarray=array,
+        isfinite=np.isfinite,
+        einsum=np.einsum,
+        argwhere=np.argwhere,
         empty=lambda shape, dtype: np.empty(shape, dtype).view(_FakeArray),
         zeros=lambda shape, dtype: np.zeros(shape, dtype).view(_FakeArray),
         cuda=cuda,
@@ -356,6 +359,18 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch):
         native._cuda_function.cache_clear()
     for field in ("force_closure", "quality", "upper", "converged", "iterations"):
         np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
+    # Bad values are found on the GPU, with the host's messages (nothing checked them before).
+    bad_n = n.copy()
+    bad_n[2, 1] = 0.0
+    bad_p = p.copy()
+    bad_p[5, 0, 2] = np.nan
+    try:
+        with pytest.raises(ParameterError, match="normal 1 of grasp 2 has zero length"):
+            grasp_quality(p, bad_n, mu=0.5, rho=T.RHO, backend="cuda")
+        with pytest.raises(ParameterError, match="finite"):
+            grasp_quality(bad_p, n, mu=0.5, rho=T.RHO, backend="cuda")
+    finally:
+        native._cuda_function.cache_clear()
 
 
 @pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (4, 8)])

@@ -216,6 +216,7 @@ def evaluate_native(
     timings: dict | None = None,
     redo_float64: bool = True,
     emulate_warp: bool = False,
+    check_values: bool = False,
 ) -> dict:
     """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
     ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
@@ -228,10 +229,13 @@ def evaluate_native(
     (m = 5) of the benchmark's exact-cone grasps, and most of them then converge.
 
     ``emulate_warp`` (``backend="c"``): run the CUDA warp driver's code on the host instead, its lanes
-    emulated by one (tests of that driver on machines without a GPU; slower than the thread driver)."""
+    emulated by one (tests of that driver on machines without a GPU; slower than the thread driver).
+    ``check_values``: check here that points and normals are finite and the normals nonzero
+    (``quality.check_values``); for ``backend="cuda"`` on the GPU, after the transfer, instead of a host
+    pass over the batch (what ``evaluate`` asks)."""
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
-    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings)
+    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values)
     redone = np.zeros(len(lower), bool)
     if redo_float64 and np.dtype(dtype) == np.float32:
         redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
@@ -288,6 +292,7 @@ def _run(
     call: _Call,
     dtype: np.dtype,
     timings: dict | None,
+    check_values: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One pass of the kernel in ``dtype`` over ``grasps = (points, normals [B, m, 3], mu, rho [B])``:
     ``lower, upper [B]`` and the per-grasp integers ``[B, 8]`` (flags, iterations, n_facets,
@@ -305,6 +310,10 @@ def _run(
     edge_cs = _edge_angles(cone, dtype)
     scalar = dtype.type
     if backend == "c":
+        if check_values:
+            from patchtree_jax.grasp.quality import check_values as check
+
+            check(points, normals)
         p = np.ascontiguousarray(points, dtype)
         n = np.ascontiguousarray(normals, dtype)
         warp = call.driver == "warp"
@@ -338,8 +347,14 @@ def _run(
         fn = _cuda_function((*defines, *launch), "epa_quality_warp" if driver == "warp" else "epa_quality")
         import cupy  # importable: _cuda_function checked
 
-        # Points and normals go over as they are and are cast on the GPU (no host pass over them).
-        p, n = (cupy.asarray(np.ascontiguousarray(a)).astype(dtype, copy=False) for a in (points, normals))
+        # Points and normals go over as they are, are checked (check_values) and cast on the GPU: no
+        # host pass over them.
+        p, n = (cupy.asarray(np.ascontiguousarray(a)) for a in (points, normals))
+        if check_values:
+            from patchtree_jax.grasp.quality import check_values as check
+
+            check(p, n, cupy)
+        p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
         args_d = [p, n, *(cupy.asarray(a) for a in (mu, rho, edge_cs))]
         lower_d = cupy.empty(batch, dtype)
         upper_d = cupy.empty(batch, dtype)

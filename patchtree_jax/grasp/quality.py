@@ -214,8 +214,21 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
     return out
 
 
-def _validate(points, normals, mu, rho, cone, tol, max_iter, devices):
+def check_values(points, normals, xp=np) -> None:
+    """ParameterError unless ``points, normals [B, m, 3]`` are finite and every normal is nonzero, with the
+    array module ``xp`` of the arrays (NumPy; CuPy for ``backend="cuda"``, where the check runs on the
+    GPU after the transfer instead of as a host pass over the batch)."""
+    if not (bool(xp.isfinite(points).all()) and bool(xp.isfinite(normals).all())):
+        raise ParameterError("points and normals must be finite (found NaN or inf)")
+    lengths_sq = xp.einsum("bmi,bmi->bm", normals, normals)
+    if bool((lengths_sq < 1e-18).any()):
+        b, i = (int(v) for v in xp.argwhere(lengths_sq < 1e-18)[0])
+        raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
+
+
+def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bool = True):
     # Float inputs keep their precision here (no float64 copy of a large float32 batch); the kernels cast.
+    # values=False leaves the elementwise checks (check_values) to the caller.
     points = np.asarray(points)
     normals = np.asarray(normals)
     points = points if points.dtype.kind == "f" else points.astype(np.float64)
@@ -227,12 +240,8 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices):
     m = points.shape[1]
     if not 1 <= m <= 8:
         raise ParameterError(f"the number of contacts m must be between 1 and 8, got {m}")
-    if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
-        raise ParameterError("points and normals must be finite (found NaN or inf)")
-    lengths_sq = np.einsum("bmi,bmi->bm", normals, normals)
-    if np.any(lengths_sq < 1e-18):
-        b, i = np.argwhere(lengths_sq < 1e-18)[0]
-        raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
+    if values:
+        check_values(points, normals)
     batch = points.shape[0]
     mu = np.broadcast_to(np.asarray(mu, np.float64), (batch,)) if np.ndim(mu) <= 1 else None
     rho = np.broadcast_to(np.asarray(rho, np.float64), (batch,)) if np.ndim(rho) <= 1 else None
@@ -271,8 +280,9 @@ def evaluate(
     backend: str = "jax",
 ) -> dict:
     """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
+    on_gpu = backend == "cuda"  # the elementwise checks then run on the GPU (native.py)
     points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
-        points, normals, mu, rho, cone, tol, max_iter, devices
+        points, normals, mu, rho, cone, tol, max_iter, devices, values=not on_gpu
     )
     if backend != "jax":
         if backend not in BACKENDS:
@@ -281,7 +291,7 @@ def evaluate(
             raise ParameterError(f'devices={devices} applies to backend="jax" only')
         return evaluate_native(
             points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter, sign_only=sign_only,
-            backend=backend, dtype=np.dtype(_dtype()),
+            backend=backend, dtype=np.dtype(_dtype()), check_values=on_gpu,
         )  # fmt: skip
     batch, m = points.shape[:2]
     if chunk is None:
