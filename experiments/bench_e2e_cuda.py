@@ -9,7 +9,6 @@ transfers, kernel, float64 redo, outputs); and the same with the value checks on
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from pathlib import Path
@@ -17,26 +16,23 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_quality import MU, RHO, make_grasps  # noqa: E402
+from bench_quality import MU, RHO  # noqa: E402
+from tune_cuda import batch_parser, timed_batch  # noqa: E402
 
 from patchtree_jax.grasp.native import evaluate_native  # noqa: E402
 from patchtree_jax.grasp.quality import _dtype, _validate, check_values, evaluate  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--batch", type=int, default=1_000_000)
-    ap.add_argument("--m", type=int, default=3)
-    ap.add_argument("--cone", default="exact")
-    ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args(argv)
-    cone = args.cone if args.cone == "exact" else int(args.cone)
-    p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
+    args = batch_parser(__doc__).parse_args(argv)
+    p, n, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
+    kw = dict(
+        cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda", dtype=np.dtype(_dtype())
+    )
 
-    def host_checked() -> None:
-        pv, nv, mu, rho, c, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
-        evaluate_native(pv, nv, mu, rho, cone=c, tol=tol, max_iter=max_iter, sign_only=False,
-                        backend="cuda", dtype=np.dtype(_dtype()))  # fmt: skip
+    def host_checked() -> None:  # the path before the sixth session: every check on the host
+        v = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
+        evaluate_native(*v[:4], **kw)
 
     def host_checks_alone() -> None:
         check_values(p, n)
@@ -47,11 +43,9 @@ def main(argv: list[str] | None = None) -> int:
         "host checks alone": host_checks_alone,
     }
     kernel = []
-    pv, nv, mu, rho, c, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
     for _ in range(args.repeats + 1):
         info: dict = {}
-        evaluate_native(pv, nv, mu, rho, cone=c, tol=tol, max_iter=max_iter, sign_only=False,
-                        backend="cuda", dtype=np.dtype(_dtype()), timings=info)  # fmt: skip
+        evaluate_native(pv, nv, mu, rho, **kw, timings=info)
         kernel.append(info["kernel_s"])
     print(f"# bench_e2e_cuda batch={args.batch} m={args.m} cone={cone}; best of {args.repeats}")
     best = float(np.min(kernel[1:]))

@@ -32,21 +32,35 @@ CONFIGS = [
 ]  # fmt: skip
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def batch_parser(doc: str) -> argparse.ArgumentParser:
+    """The options of the timed batch (shared with bench_e2e_cuda.py)."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--batch", type=int, default=1_000_000)
     ap.add_argument("--m", type=int, default=3)
     ap.add_argument("--cone", default="exact")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--configs", default=None, help='"BLOCK,MIN_BLOCKS[,persistent];..." (default: a sweep)')
+    return ap
+
+
+def timed_batch(args: argparse.Namespace) -> tuple:
+    """The benchmark's grasps ``p, n`` for ``args`` and their validated kernel inputs
+    ``(points, normals, mu, rho, cone, tol, max_iter)``."""
+    cone = args.cone if args.cone == "exact" else int(args.cone)
+    p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
+    return p, n, _validate(p, n, MU, RHO, cone, 1e-4, None, None)[:7]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = batch_parser(__doc__)
+    ap.add_argument(
+        "--configs", default=None, help='"BLOCK,MIN_BLOCKS[,persistent|warp];..." (default: a sweep)'
+    )
     args = ap.parse_args(argv)
     configs = CONFIGS
     if args.configs:
         configs = [tuple(c.split(",")) for c in args.configs.split(";")]
         configs = [(int(c[0]), int(c[1]), c[2] if len(c) > 2 else "") for c in configs]
-    cone = args.cone if args.cone == "exact" else int(args.cone)
-    p, n = make_grasps(np.random.default_rng(0), args.batch, args.m)
-    pv, nv, mu, rho, cone, tol, max_iter, _ = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
+    p, n, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
     print(f"# tune_cuda batch={args.batch} m={args.m} cone={cone}")
     print(
         f"{'block':>5} {'minblk':>6} {'mode':>10} {'regs':>5} {'local B':>8} {'kernel g/s':>12} "

@@ -27,7 +27,7 @@
 #else
 #include <cmath>
 #include <cstdint>
-#define PT_FN static inline __attribute__((always_inline))  // GCC, Clang: +1 to 3 % (measured)
+#define PT_FN static inline __attribute__((always_inline))  // GCC: +0 to 2 % exact, +2 % k = 8
 using std::fabs;
 using std::sqrt;
 using std::cos;
@@ -516,10 +516,13 @@ PT_FN real support(const Setup& g, const real* u, bool exact, real* s) {
   return hq[arg];
 }
 
-// The bracket after a support query: h (support value along the nearest facet's normal) bounds d from
-// above, bmin (that facet's offset) from below.  True: stop (gap within tolerance, certified outside,
-// or, for sign_only, certified inside).
-PT_FN bool tighten(real h, real bmin, real tol, real atol, int sign_only, real& lower, real& upper) {
+// One support query along u, the unit normal of the nearest facet (offset bmin), and the bracket after
+// it: the support value bounds d from above, bmin from below; s is the support point.  True: stop (gap
+// within tolerance, certified outside, or, for sign_only, certified inside).
+PT_FN bool query(const Setup& g, const real* u, real bmin, bool exact, real tol, int sign_only,
+                 real& lower, real& upper, real* s) {
+  const real h = support(g, u, exact, s);
+  const real atol = g.atol;
   upper = h < upper ? h : upper;
   lower = bmin > lower ? bmin : lower;
   real lo0 = lower > 0 ? lower : (real)0;
@@ -594,12 +597,8 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   real hz_n[PT_HORIZON][DIM], hz_b[PT_HORIZON], hz_e[PT_HORIZON];
 
   while (iterations < max_iter) {
-    // Nearest facet: its offset bounds d from below, the support value along its normal from above.
-    const real bmin = fb[jmin];
-    const real* u = fn[jmin];
     real s[DIM];
-    const real h = support(g, u, exact, s);
-    if (tighten(h, bmin, tol, atol, sign_only, lower, upper)) {
+    if (query(g, fn[jmin], fb[jmin], exact, tol, sign_only, lower, upper, s)) {
       converged = true;
       ++iterations;
       break;
@@ -887,11 +886,9 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
   int iterations = 0, checked = 0;
 
   while (iterations < max_iter) {
-    const real bmin = fb[jmin];
     real u[DIM], s[DIM];
     for (int c = 0; c < DIM; ++c) u[c] = fn[c * F + jmin];
-    const real h = support(g, u, exact, s);
-    if (tighten(h, bmin, tol, atol, sign_only, lower, upper)) {
+    if (query(g, u, fb[jmin], exact, tol, sign_only, lower, upper, s)) {
       converged = true;
       ++iterations;
       break;

@@ -309,10 +309,10 @@ def _run(
     rho = np.ascontiguousarray(rho, dtype)
     edge_cs = _edge_angles(cone, dtype)
     scalar = dtype.type
+    if check_values:
+        from patchtree_jax.grasp.quality import check_values as check
     if backend == "c":
         if check_values:
-            from patchtree_jax.grasp.quality import check_values as check
-
             check(points, normals)
         p = np.ascontiguousarray(points, dtype)
         n = np.ascontiguousarray(normals, dtype)
@@ -351,8 +351,6 @@ def _run(
         # host pass over them.
         p, n = (cupy.asarray(np.ascontiguousarray(a)) for a in (points, normals))
         if check_values:
-            from patchtree_jax.grasp.quality import check_values as check
-
             check(p, n, cupy)
         p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
         args_d = [p, n, *(cupy.asarray(a) for a in (mu, rho, edge_cs))]
