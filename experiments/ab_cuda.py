@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeats + 1):  # the first call compiles
             info: dict = {}
             out = native.evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info,
-                                         redo_float64=False)  # fmt: skip
+                                         redo_float64=False, chunk=len(pv))  # fmt: skip
             rates.append(args.batch / info["kernel_s"])
         rate = float(np.median(rates[1:]))
         if first is None:

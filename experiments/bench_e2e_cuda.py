@@ -1,14 +1,17 @@
 """Where the end-to-end time of ``evaluate(..., backend="cuda")`` goes, beside the kernel alone (same run).
 
-Rows: the kernel alone (CUDA events); ``evaluate`` end to end (validation, the value checks on the GPU,
-transfers, kernel, float64 redo, outputs); and the same with the value checks on the host instead
-(``quality.check_values`` over the NumPy batch, then ``evaluate_native``), as before the sixth session.
+Rows: the kernel alone (one launch, CUDA events); ``evaluate`` end to end (validation, transfers, the
+value checks on the GPU, kernel, float64 redo, outputs) streamed in launches of ``--chunks`` grasps over
+two CUDA streams (``native._run_cuda``), and in one launch (the seventh session's path); and the value
+checks on the host with ``evaluate_native`` after them, as before the sixth session.
 
     python experiments/bench_e2e_cuda.py [--batch 1000000] [--m 3] [--cone exact] [--repeats 3]
+                                         [--chunks 65536,131072,262144,524288]
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -24,7 +27,9 @@ from patchtree_jax.grasp.quality import _dtype, _validate, check_values, evaluat
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = batch_parser(__doc__).parse_args(argv)
+    ap = batch_parser(__doc__)
+    ap.add_argument("--chunks", default="65536,131072,262144,524288", help="grasps a launch, streamed")
+    args = ap.parse_args(argv)
     p, n, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
     kw = dict(
         cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda", dtype=np.dtype(_dtype())
@@ -32,24 +37,33 @@ def main(argv: list[str] | None = None) -> int:
 
     def host_checked() -> None:  # the path before the sixth session: every check on the host
         v = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
-        evaluate_native(*v[:4], **kw)
+        evaluate_native(*v[:4], **kw, chunk=len(p))
 
     def host_checks_alone() -> None:
         check_values(p, n)
 
-    rows = {
-        "evaluate (checks on the GPU)": lambda: evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda"),
-        "checks on the host + evaluate_native": host_checked,
-        "host checks alone": host_checks_alone,
-    }
-    kernel = []
-    for _ in range(args.repeats + 1):
-        info: dict = {}
-        evaluate_native(pv, nv, mu, rho, **kw, timings=info)
-        kernel.append(info["kernel_s"])
+    def streamed(chunk: int):
+        def run() -> None:
+            os.environ["PATCHTREE_CUDA_CHUNK"] = str(chunk)
+            evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
+
+        return run
+
+    rows = {f"evaluate, streamed, {c} a launch": streamed(int(c)) for c in args.chunks.split(",")}
+    rows["evaluate, one launch"] = streamed(args.batch)
+    rows["host checks + evaluate_native, one launch"] = host_checked
+    rows["host checks alone"] = host_checks_alone
     print(f"# bench_e2e_cuda batch={args.batch} m={args.m} cone={cone}; best of {args.repeats}")
-    best = float(np.min(kernel[1:]))
-    print(f"{'kernel alone':>40} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
+    # The kernel alone (one launch), and the GPU's span from the first streamed launch's start to the
+    # last one's end (CUDA events; both with the float64 redo's kernel).
+    for name, chunk in (("kernel alone, one launch", len(pv)), ("kernel span, streamed", None)):
+        kernel = []
+        for _ in range(args.repeats + 1):
+            info: dict = {}
+            evaluate_native(pv, nv, mu, rho, **kw, timings=info, chunk=chunk)
+            kernel.append(info["kernel_s"])
+        best = float(np.min(kernel[1:]))
+        print(f"{name:>44} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
     for name, fn in rows.items():
         times = []
         for _ in range(args.repeats + 1):
@@ -57,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             fn()
             times.append(time.perf_counter() - t0)
         best = min(times[1:])
-        print(f"{name:>40} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
+        print(f"{name:>44} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
     return 0
 
 

@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     info: dict = {}
     out = evaluate_native(
         pv, nv, mu, rho, cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda",
-        dtype=np.dtype(_dtype()), timings=info, redo_float64=False,
+        dtype=np.dtype(_dtype()), timings=info, redo_float64=False, chunk=len(pv),
     )  # fmt: skip
     print(
         f"# profile_cuda batch={args.batch} m={args.m} cone={cone} launch={args.launch}: "

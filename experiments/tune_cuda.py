@@ -74,7 +74,8 @@ def main(argv: list[str] | None = None) -> int:
             for _ in range(args.repeats + 1):  # the first call compiles
                 info: dict = {}
                 kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
-                out = evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info)
+                kw.update(dtype=np.dtype(_dtype()), timings=info, chunk=len(pv))  # one launch
+                out = evaluate_native(pv, nv, mu, rho, **kw)
                 kernel_s.append(info["kernel_s"])
                 t0 = time.perf_counter()
                 evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")

@@ -159,10 +159,10 @@ def test_float64_redo_without_memory_keeps_the_float32_results(monkeypatch):
     real_run = native._run
 
     def float64_raises(error: Exception):
-        def run(grasps, call, dtype, timings, check_values=False):
+        def run(grasps, call, dtype, timings, check_values=False, chunk=None):
             if dtype == np.float64:
                 raise error
-            return real_run(grasps, call, dtype, timings, check_values)
+            return real_run(grasps, call, dtype, timings, check_values, chunk)
 
         return run
 
@@ -262,8 +262,11 @@ def test_cuda_launch_setting_is_validated(monkeypatch):
 
 
 class _FakeArray(np.ndarray):
-    def get(self):
-        return np.asarray(self)
+    def get(self, stream=None, out=None):
+        if out is None:
+            return np.asarray(self).copy()
+        out[...] = self
+        return out
 
 
 def _fake_cupy(host_lib):
@@ -281,14 +284,14 @@ def _fake_cupy(host_lib):
     def launcher(name):
         warp = name == "epa_quality_warp"
 
-        def launch(grid, block, args):
+        def launch(grid, block, args, stream=None):
             assert len(args) == (15 if warp else 14) and args[13].dtype == np.uint64
             p, n, mu, rho, edge_cs, tol, max_iter, sign_only, k_edges, batch, lower, upper, ints = args[:13]
             m = p.shape[1]
             if warp:  # persistent warps, one scratch area each
                 cone = "exact" if k_edges == 0 else int(k_edges)
                 scratch = native._warp_scratch_bytes(m, cone, p.dtype)
-                assert block[0] % 32 == 0 and args[14].nbytes == grid[0] * block[0] // 32 * scratch
+                assert block[0] % 32 == 0 and args[14].nbytes >= grid[0] * block[0] // 32 * scratch
                 assert grid[0] <= 132 * native._resident_blocks(launch, block[0])
             else:
                 assert grid[0] * block[0] >= int(batch)  # every grasp gets a thread
@@ -316,12 +319,26 @@ def _fake_cupy(host_lib):
             return launcher(name)
 
     class Event:
-        def record(self):
+        def record(self, stream=None):
+            pass
+
+        def synchronize(self):
+            pass
+
+    class Stream:
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def synchronize(self):
             pass
 
     runtime = types.SimpleNamespace(getDeviceProperties=lambda i: {"multiProcessorCount": 132})
     cuda = types.SimpleNamespace(
         Event=Event,
+        Stream=Stream,
         get_elapsed_time=lambda a, b: 1.0,
         runtime=runtime,
         Device=lambda: types.SimpleNamespace(id=0),
@@ -334,16 +351,22 @@ def _fake_cupy(host_lib):
         argwhere=np.argwhere,
         empty=lambda shape, dtype: np.empty(shape, dtype).view(_FakeArray),
         zeros=lambda shape, dtype: np.zeros(shape, dtype).view(_FakeArray),
+        ones=lambda shape, dtype: np.ones(shape, dtype).view(_FakeArray),
+        where=lambda c, a, b: np.where(c, a, b).view(_FakeArray),
+        nan_to_num=np.nan_to_num,
         cuda=cuda,
     )
 
 
-@pytest.mark.parametrize("launch", ["", "128,4", "128,4,warp"])
-def test_cuda_glue_against_the_host_build(monkeypatch, launch):
+@pytest.mark.parametrize(("launch", "chunk"), [("", ""), ("128,4", ""), ("128,4,warp", ""), ("", "40")])
+def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
+    """chunk "40": the batch in launches of 40 grasps over the two streams (8 launches), a bad grasp in
+    a late one."""
     import sys
 
     from patchtree_jax.grasp import native
 
+    monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", chunk)
     p, n = _grasps(70, 300, 3)
     host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
     defines = (*native._defines(3, "exact", np.dtype(np.float32)), "-DPT_WARP=1")
@@ -369,8 +392,23 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch):
             grasp_quality(p, bad_n, mu=0.5, rho=T.RHO, backend="cuda")
         with pytest.raises(ParameterError, match="finite"):
             grasp_quality(bad_p, n, mu=0.5, rho=T.RHO, backend="cuda")
+        late = n.copy()
+        late[283, 2] = 0.0
+        with pytest.raises(ParameterError, match="normal 2 of grasp 283 has zero length"):
+            grasp_quality(p, late, mu=0.5, rho=T.RHO, backend="cuda")
     finally:
         native._cuda_function.cache_clear()
+
+
+@pytest.mark.parametrize(("batch", "chunk"), [(1, 8), (5, 8), (100_000, 1 << 18), (10**6, 1 << 18), (77, 1)])
+def test_cuda_launches_cover_the_batch_in_doubling_chunks(batch, chunk):
+    bounds = native._chunk_bounds(batch, chunk)
+    starts, stops = (np.array(v) for v in zip(*bounds, strict=True))
+    assert starts[0] == 0 and stops[-1] == batch and np.all(starts[1:] == stops[:-1])
+    sizes = stops - starts
+    assert sizes[0] == min(batch, chunk, native._CUDA_FIRST_CHUNK) and sizes.max() <= chunk
+    full = sizes[:-1]  # every launch but the last doubles the one before, up to chunk
+    assert np.all(full[1:] == np.minimum(2 * full[:-1], chunk))
 
 
 @pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (4, 8)])

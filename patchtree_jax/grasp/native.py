@@ -93,6 +93,10 @@ def _warp_scratch_bytes(m: int, cone: str | int, dtype: np.dtype) -> int:
 
 
 _HOST_CHUNK = 1 << 16
+# CUDA launches: grasps a launch once the stream pipeline is full (PATCHTREE_CUDA_CHUNK overrides; a
+# number at least the batch gives one launch), and of the first launch, whose copy no kernel hides.
+_CUDA_CHUNK = 1 << 18
+_CUDA_FIRST_CHUNK = 1 << 15
 
 
 def _defines(m: int, cone: str | int, dtype: np.dtype) -> list[str]:
@@ -183,7 +187,10 @@ def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
 
 
 @functools.lru_cache(maxsize=32)
-def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality"):
+def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality", carveout: int | None = None):
+    """The compiled kernel ``name`` for these defines; ``carveout``: the share of a multiprocessor's
+    L1/shared memory to ask for shared memory, in percent (a hint: the driver takes the next supported
+    size up; the rest is L1), or the driver's choice."""
     try:
         import cupy
     except ImportError as err:
@@ -194,7 +201,20 @@ def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality"):
     # multiply-adds: the two drivers then give the same bits; experiments/gpu_fmad_call.sh).
     extra = tuple(os.environ.get("PATCHTREE_NVRTC_FLAGS", "").split())
     module = cupy.RawModule(code=SOURCE.read_text(), options=("-std=c++17", *defines, *extra))
-    return module.get_function(name)
+    fn = module.get_function(name)
+    if carveout is not None:
+        fn.preferred_shared_memory_carveout = carveout
+    return fn
+
+
+def _cuda_carveout() -> int | None:
+    """``$PATCHTREE_CUDA_CARVEOUT`` (tuning): the shared-memory carve-out in percent, else None."""
+    text = os.environ.get("PATCHTREE_CUDA_CARVEOUT", "").strip()
+    if not text:
+        return None
+    if not text.isdigit() or int(text) > 100:
+        raise ParameterError(f"PATCHTREE_CUDA_CARVEOUT must be a percentage from 0 to 100, not {text!r}")
+    return int(text)
 
 
 def _resident_blocks(fn, block: int, shared_per_sm: int = 228 * 1024) -> int:
@@ -238,6 +258,7 @@ def evaluate_native(
     redo_float64: bool = True,
     emulate_warp: bool = False,
     check_values: bool = False,
+    chunk: int | None = None,
 ) -> dict:
     """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
     ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
@@ -253,10 +274,13 @@ def evaluate_native(
     emulated by one (tests of that driver on machines without a GPU; slower than the thread driver).
     ``check_values``: check here that points and normals are finite and the normals nonzero
     (``quality.check_values``); for ``backend="cuda"`` on the GPU, after the transfer, instead of a host
-    pass over the batch (what ``evaluate`` asks)."""
+    pass over the batch (what ``evaluate`` asks).
+    ``chunk`` (``backend="cuda"``): grasps a launch once the stream pipeline is full (``_run_cuda``;
+    default ``$PATCHTREE_CUDA_CHUNK`` or 2^18); at least the batch: one launch, the kernel alone in
+    ``timings``."""
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
-    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values)
+    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
     redone = np.zeros(len(lower), bool)
     if redo_float64 and np.dtype(dtype) == np.float32:
         redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
@@ -314,6 +338,7 @@ def _run(
     dtype: np.dtype,
     timings: dict | None,
     check_values: bool = False,
+    chunk: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One pass of the kernel in ``dtype`` over ``grasps = (points, normals [B, m, 3], mu, rho [B])``:
     ``lower, upper [B]`` and the per-grasp integers ``[B, 8]`` (flags, iterations, n_facets,
@@ -329,11 +354,10 @@ def _run(
     mu = np.ascontiguousarray(mu, dtype)
     rho = np.ascontiguousarray(rho, dtype)
     edge_cs = _edge_angles(cone, dtype)
-    scalar = dtype.type
-    if check_values:
-        from patchtree_jax.grasp.quality import check_values as check
     if backend == "c":
         if check_values:
+            from patchtree_jax.grasp.quality import check_values as check
+
             check(points, normals)
         p = np.ascontiguousarray(points, dtype)
         n = np.ascontiguousarray(normals, dtype)
@@ -358,51 +382,144 @@ def _run(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        block, min_blocks, driver = _cuda_launch(cone)
-        launch = (f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}")
-        if driver == "warp":
-            scratch_bytes = _warp_scratch_bytes(m, cone, dtype)
-            launch += ("-DPT_WARP=1", f"-DPT_SCRATCH={scratch_bytes}")
-        else:
-            launch += (f"-DPT_PERSISTENT={int(driver == 'persistent')}",)
-        fn = _cuda_function((*defines, *launch), "epa_quality_warp" if driver == "warp" else "epa_quality")
-        import cupy  # importable: _cuda_function checked
-
-        # Points and normals go over as they are, are checked (check_values) and cast on the GPU: no
-        # host pass over them.
-        p, n = (cupy.asarray(np.ascontiguousarray(a)) for a in (points, normals))
-        if check_values:
-            check(p, n, cupy)
-        p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
-        args_d = [p, n, *(cupy.asarray(a) for a in (mu, rho, edge_cs))]
-        lower_d = cupy.empty(batch, dtype)
-        upper_d = cupy.empty(batch, dtype)
-        ints_d = cupy.empty((batch, 8), np.int32)
-        next_d = cupy.zeros(1, np.uint64)
-        per_block = block // 32 if driver == "warp" else block  # grasps a block works on at once
-        blocks = max(1, -(-batch // per_block))
-        if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop
-            props = cupy.cuda.runtime.getDeviceProperties(cupy.cuda.Device().id)
-            shared_per_sm = int(props.get("sharedMemPerMultiprocessor", 228 * 1024))
-            per_sm = _resident_blocks(fn, block, shared_per_sm)
-            blocks = min(blocks, props["multiProcessorCount"] * per_sm)
-        grid = (blocks,)
-        extra = ()
-        if driver == "warp":
-            extra = (cupy.empty(blocks * (block // 32) * scratch_bytes, np.uint8),)
-        start, stop = cupy.cuda.Event(), cupy.cuda.Event()
-        start.record()
-        fn(
-            grid, (block,),
-            (*args_d, scalar(tol), np.int32(max_iter), np.int32(int(sign_only)), np.int32(k_edges),
-             np.int64(batch), lower_d, upper_d, ints_d, next_d, *extra),
-        )  # fmt: skip
-        stop.record()
-        lower, upper, ints = lower_d.get(), upper_d.get(), ints_d.get()
-        if timings is not None:
-            timings["kernel_s"] = cupy.cuda.get_elapsed_time(start, stop) / 1e3
-            timings["registers"] = getattr(fn, "num_regs", None)
-            timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
+        lower, upper, ints = _run_cuda(points, normals, mu, rho, edge_cs, call, dtype, timings,
+                                       check_values, chunk)  # fmt: skip
     else:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
     return lower, upper, ints
+
+
+def _chunk_bounds(batch: int, chunk: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` of the CUDA launches over ``batch`` grasps: sizes doubling from
+    ``_CUDA_FIRST_CHUNK`` up to ``chunk``, then ``chunk`` (the first launch's copy to the GPU is the one
+    no kernel hides, so it is small)."""
+    bounds, start, size = [], 0, max(1, min(chunk, _CUDA_FIRST_CHUNK))
+    while start < batch:
+        stop = min(batch, start + size)
+        bounds.append((start, stop))
+        start, size = stop, min(chunk, 2 * size)
+    return bounds
+
+
+def _cuda_chunk(chunk: int | None) -> int:
+    """Grasps per launch: ``chunk``, else ``$PATCHTREE_CUDA_CHUNK``, else ``_CUDA_CHUNK``."""
+    if chunk is None:
+        text = os.environ.get("PATCHTREE_CUDA_CHUNK", "").strip()
+        if text and not text.isdigit():
+            raise ParameterError(f"PATCHTREE_CUDA_CHUNK must be a number of grasps, not {text!r}")
+        chunk = int(text) if text else _CUDA_CHUNK
+    if chunk < 1:
+        raise ParameterError(f"chunk must be at least 1 grasp, got {chunk}")
+    return int(chunk)
+
+
+def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, timings: dict | None,
+              check_values: bool, chunk: int | None):  # fmt: skip
+    """``_run`` on the GPU, streamed: the batch goes in launches (``_chunk_bounds``) that alternate
+    between two CUDA streams, so that one launch's copies (inputs in, outputs out) and checks overlap
+    the other's kernel, and a launch's last grasps share the GPU with the next launch's first.
+
+    Inputs go over in their own precision and are checked (``check_values``: finite, normals nonzero) and
+    cast on the GPU.  A grasp that fails the check is replaced there by a harmless one before the kernel
+    sees it, and the ParameterError (the host check's message) comes once every launch is done: nothing
+    is returned for such a batch."""
+    block, min_blocks, driver = _cuda_launch(call.cone)
+    m = points.shape[1]
+    launch = (f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}")
+    if driver == "warp":
+        scratch_bytes = _warp_scratch_bytes(m, call.cone, dtype)
+        launch += ("-DPT_WARP=1", f"-DPT_SCRATCH={scratch_bytes}")
+    else:
+        launch += (f"-DPT_PERSISTENT={int(driver == 'persistent')}",)
+    defines = (*_defines(m, call.cone, dtype), *launch)
+    name = "epa_quality_warp" if driver == "warp" else "epa_quality"
+    fn = _cuda_function(defines, name, _cuda_carveout())
+    import cupy  # importable: _cuda_function checked
+
+    batch = len(points)
+    bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
+    per_block = block // 32 if driver == "warp" else block  # grasps a block works on at once
+    max_blocks = None
+    if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop
+        props = cupy.cuda.runtime.getDeviceProperties(cupy.cuda.Device().id)
+        shared_per_sm = int(props.get("sharedMemPerMultiprocessor", 228 * 1024))
+        max_blocks = props["multiProcessorCount"] * _resident_blocks(fn, block, shared_per_sm)
+    largest = max(stop - start for start, stop in bounds)
+    grid_of = lambda n: max(1, min(-(-n // per_block), max_blocks or n))  # noqa: E731
+    scalar = dtype.type
+    consts = (scalar(call.tol), np.int32(call.max_iter), np.int32(int(call.sign_only)),
+              np.int32(0 if call.cone == "exact" else int(call.cone)))  # fmt: skip
+    lower = np.empty(batch, dtype)
+    upper = np.empty(batch, dtype)
+    ints = np.empty((batch, 8), np.int32)
+    streams = (cupy.cuda.Stream(), cupy.cuda.Stream())  # blocking: ordered after the null stream
+    counters = cupy.zeros(len(bounds), np.uint64)  # one zeroed grasp counter a launch
+    edge_d = cupy.asarray(edge_cs)
+    slots: list[dict] = []
+    for stream in streams:
+        with stream:
+            slot = {"ok": cupy.ones((), bool), "pending": None}
+            if driver == "warp":  # one scratch area a warp of the largest launch's grid
+                slot["scratch"] = cupy.empty(grid_of(largest) * (block // 32) * scratch_bytes, np.uint8)
+            slots.append(slot)
+    marks = []  # (start, stop) events of every launch, for timings
+
+    def fetch(slot: dict, stream) -> None:  # the outputs of the slot's last launch, into the host arrays
+        if slot["pending"] is None:
+            return
+        s0, s1, lower_d, upper_d, ints_d = slot["pending"]
+        lower_d.get(stream=stream, out=lower[s0:s1])
+        upper_d.get(stream=stream, out=upper[s0:s1])
+        ints_d.get(stream=stream, out=ints[s0:s1])
+        stream.synchronize()
+        slot["pending"] = None
+
+    for i, (s0, s1) in enumerate(bounds):
+        stream, slot = streams[i % 2], slots[i % 2]
+        with stream:
+            fetch(slot, stream)  # waits for this stream's previous launch; the other one keeps running
+            p = cupy.asarray(np.ascontiguousarray(points[s0:s1]))
+            n = cupy.asarray(np.ascontiguousarray(normals[s0:s1]))
+            if check_values:
+                good = _good_grasps(p, n, cupy)
+                slot["ok"] &= good.all()
+                p = cupy.where(good[:, None, None], p, 0.0)  # bad grasps: coincident contacts
+                n = cupy.where(good[:, None, None], n, 1.0)
+            p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
+            size = s1 - s0
+            lower_d, upper_d = cupy.empty(size, dtype), cupy.empty(size, dtype)
+            ints_d = cupy.empty((size, 8), np.int32)
+            args = (p, n, cupy.asarray(mu[s0:s1]), cupy.asarray(rho[s0:s1]), edge_d, *consts,
+                    np.int64(size), lower_d, upper_d, ints_d, counters[i : i + 1])  # fmt: skip
+            if driver == "warp":
+                args += (slot["scratch"],)
+            start, stop = cupy.cuda.Event(), cupy.cuda.Event()
+            start.record(stream)
+            fn((grid_of(size),), (block,), args, stream=stream)
+            stop.record(stream)
+            marks.append((start, stop))
+            slot["pending"] = (s0, s1, lower_d, upper_d, ints_d)
+    for stream, slot in zip(streams, slots, strict=True):
+        with stream:
+            fetch(slot, stream)
+    if check_values and not all(bool(slot["ok"]) for slot in slots):
+        from patchtree_jax.grasp.quality import check_values as check
+
+        check(points, normals)  # raises with the message naming the grasp
+        raise ParameterError("points and normals must be finite, and every normal nonzero")
+    if timings is not None:  # from the first launch's start to the last one's end, on the GPU
+        marks[-1][1].synchronize()
+        ends = [cupy.cuda.get_elapsed_time(marks[0][0], stop) for _, stop in marks]
+        timings["kernel_s"] = max(ends) / 1e3
+        timings["launches"] = len(bounds)
+        timings["registers"] = getattr(fn, "num_regs", None)
+        timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
+    return lower, upper, ints
+
+
+def _good_grasps(points, normals, xp):
+    """``[B]`` bool: the grasp's points and normals ``[B, m, 3]`` are finite and its normals nonzero
+    (what ``quality.check_values`` asks), with the array module ``xp``."""
+    finite = xp.isfinite(points).all(axis=(1, 2)) & xp.isfinite(normals).all(axis=(1, 2))
+    lengths_sq = xp.einsum("bmi,bmi->bm", xp.nan_to_num(normals), xp.nan_to_num(normals))
+    return finite & (lengths_sq >= 1e-18).all(axis=1)
