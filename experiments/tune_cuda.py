@@ -1,13 +1,14 @@
 """Launch configurations of the fused CUDA quality kernel (``backend="cuda"``), timed on one batch.
 
 For each (threads per block, resident blocks per multiprocessor asked of the compiler, one grasp per
-thread or grasps taken from a counter by persistent threads) it prints the
+thread, grasps taken from a counter by persistent threads or one grasp per warp, and optionally the
+shared-memory carve-out in percent, ``PATCHTREE_CUDA_CARVEOUT``) it prints the
 registers and local memory per thread of the compiled kernel, the kernel's own rate (CUDA events) and the
 end-to-end rate of ``evaluate`` (validation, transfers and all), and checks that every configuration gives
 bit-identical results to the first.
 
     python experiments/tune_cuda.py [--batch 1000000] [--m 3] [--cone exact]
-                                    [--configs "128,4;128,4,persistent;128,8"]
+                                    [--configs "128,4;128,4,persistent;128,4,warp,28"]
 """
 
 from __future__ import annotations
@@ -53,13 +54,16 @@ def timed_batch(args: argparse.Namespace) -> tuple:
 def main(argv: list[str] | None = None) -> int:
     ap = batch_parser(__doc__)
     ap.add_argument(
-        "--configs", default=None, help='"BLOCK,MIN_BLOCKS[,persistent|warp];..." (default: a sweep)'
+        "--configs",
+        default=None,
+        help='"BLOCK,MIN_BLOCKS[,thread|persistent|warp[,CARVEOUT%]];..." (default: a sweep)',
     )
     args = ap.parse_args(argv)
     configs = CONFIGS
     if args.configs:
         configs = [tuple(c.split(",")) for c in args.configs.split(";")]
-        configs = [(int(c[0]), int(c[1]), c[2] if len(c) > 2 else "") for c in configs]
+        mode = lambda c: (c[2:3] or [""])[0].replace("thread", "")  # noqa: E731
+        configs = [(int(c[0]), int(c[1]), mode(c), *c[3:4]) for c in configs]
     p, n, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
     print(f"# tune_cuda batch={args.batch} m={args.m} cone={cone}")
     print(
@@ -67,8 +71,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{'e2e g/s':>12} same"
     )
     ref = None
-    for block, min_blocks, mode in configs:
+    for block, min_blocks, mode, *carveout in configs:
         os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}" + (f",{mode}" if mode else "")
+        os.environ["PATCHTREE_CUDA_CARVEOUT"] = carveout[0] if carveout else ""
+        mode = mode + (f" c{carveout[0]}%" if carveout else "")
         kernel_s, e2e_s = [], []
         try:
             for _ in range(args.repeats + 1):  # the first call compiles
