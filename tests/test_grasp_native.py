@@ -269,10 +269,10 @@ class _FakeArray(np.ndarray):
         return out
 
 
-def _fake_cupy(host_lib):
-    """A stand-in for CuPy whose RawModule runs the host build (the warp kernel: its host emulation):
-    checks the Python side of ``backend="cuda"`` (argument order and types, grid, scratch size, output
-    layout) on a machine without a GPU."""
+def _fake_cupy():
+    """A stand-in for CuPy whose RawModule runs the host build of the same defines (the warp kernel: its
+    host emulation): checks the Python side of ``backend="cuda"`` (argument order and types, grid,
+    scratch size, output layout, streams) on a machine without a GPU."""
     import ctypes
     import types
 
@@ -281,8 +281,9 @@ def _fake_cupy(host_lib):
     def array(a, dtype=None):
         return np.ascontiguousarray(a, dtype).view(_FakeArray)
 
-    def launcher(name):
+    def launcher(name, defines):
         warp = name == "epa_quality_warp"
+        host_lib = native._host_library(defines)
 
         def launch(grid, block, args, stream=None):
             assert len(args) == (15 if warp else 14) and args[13].dtype == np.uint64
@@ -295,12 +296,14 @@ def _fake_cupy(host_lib):
                 assert grid[0] <= 132 * native._resident_blocks(launch, block[0])
             else:
                 assert grid[0] * block[0] >= int(batch)  # every grasp gets a thread
-            assert isinstance(tol, np.float32) and isinstance(batch, np.int64)
+            assert isinstance(tol, p.dtype.type) and isinstance(batch, np.int64)
+            assert all(a.dtype == p.dtype for a in (n, mu, rho, edge_cs, lower, upper))
             assert edge_cs.shape == (4 if k_edges == 0 else k_edges, 2)
             ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
             entry = host_lib.epa_quality_warp_host if warp else host_lib.epa_quality_host
+            real_t = ctypes.c_double if p.dtype == np.float64 else ctypes.c_float
             entry(
-                ptr(p), ptr(n), ptr(mu), ptr(rho), ptr(edge_cs), ctypes.c_float(tol),
+                ptr(p), ptr(n), ptr(mu), ptr(rho), ptr(edge_cs), real_t(tol),
                 ctypes.c_int(max_iter), ctypes.c_int(sign_only), ctypes.c_int(k_edges),
                 ctypes.c_longlong(batch), ptr(lower), ptr(upper), ptr(ints),
             )  # fmt: skip
@@ -313,10 +316,14 @@ def _fake_cupy(host_lib):
     class RawModule:
         def __init__(self, code, options):
             assert 'extern "C" __global__' in code and "-std=c++17" in options
+            # The host build of the kernel's defines (the CUDA launch ones do not change it).
+            launch_only = ("-DPT_BLOCK=", "-DPT_MIN_BLOCKS=", "-DPT_PERSISTENT=", "-DPT_SCRATCH=")
+            keep = [o for o in options if o.startswith("-D") and not o.startswith(launch_only)]
+            self.defines = (*[o for o in keep if o != "-DPT_WARP=1"], "-DPT_WARP=1")
 
         def get_function(self, name):
             assert name in ("epa_quality", "epa_quality_warp")
-            return launcher(name)
+            return launcher(name, self.defines)
 
     class Event:
         def record(self, stream=None):
@@ -369,8 +376,7 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
     monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", chunk)
     p, n = _grasps(70, 300, 3)
     host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
-    defines = (*native._defines(3, "exact", np.dtype(np.float32)), "-DPT_WARP=1")
-    monkeypatch.setitem(sys.modules, "cupy", _fake_cupy(native._host_library(defines)))
+    monkeypatch.setitem(sys.modules, "cupy", _fake_cupy())
     if launch:
         monkeypatch.setenv("PATCHTREE_CUDA_LAUNCH", launch)
     else:  # the defaults: the warp driver for exact cones

@@ -25,11 +25,19 @@
 #ifdef __CUDACC__
 #define PT_FN __device__ __forceinline__
 #define PT_METHOD __device__ __forceinline__
+// Rarely run or run once a grasp: kept out of line on the GPU, so that the loop of an insertion stays
+// small in the instruction cache (PT_INLINE_COLD=1 inlines them, for A/B runs).
+#if PT_INLINE_COLD
+#define PT_COLD __device__ __forceinline__
+#else
+#define PT_COLD __device__ __noinline__
+#endif
 #else
 #include <cmath>
 #include <cstdint>
 #define PT_FN static inline __attribute__((always_inline))  // GCC: +0 to 2 % exact, +2 % k = 8
 #define PT_METHOD inline __attribute__((always_inline))
+#define PT_COLD PT_FN
 using std::fabs;
 using std::sqrt;
 using std::cos;
@@ -134,7 +142,7 @@ PT_FN void orient_outward(real* n, real* b, const real* interior) {
 // normalises it, sets the offset b = n.anchor, recomputes n from the vertices (Gram-Schmidt) if the
 // plane misses one of them by more than tol, and turns it outward (away from `interior`).  Returns the
 // plane's misfit at the vertices as measured (the misfit bound the facet starts with, less rounding).
-PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
+PT_COLD real settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
                         const real* interior, real tol, real* b) {
   real r = inv_sqrt(dot6(n, n));
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
@@ -305,7 +313,8 @@ PT_FN Output empty_output() {
 // The lanes that share a grasp's setup: Lanes<1> is one thread doing all of it (the thread driver,
 // and the warp driver's host emulation); Lanes<32> the lanes of a CUDA warp.  id() is this lane,
 // sync() orders the lanes' shared-memory accesses, argmax(v, i) makes every lane hold the first
-// (lowest index) largest value over the lanes (i < 0: none).
+// (lowest index) largest value over the lanes (i < 0: none), any(p) whether p holds on some lane, and
+// min(v) the least v over the lanes.
 template <int N>
 struct Lanes;
 template <>
@@ -313,6 +322,8 @@ struct Lanes<1> {
   static PT_METHOD int id() { return 0; }
   static PT_METHOD void sync() {}
   static PT_METHOD void argmax(real&, int&) {}
+  static PT_METHOD bool any(bool p) { return p; }
+  static PT_METHOD real min(real v) { return v; }
 };
 #if defined(__CUDACC__) && PT_WARP
 template <>
@@ -331,6 +342,14 @@ struct Lanes<32> {
     // Lane 0's answer for all (as warp_argmin): a NaN (overflowed input) must not split the lanes.
     v = __shfl_sync(0xffffffffu, v, 0);
     i = __shfl_sync(0xffffffffu, i, 0);
+  }
+  static PT_METHOD bool any(bool p) { return __any_sync(0xffffffffu, p) != 0; }
+  static PT_METHOD real min(real v) {  // exact: the same value whatever the order
+    for (int o = 16; o > 0; o >>= 1) {
+      real ov = __shfl_xor_sync(0xffffffffu, v, o);
+      v = ov < v ? ov : v;
+    }
+    return __shfl_sync(0xffffffffu, v, 0);
   }
 };
 #endif
@@ -354,6 +373,30 @@ PT_FN int first_argmax(const real* v, int n) {
   Lanes<LANES>::argmax(best, arg);
   return arg;
 }
+
+// The pairs (a, b, b) and triples (a, b, k) of contacts, a < b < k, whose spherical caps the quick exit
+// of setup_grasp tries, in the order of the loops over a, b, k.
+struct CapList {
+  unsigned char a[PT_M * PT_M * PT_M], b[PT_M * PT_M * PT_M], k[PT_M * PT_M * PT_M];
+  int n;
+};
+PT_FN constexpr CapList cap_list() {
+  CapList l{};
+  for (int a = 0; a < PT_M; ++a)
+    for (int b = a + 1; b < PT_M; ++b)
+      for (int k = b; k < PT_M; ++k) {
+        l.a[l.n] = (unsigned char)a;
+        l.b[l.n] = (unsigned char)b;
+        l.k[l.n] = (unsigned char)k;
+        ++l.n;
+      }
+  return l;
+}
+#ifdef __CUDACC__
+__device__ constexpr CapList kCaps = cap_list();
+#else
+constexpr CapList kCaps = cap_list();
+#endif
 
 // What a grasp's iteration needs, computed once (by both drivers): the wrench disks (centre, axes),
 // the pool of disk-boundary points, the tolerances, the seed simplex (its 7 vertices; facet j lacks
@@ -398,34 +441,39 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
   for (int i = 0; i < 3 * PT_M; ++i) bad = bad || !is_finite(points[i]) || !is_finite(normals[i]);
   if (bad) return false;
 
-  // --- wrench disks ---
-  real cen[PT_M][DIM], ax0[PT_M][DIM], ax1[PT_M][DIM];
-  for (int i = 0; i < PT_M; ++i) {
+  // --- wrench disks (one a lane) ---
+  bool zero_normal = false;
+  const real inv_rho = (real)1 / rho;
+  for (int i = lane; i < PT_M; i += LANES) {
     const real* p = points + 3 * i;
     real n[3] = {normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]};
     real nrm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    if (!(nrm > (real)1e3 * eps)) return false;
-    for (int c = 0; c < 3; ++c) n[c] = n[c] / nrm;
+    zero_normal = zero_normal || !(nrm > (real)1e3 * eps);
+    const real inv_nrm = (real)1 / nrm;
+    for (int c = 0; c < 3; ++c) n[c] = n[c] * inv_nrm;
     real a[3] = {0, 0, 0};
     a[fabs(n[0]) >= (real)0.9 ? 1 : 0] = 1;
     real s[3], t[3], pn[3], ps[3], pt[3];
     cross3(n, a, s);
     real sn = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
-    sn = sn > (real)PT_TINY ? sn : (real)PT_TINY;
-    for (int c = 0; c < 3; ++c) s[c] = s[c] / sn;
+    const real inv_sn = (real)1 / (sn > (real)PT_TINY ? sn : (real)PT_TINY);
+    for (int c = 0; c < 3; ++c) s[c] = s[c] * inv_sn;
     cross3(n, s, t);
     cross3(p, n, pn);
     cross3(p, s, ps);
     cross3(p, t, pt);
     for (int c = 0; c < 3; ++c) {
-      cen[i][c] = n[c];
-      cen[i][c + 3] = pn[c] / rho;
-      ax0[i][c] = s[c];
-      ax0[i][c + 3] = ps[c] / rho;
-      ax1[i][c] = t[c];
-      ax1[i][c + 3] = pt[c] / rho;
+      g.cen[i][c] = n[c];
+      g.cen[i][c + 3] = pn[c] * inv_rho;
+      g.ax0[i][c] = s[c];
+      g.ax0[i][c + 3] = ps[c] * inv_rho;
+      g.ax1[i][c] = t[c];
+      g.ax1[i][c + 3] = pt[c] * inv_rho;
     }
   }
+  if (L::any(zero_normal)) return false;
+  L::sync();  // the disks
+  const real (*cen)[DIM] = g.cen;
   // --- quick exit: every cone's forces in one open half-space ---
   // If the friction cones' forces all lie in an open half-space {f : v.f < 0}, the wrench direction
   // (v, 0) has support value h <= 0 on W: nothing balances a force along -v, so the grasp is not force
@@ -433,40 +481,34 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
   // the unit normals fit in a spherical cap of angular radius below 90 deg - atan(mu); the least cap
   // around m points is centred on a pair's midpoint or on a triple's circumcentre, so v is minus each
   // of those.  The circular cone's support value bounds that of the k-edge cone inscribed in it.
+  // The lanes share the pairs and triples (kCaps; the least value is exact, whatever the order).
   {
     real best = (real)3.0e38;
-    for (int a = 0; a < PT_M; ++a)
-      for (int b = a + 1; b < PT_M; ++b)
-        for (int k = b; k < PT_M; ++k) {  // k == b: the pair (a, b); k > b: the triple (a, b, k)
-          real w[3];
-          if (k == b) {
-            for (int c = 0; c < 3; ++c) w[c] = cen[a][c] + cen[b][c];
-          } else {
-            real e1[3], e2[3];
-            for (int c = 0; c < 3; ++c) {
-              e1[c] = cen[b][c] - cen[a][c];
-              e2[c] = cen[k][c] - cen[a][c];
-            }
-            cross3(e1, e2, w);
-            if (w[0] * cen[a][0] + w[1] * cen[a][1] + w[2] * cen[a][2] < 0)
-              for (int c = 0; c < 3; ++c) w[c] = -w[c];
-          }
-          real h = cone_force_support(cen, mu, w);
-          best = h < best ? h : best;
+    for (int t = lane; t < kCaps.n; t += LANES) {
+      const int a = kCaps.a[t], b = kCaps.b[t], k = kCaps.k[t];
+      real w[3];
+      if (k == b) {
+        for (int c = 0; c < 3; ++c) w[c] = cen[a][c] + cen[b][c];
+      } else {
+        real e1[3], e2[3];
+        for (int c = 0; c < 3; ++c) {
+          e1[c] = cen[b][c] - cen[a][c];
+          e2[c] = cen[k][c] - cen[a][c];
         }
+        cross3(e1, e2, w);
+        if (w[0] * cen[a][0] + w[1] * cen[a][1] + w[2] * cen[a][2] < 0)
+          for (int c = 0; c < 3; ++c) w[c] = -w[c];
+      }
+      real h = cone_force_support(cen, mu, w);
+      best = h < best ? h : best;
+    }
+    best = L::min(best);
     if (best <= 0) {
       out.upper = best;
       out.flags = 2;  // converged, not force closure
       return false;
     }
   }
-  for (int i = lane; i < PT_M; i += LANES)
-    for (int c = 0; c < DIM; ++c) {
-      g.cen[i][c] = cen[i][c];
-      g.ax0[i][c] = ax0[i][c];
-      g.ax1[i][c] = ax1[i][c];
-    }
-  L::sync();  // the disks
   // Points of W on the disk boundaries (edge points for cone = k; 4 per disk seed the exact case);
   // edge_cs holds cos, sin of the angles.
   const int per_disk = PT_POOL / PT_M;
@@ -517,7 +559,7 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     for (int c = 0; c < DIM; ++c) {
       real mean = 0;
       for (int q = 0; q < PT_POOL; ++q) mean = mean + pool[c][q];
-      mean = mean / (real)PT_POOL;
+      mean = mean * ((real)1 / (real)PT_POOL);
       for (int q = lane; q < PT_POOL; q += LANES)
         d2[q] = d2[q] + (pool[c][q] - mean) * (pool[c][q] - mean);
     }
@@ -576,7 +618,7 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
   for (int c = 0; c < DIM; ++c) {
     real acc = 0;
     for (int r = 0; r < 7; ++r) acc = acc + vert[r][c];
-    centroid[c] = acc / (real)7;
+    centroid[c] = acc * ((real)1 / (real)7);
   }
   for (int c = lane; c < DIM; c += LANES) interior[c] = centroid[c];
 
