@@ -72,6 +72,21 @@ def main(argv: list[str] | None = None) -> int:
             times.append(time.perf_counter() - t0)
         best = min(times[1:])
         print(f"{name:>44} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
+    # Where the host's time goes in one streamed call (default chunk): evaluate's validation, then
+    # evaluate_native's phases (timings), the best of the repeats.
+    os.environ.pop("PATCHTREE_CUDA_CHUNK", None)
+    phases: dict[str, list[float]] = {}
+    for _ in range(args.repeats + 1):
+        t0 = time.perf_counter()
+        _validate(p, n, MU, RHO, cone, 1e-4, None, None, values=False)
+        info = {"validate_s": time.perf_counter() - t0}
+        evaluate_native(pv, nv, mu, rho, **kw, timings=info, check_values=True)
+        for key in ("validate_s", "run_s", "stream_s", "kernel_s", "redo_s", "unpack_s"):
+            phases.setdefault(key, []).append(info.get(key, float("nan")))
+    print(
+        "# phases of one streamed call (ms, best of the repeats): "
+        + ", ".join(f"{key[:-2]} {min(v[1:]) * 1e3:.1f}" for key, v in phases.items())
+    )
     return 0
 
 

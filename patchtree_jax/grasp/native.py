@@ -280,12 +280,15 @@ def evaluate_native(
     ``timings``."""
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
+    t0 = time.perf_counter()
     lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
+    t1 = time.perf_counter()
     redone = np.zeros(len(lower), bool)
     if redo_float64 and np.dtype(dtype) == np.float32:
         redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
-    flags = ints[:, 0]
-    return {
+    t2 = time.perf_counter()
+    flags = np.ascontiguousarray(ints[:, 0])
+    out = {
         "force_closure": (flags & 1).astype(bool),
         "quality": lower,
         "lower": lower,
@@ -301,6 +304,9 @@ def evaluate_native(
         "work_planes_checked": ints[:, 7],
         "redone_float64": redone,
     }
+    if timings is not None:  # host seconds of each phase (benchmarks)
+        timings.update(run_s=t1 - t0, redo_s=t2 - t1, unpack_s=time.perf_counter() - t2)
+    return out
 
 
 def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | None) -> np.ndarray:
@@ -452,7 +458,7 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
     lower = np.empty(batch, dtype)
     upper = np.empty(batch, dtype)
     ints = np.empty((batch, 8), np.int32)
-    streams = (cupy.cuda.Stream(), cupy.cuda.Stream())  # blocking: ordered after the null stream
+    streams = _streams(cupy)
     counters = cupy.zeros(len(bounds), np.uint64)  # one zeroed grasp counter a launch
     edge_d = cupy.asarray(edge_cs)
     slots: list[dict] = []
@@ -474,6 +480,7 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
         stream.synchronize()
         slot["pending"] = None
 
+    t_loop = time.perf_counter()
     for i, (s0, s1) in enumerate(bounds):
         stream, slot = streams[i % 2], slots[i % 2]
         with stream:
@@ -502,6 +509,7 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
     for stream, slot in zip(streams, slots, strict=True):
         with stream:
             fetch(slot, stream)
+    t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
         from patchtree_jax.grasp.quality import check_values as check
 
@@ -512,9 +520,23 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
         ends = [cupy.cuda.get_elapsed_time(marks[0][0], stop) for _, stop in marks]
         timings["kernel_s"] = max(ends) / 1e3
         timings["launches"] = len(bounds)
+        timings["stream_s"] = t_done - t_loop  # host seconds from the first launch's copy to the last fetch
         timings["registers"] = getattr(fn, "num_regs", None)
         timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
     return lower, upper, ints
+
+
+_STREAMS: dict = {}
+
+
+def _streams(cupy) -> tuple:
+    """The two CUDA streams of the current device's launches, made once: CuPy's memory pool keeps
+    freed blocks per stream, so the same streams let every call reuse the last one's memory.  Blocking
+    streams: ordered after work on the null stream (the zeroed counters)."""
+    device = cupy.cuda.Device().id
+    if device not in _STREAMS:
+        _STREAMS[device] = (cupy.cuda.Stream(), cupy.cuda.Stream())
+    return _STREAMS[device]
 
 
 def _good_grasps(points, normals, xp):
