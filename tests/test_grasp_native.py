@@ -406,6 +406,24 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
         native._cuda_function.cache_clear()
 
 
+def test_cuda_float64_redo_inside_the_stream(monkeypatch):
+    """The CUDA path redoes a launch's flagged grasps in float64 while the next launches run
+    (``_run_cuda``): the same results as the host's redo after its pass, over several launches."""
+    import sys
+
+    args, kw = _m4_exact_float32(600)
+    host = evaluate_native(*args, **kw)
+    assert host["redone_float64"].sum() >= 5
+    monkeypatch.setitem(sys.modules, "cupy", _fake_cupy())
+    native._cuda_function.cache_clear()
+    try:
+        cuda = evaluate_native(*args, **{**kw, "backend": "cuda"}, chunk=128)
+    finally:
+        native._cuda_function.cache_clear()
+    for key in host:
+        np.testing.assert_array_equal(cuda[key], host[key], err_msg=key)
+
+
 @pytest.mark.parametrize(("batch", "chunk"), [(1, 8), (5, 8), (100_000, 1 << 18), (10**6, 1 << 18), (77, 1)])
 def test_cuda_launches_cover_the_batch_in_doubling_chunks(batch, chunk):
     bounds = native._chunk_bounds(batch, chunk)

@@ -25,19 +25,11 @@
 #ifdef __CUDACC__
 #define PT_FN __device__ __forceinline__
 #define PT_METHOD __device__ __forceinline__
-// Rarely run or run once a grasp: kept out of line on the GPU, so that the loop of an insertion stays
-// small in the instruction cache (PT_INLINE_COLD=1 inlines them, for A/B runs).
-#if PT_INLINE_COLD
-#define PT_COLD __device__ __forceinline__
-#else
-#define PT_COLD __device__ __noinline__
-#endif
 #else
 #include <cmath>
 #include <cstdint>
 #define PT_FN static inline __attribute__((always_inline))  // GCC: +0 to 2 % exact, +2 % k = 8
 #define PT_METHOD inline __attribute__((always_inline))
-#define PT_COLD PT_FN
 using std::fabs;
 using std::sqrt;
 using std::cos;
@@ -142,7 +134,7 @@ PT_FN void orient_outward(real* n, real* b, const real* interior) {
 // normalises it, sets the offset b = n.anchor, recomputes n from the vertices (Gram-Schmidt) if the
 // plane misses one of them by more than tol, and turns it outward (away from `interior`).  Returns the
 // plane's misfit at the vertices as measured (the misfit bound the facet starts with, less rounding).
-PT_COLD real settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
+PT_FN real settle_plane(real* n, real vert[][DIM], const unsigned char* others, const real* anchor,
                         const real* interior, real tol, real* b) {
   real r = inv_sqrt(dot6(n, n));
   for (int c = 0; c < DIM; ++c) n[c] = n[c] * r;
@@ -449,8 +441,9 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     real n[3] = {normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]};
     real nrm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
     zero_normal = zero_normal || !(nrm > (real)1e3 * eps);
-    const real inv_nrm = (real)1 / nrm;
-    for (int c = 0; c < 3; ++c) n[c] = n[c] * inv_nrm;
+    // Divided, not multiplied by 1 / nrm: the correctly rounded n decides the tangent frame's
+    // |n_x| >= 0.9 test of DESIGN.md as a float64 computation would, but within a rounding of 0.9.
+    for (int c = 0; c < 3; ++c) n[c] = n[c] / nrm;
     real a[3] = {0, 0, 0};
     a[fabs(n[0]) >= (real)0.9 ? 1 : 0] = 1;
     real s[3], t[3], pn[3], ps[3], pt[3];

@@ -281,22 +281,27 @@ def evaluate_native(
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
     t0 = time.perf_counter()
-    lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
-    t1 = time.perf_counter()
-    redone = np.zeros(len(lower), bool)
-    if redo_float64 and np.dtype(dtype) == np.float32:
-        redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
-    t2 = time.perf_counter()
+    if backend == "cuda":  # the float64 redo runs inside the stream of launches
+        lower, upper, ints, redone = _run_cuda(*grasps, call, np.dtype(dtype), timings, check_values,
+                                               chunk, redo_float64)  # fmt: skip
+        t1 = t2 = time.perf_counter()
+    else:
+        lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
+        t1 = time.perf_counter()
+        redone = np.zeros(len(lower), bool)
+        if redo_float64 and np.dtype(dtype) == np.float32:
+            redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
+        t2 = time.perf_counter()
     flags = np.ascontiguousarray(ints[:, 0])
     out = {
-        "force_closure": (flags & 1).astype(bool),
+        "force_closure": (flags & 1) != 0,
         "quality": lower,
         "lower": lower,
         "upper": upper,
-        "converged": (flags & 2).astype(bool),
+        "converged": (flags & 2) != 0,
         "iterations": ints[:, 1],
         "n_facets": ints[:, 2],
-        "overflow": (flags & 4).astype(bool),
+        "overflow": (flags & 4) != 0,
         "max_visible": ints[:, 3],
         "max_horizon": ints[:, 4],
         "work_facets_scanned": ints[:, 5],
@@ -329,10 +334,7 @@ def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | No
             stacklevel=3,
         )
         return np.zeros_like(redone)
-    lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
-    lower[redone] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-    upper[redone] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
-    ints[redone] = ints64
+    _merge_redo(np.flatnonzero(redone), lo64, up64, ints64, lower, upper, ints, np.zeros_like(redone))
     if timings is not None:
         timings["kernel_s"] = timings.get("kernel_s", 0.0) + extra.get("kernel_s", 0.0)
     return redone
@@ -388,8 +390,8 @@ def _run(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        lower, upper, ints = _run_cuda(points, normals, mu, rho, edge_cs, call, dtype, timings,
-                                       check_values, chunk)  # fmt: skip
+        lower, upper, ints, _ = _run_cuda(points, normals, mu, rho, call, dtype, timings, check_values,
+                                          chunk, redo_float64=False)  # fmt: skip
     else:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
     return lower, upper, ints
@@ -419,19 +421,52 @@ def _cuda_chunk(chunk: int | None) -> int:
     return int(chunk)
 
 
-def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, timings: dict | None,
-              check_values: bool, chunk: int | None):  # fmt: skip
-    """``_run`` on the GPU, streamed: the batch goes in launches (``_chunk_bounds``) that alternate
-    between two CUDA streams, so that one launch's copies (inputs in, outputs out) and checks overlap
-    the other's kernel, and a launch's last grasps share the GPU with the next launch's first.
+@dataclass
+class _CudaKernel:
+    """One compiled build of the kernel for a (cone, m, precision) and its launch geometry."""
 
-    Inputs go over in their own precision and are checked (``check_values``: finite, normals nonzero) and
-    cast on the GPU.  A grasp that fails the check is replaced there by a harmless one before the kernel
-    sees it, and the ParameterError (the host check's message) comes once every launch is done: nothing
-    is returned for such a batch."""
+    fn: object
+    block: int
+    driver: str
+    dtype: np.dtype
+    consts: tuple  # tol, max_iter, sign_only, k_edges, as the kernel takes them
+    scratch_bytes: int = 0  # the warp driver's scratch a warp
+    max_blocks: int | None = None  # persistent drivers: the blocks resident at once
+
+    def grid(self, n: int) -> int:
+        per_block = self.block // 32 if self.driver == "warp" else self.block
+        return max(1, min(-(-n // per_block), self.max_blocks or n))
+
+    def scratch(self, cupy, n: int):
+        """The warp driver's scratch for a launch over up to ``n`` grasps (None for the others)."""
+        if self.driver != "warp":
+            return None
+        return cupy.empty(self.grid(n) * (self.block // 32) * self.scratch_bytes, np.uint8)
+
+    def launch(self, cupy, stream, p, n, mu, rho, edge, counter, scratch) -> tuple:
+        """Runs the kernel over ``p, n [size, m, 3]``, ``mu, rho [size]`` (device arrays of its
+        precision) on ``stream``; returns the device outputs ``lower, upper [size]``, ``ints [size, 8]``."""
+        size = len(p)
+        lower, upper = cupy.empty(size, self.dtype), cupy.empty(size, self.dtype)
+        ints = cupy.empty((size, 8), np.int32)
+        args = (p, n, mu, rho, edge, *self.consts, np.int64(size), lower, upper, ints, counter)
+        if scratch is not None:
+            args += (scratch,)
+        self.fn((self.grid(size),), (self.block,), args, stream=stream)
+        return lower, upper, ints
+
+
+@functools.lru_cache(maxsize=8)
+def _device_properties(device: int) -> dict:
+    import cupy
+
+    return cupy.cuda.runtime.getDeviceProperties(device)  # slow (milliseconds): once a device
+
+
+def _cuda_kernel(call: _Call, m: int, dtype: np.dtype) -> _CudaKernel:
     block, min_blocks, driver = _cuda_launch(call.cone)
-    m = points.shape[1]
     launch = (f"-DPT_BLOCK={block}", f"-DPT_MIN_BLOCKS={min_blocks}")
+    scratch_bytes = 0
     if driver == "warp":
         scratch_bytes = _warp_scratch_bytes(m, call.cone, dtype)
         launch += ("-DPT_WARP=1", f"-DPT_SCRATCH={scratch_bytes}")
@@ -442,43 +477,86 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
     fn = _cuda_function(defines, name, _cuda_carveout())
     import cupy  # importable: _cuda_function checked
 
-    batch = len(points)
-    bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
-    per_block = block // 32 if driver == "warp" else block  # grasps a block works on at once
     max_blocks = None
     if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop
-        props = cupy.cuda.runtime.getDeviceProperties(cupy.cuda.Device().id)
+        props = _device_properties(cupy.cuda.Device().id)
         shared_per_sm = int(props.get("sharedMemPerMultiprocessor", 228 * 1024))
         max_blocks = props["multiProcessorCount"] * _resident_blocks(fn, block, shared_per_sm)
-    largest = max(stop - start for start, stop in bounds)
-    grid_of = lambda n: max(1, min(-(-n // per_block), max_blocks or n))  # noqa: E731
-    scalar = dtype.type
-    consts = (scalar(call.tol), np.int32(call.max_iter), np.int32(int(call.sign_only)),
+    consts = (dtype.type(call.tol), np.int32(call.max_iter), np.int32(int(call.sign_only)),
               np.int32(0 if call.cone == "exact" else int(call.cone)))  # fmt: skip
+    return _CudaKernel(fn, block, driver, dtype, consts, scratch_bytes, max_blocks)
+
+
+def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: dict | None,
+              check_values: bool, chunk: int | None, redo_float64: bool):  # fmt: skip
+    """The kernel on the GPU over validated host inputs (``_run``'s), streamed: the batch goes in
+    launches (``_chunk_bounds``) that alternate between two CUDA streams, so that one launch's copies
+    (inputs in, outputs out), checks and float64 redo overlap the other's kernel, and a launch's last
+    grasps share the GPU with the next launch's first.  Returns ``lower, upper [B]``, ``ints [B, 8]``
+    and the mask ``[B]`` of grasps redone in float64.
+
+    Inputs go over in their own precision and are checked (``check_values``: finite, normals nonzero) and
+    cast on the GPU.  A grasp that fails the check is replaced there by a harmless one before the kernel
+    sees it, and the ParameterError (the host check's message) comes once every launch is done: nothing
+    is returned for such a batch.  With ``redo_float64`` (float32 only), the grasps of a launch flagged
+    inconsistent (bit 3) go again through the float64 build on the same stream as soon as the launch's
+    outputs are back (``_merge_redo``); if the GPU has no memory for it, they keep their float32
+    results (a warning)."""
+    m = points.shape[1]
+    kern = _cuda_kernel(call, m, dtype)
+    redo = redo_float64 and dtype == np.float32
+    kern64 = _cuda_kernel(call, m, np.dtype(np.float64)) if redo else None
+    import cupy  # importable: _cuda_function checked
+
+    batch = len(points)
+    bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
+    largest = max(stop - start for start, stop in bounds)
+    mu_k, rho_k = (np.ascontiguousarray(a, dtype) for a in (mu, rho))  # the redo takes the originals
     lower = np.empty(batch, dtype)
     upper = np.empty(batch, dtype)
     ints = np.empty((batch, 8), np.int32)
-    streams = _streams(cupy)
+    redone = np.zeros(batch, bool)
+    *streams, redo_stream = _streams(cupy)
     counters = cupy.zeros(len(bounds), np.uint64)  # one zeroed grasp counter a launch
-    edge_d = cupy.asarray(edge_cs)
+    edge_d = cupy.asarray(_edge_angles(call.cone, dtype))
+    edge64 = cupy.asarray(_edge_angles(call.cone, np.dtype(np.float64))) if redo else None
     slots: list[dict] = []
     for stream in streams:
-        with stream:
-            slot = {"ok": cupy.ones((), bool), "pending": None}
-            if driver == "warp":  # one scratch area a warp of the largest launch's grid
-                slot["scratch"] = cupy.empty(grid_of(largest) * (block // 32) * scratch_bytes, np.uint8)
-            slots.append(slot)
+        with stream:  # one scratch area a warp of the largest launch's grid
+            slots.append({"ok": cupy.ones((), bool), "pending": None,
+                          "scratch": kern.scratch(cupy, largest)})  # fmt: skip
     marks = []  # (start, stop) events of every launch, for timings
+    redos: list[tuple] = []  # (grasps, device outputs) of the float64 launches
+    no_memory = []
 
-    def fetch(slot: dict, stream) -> None:  # the outputs of the slot's last launch, into the host arrays
-        if slot["pending"] is None:
+    def start_redo(s0: int, s1: int) -> None:  # the flagged grasps of a launch again, in float64
+        idx = s0 + np.flatnonzero(ints[s0:s1, 0] & 8)
+        if not idx.size or no_memory:
             return
-        s0, s1, lower_d, upper_d, ints_d = slot["pending"]
-        lower_d.get(stream=stream, out=lower[s0:s1])
-        upper_d.get(stream=stream, out=upper[s0:s1])
-        ints_d.get(stream=stream, out=ints[s0:s1])
-        stream.synchronize()
-        slot["pending"] = None
+        try:
+            with redo_stream:
+                dev = [
+                    cupy.asarray(np.ascontiguousarray(a[idx], np.float64)) for a in (points, normals, mu, rho)
+                ]
+                out = kern64.launch(cupy, redo_stream, *dev, edge64, cupy.zeros(1, np.uint64),
+                                    kern64.scratch(cupy, idx.size))  # fmt: skip
+        except Exception as err:  # the float64 build's larger scratch may not fit beside JAX
+            if "OutOfMemory" not in type(err).__name__:
+                raise
+            no_memory.append(idx.size)
+            return
+        redos.append((idx, out))
+
+    def fetch(slot: dict, stream) -> None:  # the slot's pending outputs, into the host arrays
+        if slot["pending"] is not None:
+            s0, s1, lower_d, upper_d, ints_d = slot["pending"]
+            lower_d.get(stream=stream, out=lower[s0:s1])
+            upper_d.get(stream=stream, out=upper[s0:s1])
+            ints_d.get(stream=stream, out=ints[s0:s1])
+            stream.synchronize()
+            slot["pending"] = None
+            if redo:
+                start_redo(s0, s1)
 
     t_loop = time.perf_counter()
     for i, (s0, s1) in enumerate(bounds):
@@ -493,49 +571,65 @@ def _run_cuda(points, normals, mu, rho, edge_cs, call: _Call, dtype: np.dtype, t
                 p = cupy.where(good[:, None, None], p, 0.0)  # bad grasps: coincident contacts
                 n = cupy.where(good[:, None, None], n, 1.0)
             p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
-            size = s1 - s0
-            lower_d, upper_d = cupy.empty(size, dtype), cupy.empty(size, dtype)
-            ints_d = cupy.empty((size, 8), np.int32)
-            args = (p, n, cupy.asarray(mu[s0:s1]), cupy.asarray(rho[s0:s1]), edge_d, *consts,
-                    np.int64(size), lower_d, upper_d, ints_d, counters[i : i + 1])  # fmt: skip
-            if driver == "warp":
-                args += (slot["scratch"],)
             start, stop = cupy.cuda.Event(), cupy.cuda.Event()
             start.record(stream)
-            fn((grid_of(size),), (block,), args, stream=stream)
+            out = kern.launch(cupy, stream, p, n, cupy.asarray(mu_k[s0:s1]), cupy.asarray(rho_k[s0:s1]),
+                              edge_d, counters[i : i + 1], slot["scratch"])  # fmt: skip
             stop.record(stream)
             marks.append((start, stop))
-            slot["pending"] = (s0, s1, lower_d, upper_d, ints_d)
+            slot["pending"] = (s0, s1, *out)
     for stream, slot in zip(streams, slots, strict=True):
         with stream:
             fetch(slot, stream)
+    with redo_stream:
+        for idx, (lo_d, up_d, ints_d) in redos:
+            _merge_redo(idx, lo_d.get(), up_d.get(), ints_d.get(), lower, upper, ints, redone)
     t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
         from patchtree_jax.grasp.quality import check_values as check
 
         check(points, normals)  # raises with the message naming the grasp
         raise ParameterError("points and normals must be finite, and every normal nonzero")
+    if no_memory:
+        warnings.warn(
+            f"epa_kernel: no GPU memory for the float64 redo of {sum(no_memory)} grasps or more "
+            "(they stay unconverged); set XLA_PYTHON_CLIENT_PREALLOCATE=false",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     if timings is not None:  # from the first launch's start to the last one's end, on the GPU
         marks[-1][1].synchronize()
         ends = [cupy.cuda.get_elapsed_time(marks[0][0], stop) for _, stop in marks]
         timings["kernel_s"] = max(ends) / 1e3
         timings["launches"] = len(bounds)
         timings["stream_s"] = t_done - t_loop  # host seconds from the first launch's copy to the last fetch
-        timings["registers"] = getattr(fn, "num_regs", None)
-        timings["local_bytes"] = getattr(fn, "local_size_bytes", None)
-    return lower, upper, ints
+        timings["registers"] = getattr(kern.fn, "num_regs", None)
+        timings["local_bytes"] = getattr(kern.fn, "local_size_bytes", None)
+    return lower, upper, ints, redone
+
+
+def _merge_redo(idx, lo64, up64, ints64, lower, upper, ints, redone) -> None:
+    """Writes the float64 results ``lo64, up64, ints64`` of the grasps ``idx`` into the float32 outputs
+    ``lower, upper [B]`` (rounded outward: the bracket still holds d) and ``ints [B, 8]``, and marks
+    them in ``redone [B]``."""
+    lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
+    lower[idx] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
+    upper[idx] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
+    ints[idx] = ints64
+    redone[idx] = True
 
 
 _STREAMS: dict = {}
 
 
 def _streams(cupy) -> tuple:
-    """The two CUDA streams of the current device's launches, made once: CuPy's memory pool keeps
-    freed blocks per stream, so the same streams let every call reuse the last one's memory.  Blocking
-    streams: ordered after work on the null stream (the zeroed counters)."""
+    """The CUDA streams of the current device's launches (two that alternate, and one for the float64
+    redos), made once: CuPy's memory pool keeps freed blocks per stream, so the same streams let every
+    call reuse the last one's memory.  Blocking streams: ordered after work on the null stream (the
+    zeroed counters)."""
     device = cupy.cuda.Device().id
     if device not in _STREAMS:
-        _STREAMS[device] = (cupy.cuda.Stream(), cupy.cuda.Stream())
+        _STREAMS[device] = (cupy.cuda.Stream(), cupy.cuda.Stream(), cupy.cuda.Stream())
     return _STREAMS[device]
 
 

@@ -243,12 +243,16 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     if values:
         check_values(points, normals)
     batch = points.shape[0]
-    mu = np.broadcast_to(np.asarray(mu, np.float64), (batch,)) if np.ndim(mu) <= 1 else None
-    rho = np.broadcast_to(np.asarray(rho, np.float64), (batch,)) if np.ndim(rho) <= 1 else None
+    # Checked before broadcasting: a scalar is one check, not B.
+    mu, rho = (np.asarray(a, np.float64) if np.ndim(a) <= 1 else None for a in (mu, rho))
     if mu is None or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ParameterError("mu must be a finite non-negative scalar or [B] array")
     if rho is None or not np.all(np.isfinite(rho)) or np.any(rho <= 0):
         raise ParameterError("rho must be a finite positive scalar or [B] array (metres)")
+    for name, a in (("mu", mu), ("rho", rho)):
+        if a.ndim == 1 and a.shape not in ((batch,), (1,)):
+            raise ParameterError(f"{name} must be a scalar or a [B] array with B = {batch}, got {a.shape}")
+    mu, rho = (np.broadcast_to(a, (batch,)) for a in (mu, rho))
     if cone != "exact":
         if isinstance(cone, bool) or not isinstance(cone, (int, np.integer)) or cone < 3:
             raise ParameterError(f'cone must be "exact" or an integer number of edges >= 3, got {cone!r}')
