@@ -1,0 +1,19 @@
+# Eighth session, third call (run: `bash experiments/gpu_s8c_call.sh`, carry .whl with .whl/k_base.cu =
+# `git show 08be22b:patchtree_jax/grasp/epa_kernel.cu` and .whl/k_slim_cold.cu = this session's kernel
+# with settle_plane out of line): the kernel A/B same run
+# (ab_cuda: m = 3 exact warp driver, m = 3 and m = 4 k = 8 thread driver, m = 5 exact), the host phases
+# of evaluate(backend="cuda") with the float64 redo inside the stream (bench_e2e_cuda), and the
+# benchmark: m = 3 to 10^7 grasps, m = 4 and 5 to 10^6.
+source experiments/gpu_setup.sh || exit 1
+export XLA_PYTHON_CLIENT_PREALLOCATE=false
+step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
+K=patchtree_jax/grasp/epa_kernel.cu
+A=.whl/k_base.cu,.whl/k_slim_cold.cu,$K
+step 100 ab_m3_exact python3 experiments/ab_cuda.py --sources $A --m 3 --cone exact --launch 128,4,warp
+step 80 ab_m3_k8 python3 experiments/ab_cuda.py --sources $A --m 3 --cone 8 --launch 128,4
+step 80 ab_m4_k8 python3 experiments/ab_cuda.py --sources $A --batch 500000 --m 4 --cone 8 --launch 128,4
+step 80 ab_m5_exact python3 experiments/ab_cuda.py --sources .whl/k_base.cu,$K --batch 300000 --m 5 --cone exact --launch 128,4,warp
+step 70 e2e_m3 python3 experiments/bench_e2e_cuda.py --batch 1000000 --m 3 --cone exact --repeats 3 --chunks 131072,262144
+step 120 bench_m3 python3 experiments/bench_quality.py --backends cuda --ms 3 --max-batch 10000000
+step 100 bench_m45 python3 experiments/bench_quality.py --backends cuda --ms 4,5 --max-batch 1000000
+ls -la "$OUT"
