@@ -2,8 +2,9 @@
 
 Rows: the kernel alone (one launch, CUDA events); ``evaluate`` end to end (validation, transfers, the
 value checks on the GPU, kernel, float64 redo, outputs) streamed in launches of ``--chunks`` grasps over
-two CUDA streams (``native._run_cuda``), and in one launch (the seventh session's path); and the value
-checks on the host with ``evaluate_native`` after them, as before the sixth session.
+two CUDA streams (``native._run_cuda``), and in one launch (the seventh session's path); ``evaluate`` on
+points and normals already on the GPU (CuPy arrays); and the value checks on the host with
+``evaluate_native`` after them, as before the sixth session.
 
     python experiments/bench_e2e_cuda.py [--batch 1000000] [--m 3] [--cone exact] [--repeats 3]
                                          [--chunks 65536,131072,262144,524288]
@@ -49,7 +50,16 @@ def main(argv: list[str] | None = None) -> int:
 
         return run
 
+    import cupy
+
+    p_gpu, n_gpu = cupy.asarray(p), cupy.asarray(n)  # a batch made on the GPU: no copy to the host
+
+    def on_gpu() -> None:
+        os.environ.pop("PATCHTREE_CUDA_CHUNK", None)
+        evaluate(p_gpu, n_gpu, mu=MU, rho=RHO, cone=cone, backend="cuda")
+
     rows = {f"evaluate, streamed, {c} a launch": streamed(int(c)) for c in args.chunks.split(",")}
+    rows["evaluate, inputs already on the GPU"] = on_gpu
     rows["evaluate, one launch"] = streamed(args.batch)
     rows["host checks + evaluate_native, one launch"] = host_checked
     rows["host checks alone"] = host_checks_alone

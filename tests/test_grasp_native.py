@@ -262,6 +262,12 @@ def test_cuda_launch_setting_is_validated(monkeypatch):
 
 
 class _FakeArray(np.ndarray):
+    """What the fake CuPy hands out: an array "in GPU memory"."""
+
+    @property
+    def __cuda_array_interface__(self):
+        return {"shape": self.shape, "typestr": self.dtype.str, "data": (self.ctypes.data, False)}
+
     def get(self, stream=None, out=None):
         if out is None:
             return np.asarray(self).copy()
@@ -361,6 +367,8 @@ def _fake_cupy():
         ones=lambda shape, dtype: np.ones(shape, dtype).view(_FakeArray),
         where=lambda c, a, b: np.where(c, a, b).view(_FakeArray),
         nan_to_num=np.nan_to_num,
+        ascontiguousarray=lambda a, dtype=None: np.ascontiguousarray(a, dtype).view(_FakeArray),
+        asnumpy=lambda a: np.asarray(a).copy(),
         cuda=cuda,
     )
 
@@ -388,6 +396,13 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
         native._cuda_function.cache_clear()
     for field in ("force_closure", "quality", "upper", "converged", "iterations"):
         np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
+    # Points and normals already on the GPU (here: the fake's arrays) are read where they are.
+    fake = sys.modules["cupy"]
+    on_gpu = grasp_quality(fake.asarray(p), fake.asarray(n), mu=0.5, rho=T.RHO, return_info=True,
+                           backend="cuda")  # fmt: skip
+    for field in ("force_closure", "quality", "upper", "converged", "iterations"):
+        np.testing.assert_array_equal(getattr(on_gpu, field), getattr(host, field))
+        assert type(getattr(on_gpu, field)) is np.ndarray  # results come back to the host
     # Bad values are found on the GPU, with the host's messages (nothing checked them before).
     bad_n = n.copy()
     bad_n[2, 1] = 0.0
@@ -402,6 +417,8 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
         late[283, 2] = 0.0
         with pytest.raises(ParameterError, match="normal 2 of grasp 283 has zero length"):
             grasp_quality(p, late, mu=0.5, rho=T.RHO, backend="cuda")
+        with pytest.raises(ParameterError, match="normal 2 of grasp 283 has zero length"):
+            grasp_quality(fake.asarray(p), fake.asarray(late), mu=0.5, rho=T.RHO, backend="cuda")
     finally:
         native._cuda_function.cache_clear()
 
@@ -424,15 +441,24 @@ def test_cuda_float64_redo_inside_the_stream(monkeypatch):
         np.testing.assert_array_equal(cuda[key], host[key], err_msg=key)
 
 
-@pytest.mark.parametrize(("batch", "chunk"), [(1, 8), (5, 8), (100_000, 1 << 18), (10**6, 1 << 18), (77, 1)])
-def test_cuda_launches_cover_the_batch_in_doubling_chunks(batch, chunk):
+@pytest.mark.parametrize(
+    ("batch", "chunk"), [(1, 8), (5, 8), (100_000, 1 << 18), (10**6, 1 << 18), (10**7, 1 << 18), (77, 1)]
+)
+def test_cuda_launches_cover_the_batch_ramping_up_and_down(batch, chunk):
     bounds = native._chunk_bounds(batch, chunk)
     starts, stops = (np.array(v) for v in zip(*bounds, strict=True))
     assert starts[0] == 0 and stops[-1] == batch and np.all(starts[1:] == stops[:-1])
     sizes = stops - starts
-    assert sizes[0] == min(batch, chunk, native._CUDA_FIRST_CHUNK) and sizes.max() <= chunk
-    full = sizes[:-1]  # every launch but the last doubles the one before, up to chunk
-    assert np.all(full[1:] == np.minimum(2 * full[:-1], chunk))
+    first = min(chunk, native._CUDA_FIRST_CHUNK)
+    assert sizes[0] == min(batch, first) and sizes.max() <= chunk and sizes.min() >= 1
+    ramp = [first * 2**i for i in range(int(np.log2(chunk // first)))]  # the sizes below chunk
+    if batch >= 2 * sum(ramp) + chunk:  # up, full launches, down: the last launch as small as the first
+        np.testing.assert_array_equal(sizes[: len(ramp)], ramp)
+        np.testing.assert_array_equal(sizes[len(sizes) - len(ramp) :], ramp[::-1])
+        assert np.sum(sizes == chunk) >= (batch - 2 * sum(ramp)) // chunk
+    else:  # up only: each launch but the last doubles the one before, up to chunk
+        full = sizes[:-1]
+        assert np.all(full[1:] == np.minimum(2 * full[:-1], chunk))
 
 
 @pytest.mark.parametrize(("m", "cone"), [(3, "exact"), (4, 8)])

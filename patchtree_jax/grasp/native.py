@@ -93,6 +93,8 @@ def _warp_scratch_bytes(m: int, cone: str | int, dtype: np.dtype) -> int:
 
 
 _HOST_CHUNK = 1 << 16
+# The output flags of the kernel (ints[:, 0]) that evaluate_native returns as bool fields.
+_FLAG_BITS = (("force_closure", 1), ("converged", 2), ("overflow", 4))
 # CUDA launches: grasps a launch once the stream pipeline is full (PATCHTREE_CUDA_CHUNK overrides; a
 # number at least the batch gives one launch), and of the first launch, whose copy no kernel hides.
 _CUDA_CHUNK = 1 << 18
@@ -260,8 +262,9 @@ def evaluate_native(
     check_values: bool = False,
     chunk: int | None = None,
 ) -> dict:
-    """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated host inputs
-    ``points, normals [B, m, 3]``, ``mu, rho [B]``, with the C++ (``"c"``) or CUDA (``"cuda"``) build.
+    """Kernel outputs (host arrays ``[B]``, the fields of ``HullResult``) of validated inputs
+    ``points, normals [B, m, 3]`` (host arrays; for ``"cuda"`` also CuPy arrays), ``mu, rho [B]`` (host),
+    with the C++ (``"c"``) or CUDA (``"cuda"``) build.
     ``timings``, if given, receives ``kernel_s``: the kernel's own seconds (CUDA events on the GPU; no
     transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread.
 
@@ -281,9 +284,9 @@ def evaluate_native(
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
     t0 = time.perf_counter()
-    if backend == "cuda":  # the float64 redo runs inside the stream of launches
-        lower, upper, ints, redone = _run_cuda(*grasps, call, np.dtype(dtype), timings, check_values,
-                                               chunk, redo_float64)  # fmt: skip
+    if backend == "cuda":  # the float64 redo and the flags' unpacking run inside the stream of launches
+        lower, upper, ints, redone, bools = _run_cuda(*grasps, call, np.dtype(dtype), timings,
+                                                      check_values, chunk, redo_float64)  # fmt: skip
         t1 = t2 = time.perf_counter()
     else:
         lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
@@ -292,16 +295,16 @@ def evaluate_native(
         if redo_float64 and np.dtype(dtype) == np.float32:
             redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
         t2 = time.perf_counter()
-    flags = np.ascontiguousarray(ints[:, 0])
+        bools = {name: (ints[:, 0] & bit) != 0 for name, bit in _FLAG_BITS}
     out = {
-        "force_closure": (flags & 1) != 0,
+        "force_closure": bools["force_closure"],
         "quality": lower,
         "lower": lower,
         "upper": upper,
-        "converged": (flags & 2) != 0,
+        "converged": bools["converged"],
         "iterations": ints[:, 1],
         "n_facets": ints[:, 2],
-        "overflow": (flags & 4) != 0,
+        "overflow": bools["overflow"],
         "max_visible": ints[:, 3],
         "max_horizon": ints[:, 4],
         "work_facets_scanned": ints[:, 5],
@@ -390,8 +393,8 @@ def _run(
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
     elif backend == "cuda":
-        lower, upper, ints, _ = _run_cuda(points, normals, mu, rho, call, dtype, timings, check_values,
-                                          chunk, redo_float64=False)  # fmt: skip
+        lower, upper, ints, _, _ = _run_cuda(points, normals, mu, rho, call, dtype, timings,
+                                             check_values, chunk, redo_float64=False)  # fmt: skip
     else:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
     return lower, upper, ints
@@ -399,14 +402,26 @@ def _run(
 
 def _chunk_bounds(batch: int, chunk: int) -> list[tuple[int, int]]:
     """``[start, stop)`` of the CUDA launches over ``batch`` grasps: sizes doubling from
-    ``_CUDA_FIRST_CHUNK`` up to ``chunk``, then ``chunk`` (the first launch's copy to the GPU is the one
-    no kernel hides, so it is small)."""
-    bounds, start, size = [], 0, max(1, min(chunk, _CUDA_FIRST_CHUNK))
-    while start < batch:
-        stop = min(batch, start + size)
-        bounds.append((start, stop))
-        start, size = stop, min(chunk, 2 * size)
-    return bounds
+    ``_CUDA_FIRST_CHUNK`` up to ``chunk``, then ``chunk``, then halving back down where the batch has room
+    (the first launch's copy to the GPU and the last one's fetch and float64 redo are the work no kernel
+    hides, so both are small)."""
+    size, ramp = max(1, min(chunk, _CUDA_FIRST_CHUNK)), []
+    while size < chunk:
+        ramp.append(size)
+        size *= 2
+    if batch >= 2 * sum(ramp) + chunk:
+        middle = batch - 2 * sum(ramp)
+        full, rest = divmod(middle, chunk)
+        sizes = [*ramp, *[chunk] * full, *([rest] if rest else []), *ramp[::-1]]
+    else:  # ramp up until the batch is used up
+        sizes, left = [], batch
+        for step in [*ramp, *[chunk] * (-(-batch // chunk))]:
+            if left <= 0:
+                break
+            sizes.append(min(step, left))
+            left -= sizes[-1]
+    stops = np.cumsum(sizes).tolist()
+    return list(zip([0, *stops[:-1]], stops, strict=True))
 
 
 def _cuda_chunk(chunk: int | None) -> int:
@@ -489,19 +504,21 @@ def _cuda_kernel(call: _Call, m: int, dtype: np.dtype) -> _CudaKernel:
 
 def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: dict | None,
               check_values: bool, chunk: int | None, redo_float64: bool):  # fmt: skip
-    """The kernel on the GPU over validated host inputs (``_run``'s), streamed: the batch goes in
-    launches (``_chunk_bounds``) that alternate between two CUDA streams, so that one launch's copies
-    (inputs in, outputs out), checks and float64 redo overlap the other's kernel, and a launch's last
-    grasps share the GPU with the next launch's first.  Returns ``lower, upper [B]``, ``ints [B, 8]``
-    and the mask ``[B]`` of grasps redone in float64.
+    """The kernel on the GPU over validated inputs (``_run``'s), streamed: the batch goes in launches
+    (``_chunk_bounds``) that alternate between two CUDA streams, so that one launch's copies (inputs
+    in, outputs out), checks and float64 redo overlap the other's kernel, and a launch's last grasps
+    share the GPU with the next launch's first.  Returns ``lower, upper [B]``, ``ints [B, 8]``, the
+    mask ``[B]`` of grasps redone in float64 and the flags of ``_FLAG_BITS`` as ``[B]`` bool arrays
+    (unpacked on the host as each launch comes back, while the GPU runs the next).
 
-    Inputs go over in their own precision and are checked (``check_values``: finite, normals nonzero) and
-    cast on the GPU.  A grasp that fails the check is replaced there by a harmless one before the kernel
-    sees it, and the ParameterError (the host check's message) comes once every launch is done: nothing
-    is returned for such a batch.  With ``redo_float64`` (float32 only), the grasps of a launch flagged
-    inconsistent (bit 3) go again through the float64 build on the same stream as soon as the launch's
-    outputs are back (``_merge_redo``); if the GPU has no memory for it, they keep their float32
-    results (a warning)."""
+    Points and normals go over in their own precision (CuPy arrays, already on the GPU, are read where
+    they are) and are checked (``check_values``: finite, normals nonzero) and cast on the GPU.  A grasp
+    that fails the check is replaced there by a harmless one before the kernel sees it, and the
+    ParameterError (the host check's message) comes once every launch is done: nothing is returned for
+    such a batch.  With ``redo_float64`` (float32 only), the grasps of a launch flagged inconsistent
+    (bit 3) go again through the float64 build, on a third stream, as soon as the launch's outputs are
+    back (``_merge_redo``); if the GPU has no memory for it, they keep their float32 results (a
+    warning)."""
     m = points.shape[1]
     kern = _cuda_kernel(call, m, dtype)
     redo = redo_float64 and dtype == np.float32
@@ -512,10 +529,17 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
     largest = max(stop - start for start, stop in bounds)
     mu_k, rho_k = (np.ascontiguousarray(a, dtype) for a in (mu, rho))  # the redo takes the originals
+
+    def to_gpu(a, dtype=None):  # host arrays are copied over; GPU ones (CuPy) stay, as views if they can
+        if hasattr(a, "__cuda_array_interface__"):
+            return cupy.ascontiguousarray(a, dtype)
+        return cupy.asarray(np.ascontiguousarray(a, dtype))
+
     lower = np.empty(batch, dtype)
     upper = np.empty(batch, dtype)
     ints = np.empty((batch, 8), np.int32)
     redone = np.zeros(batch, bool)
+    bools = {name: np.empty(batch, bool) for name, _ in _FLAG_BITS}  # unpacked as launches come back
     *streams, redo_stream = _streams(cupy)
     counters = cupy.zeros(len(bounds), np.uint64)  # one zeroed grasp counter a launch
     edge_d = cupy.asarray(_edge_angles(call.cone, dtype))
@@ -535,9 +559,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             return
         try:
             with redo_stream:
-                dev = [
-                    cupy.asarray(np.ascontiguousarray(a[idx], np.float64)) for a in (points, normals, mu, rho)
-                ]
+                dev = [to_gpu(a[idx], np.float64) for a in (points, normals, mu, rho)]
                 out = kern64.launch(cupy, redo_stream, *dev, edge64, cupy.zeros(1, np.uint64),
                                     kern64.scratch(cupy, idx.size))  # fmt: skip
         except Exception as err:  # the float64 build's larger scratch may not fit beside JAX
@@ -555,6 +577,8 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             ints_d.get(stream=stream, out=ints[s0:s1])
             stream.synchronize()
             slot["pending"] = None
+            for name, bit in _FLAG_BITS:  # host work while the other stream's kernel runs
+                np.not_equal(ints[s0:s1, 0] & bit, 0, out=bools[name][s0:s1])
             if redo:
                 start_redo(s0, s1)
 
@@ -563,8 +587,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
         stream, slot = streams[i % 2], slots[i % 2]
         with stream:
             fetch(slot, stream)  # waits for this stream's previous launch; the other one keeps running
-            p = cupy.asarray(np.ascontiguousarray(points[s0:s1]))
-            n = cupy.asarray(np.ascontiguousarray(normals[s0:s1]))
+            p, n = to_gpu(points[s0:s1]), to_gpu(normals[s0:s1])
             if check_values:
                 good = _good_grasps(p, n, cupy)
                 slot["ok"] &= good.all()
@@ -584,11 +607,13 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     with redo_stream:
         for idx, (lo_d, up_d, ints_d) in redos:
             _merge_redo(idx, lo_d.get(), up_d.get(), ints_d.get(), lower, upper, ints, redone)
+            for name, bit in _FLAG_BITS:
+                bools[name][idx] = (ints[idx, 0] & bit) != 0
     t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
         from patchtree_jax.grasp.quality import check_values as check
 
-        check(points, normals)  # raises with the message naming the grasp
+        check(points, normals, cupy if hasattr(points, "__cuda_array_interface__") else np)  # raises
         raise ParameterError("points and normals must be finite, and every normal nonzero")
     if no_memory:
         warnings.warn(
@@ -605,7 +630,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
         timings["stream_s"] = t_done - t_loop  # host seconds from the first launch's copy to the last fetch
         timings["registers"] = getattr(kern.fn, "num_regs", None)
         timings["local_bytes"] = getattr(kern.fn, "local_size_bytes", None)
-    return lower, upper, ints, redone
+    return lower, upper, ints, redone, bools
 
 
 def _merge_redo(idx, lo64, up64, ints64, lower, upper, ints, redone) -> None:

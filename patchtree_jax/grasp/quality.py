@@ -226,11 +226,24 @@ def check_values(points, normals, xp=np) -> None:
         raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
 
 
-def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bool = True):
+def _on_gpu(a) -> bool:
+    """Whether ``a`` is an array in GPU memory that CuPy can take without a copy (CUDA array interface:
+    CuPy, PyTorch, Numba, a JAX array on one GPU)."""
+    if not hasattr(type(a), "__cuda_array_interface__"):
+        return False
+    try:
+        a.__cuda_array_interface__  # noqa: B018  (a JAX array on the CPU has the attribute, and raises)
+    except Exception:
+        return False
+    return True
+
+
+def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bool = True, xp=np):
     # Float inputs keep their precision here (no float64 copy of a large float32 batch); the kernels cast.
-    # values=False leaves the elementwise checks (check_values) to the caller.
-    points = np.asarray(points)
-    normals = np.asarray(normals)
+    # values=False leaves the elementwise checks (check_values) to the caller.  xp: the array module of
+    # points and normals (CuPy: GPU arrays for backend="cuda", validated where they are).
+    points = xp.asarray(points)
+    normals = xp.asarray(normals)
     points = points if points.dtype.kind == "f" else points.astype(np.float64)
     normals = normals if normals.dtype.kind == "f" else normals.astype(np.float64)
     if points.ndim != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
@@ -243,7 +256,8 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     if values:
         check_values(points, normals)
     batch = points.shape[0]
-    # Checked before broadcasting: a scalar is one check, not B.
+    # Checked before broadcasting: a scalar is one check, not B.  On the host: they are small.
+    mu, rho = (xp.asnumpy(a) if _on_gpu(a) else a for a in (mu, rho))
     mu, rho = (np.asarray(a, np.float64) if np.ndim(a) <= 1 else None for a in (mu, rho))
     if mu is None or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ParameterError("mu must be a finite non-negative scalar or [B] array")
@@ -285,8 +299,11 @@ def evaluate(
 ) -> dict:
     """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
     on_gpu = backend == "cuda"  # the elementwise checks then run on the GPU (native.py)
+    xp = np
+    if on_gpu and (_on_gpu(points) or _on_gpu(normals)):  # GPU arrays stay there: no copy to the host
+        import cupy as xp
     points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
-        points, normals, mu, rho, cone, tol, max_iter, devices, values=not on_gpu
+        points, normals, mu, rho, cone, tol, max_iter, devices, values=not on_gpu, xp=xp
     )
     if backend != "jax":
         if backend not in BACKENDS:
@@ -340,7 +357,9 @@ def grasp_quality(
     ``devices``: shard the batch over this many JAX devices; ``backend``: ``"jax"`` (the XLA kernel,
     default), ``"c"`` (the fused per-grasp C++ kernel, compiled at first use by the system compiler;
     OpenMP threads) or ``"cuda"`` (the same kernel on an NVIDIA GPU through CuPy) — same algorithm,
-    tolerances and certified bracket (``native.py``).
+    tolerances and certified bracket (``native.py``).  With ``"cuda"``, points and normals already in
+    GPU memory (CuPy, PyTorch, a JAX array on one GPU: anything with the CUDA array interface) are read
+    where they are, without a copy to the host; the results come back as host arrays.
 
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
     ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
