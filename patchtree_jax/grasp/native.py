@@ -528,7 +528,6 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     batch = len(points)
     bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
     largest = max(stop - start for start, stop in bounds)
-    mu_k, rho_k = (np.ascontiguousarray(a, dtype) for a in (mu, rho))  # the redo takes the originals
 
     def to_gpu(a, dtype=None):  # host arrays are copied over; GPU ones (CuPy) stay, as views if they can
         if hasattr(a, "__cuda_array_interface__"):
@@ -596,8 +595,8 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
             start, stop = cupy.cuda.Event(), cupy.cuda.Event()
             start.record(stream)
-            out = kern.launch(cupy, stream, p, n, cupy.asarray(mu_k[s0:s1]), cupy.asarray(rho_k[s0:s1]),
-                              edge_d, counters[i : i + 1], slot["scratch"])  # fmt: skip
+            mu_d, rho_d = to_gpu(mu[s0:s1], dtype), to_gpu(rho[s0:s1], dtype)  # a launch's share only
+            out = kern.launch(cupy, stream, p, n, mu_d, rho_d, edge_d, counters[i : i + 1], slot["scratch"])
             stop.record(stream)
             marks.append((start, stop))
             slot["pending"] = (s0, s1, *out)
