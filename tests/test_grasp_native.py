@@ -516,3 +516,18 @@ def test_resident_blocks_follow_the_occupancy_rules():
     assert native._resident_blocks(fn(32, 0), 128) == 16  # 2,048 threads at most
     assert native._resident_blocks(fn(64, 60_000), 128) == 3  # 233,472 // 61,024
     assert native._resident_blocks(fn(255, 0), 1024) == 1  # never 0
+
+
+def test_gpu_arrays_are_recognised_by_the_cuda_array_interface():
+    """backend="cuda" reads in place what exposes the CUDA array interface (CuPy, PyTorch, a JAX array
+    on one GPU); host arrays, a JAX array on the CPU (which has the attribute, and raises) and lists are
+    copied over."""
+    import jax.numpy as jnp
+
+    from patchtree_jax.grasp.quality import _on_gpu
+
+    class OnGpu:
+        __cuda_array_interface__ = {"shape": (1,), "typestr": "<f4", "data": (0, False), "version": 3}
+
+    assert _on_gpu(OnGpu())
+    assert not _on_gpu(np.ones(3)) and not _on_gpu(jnp.ones(3)) and not _on_gpu([1.0, 2.0])
