@@ -17,13 +17,16 @@ facet slots its own polytope has used.
   threads, whose lanes share each insertion's loops over a polytope kept in a per-warp scratch area of
   global memory (80 KB for m = 3; every resident warp gets one).  k-edge cones, whose polytopes are
   small, run the thread driver: one grasp per thread, the polytope in local memory (about 84 KB for
-  m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every resident thread.  In a
+  m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every resident thread.  The
+  batch is streamed (``_run_cuda``): launches of up to 2^18 grasps alternate between two CUDA streams,
+  so that copies, checks, the float64 redo and the unpacking of one launch overlap the next one's
+  kernel.  Points and normals already on the GPU (the CUDA array interface) are read in place.  In a
   process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
   OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
   ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
 
-Both take host arrays and return host arrays: the fields of ``hull.HullResult``, and the work done per
+Both return host arrays: the fields of ``hull.HullResult``, and the work done per
 grasp (``work_facets_scanned``: facet slots tested for visibility; ``work_facets_made``;
 ``work_planes_checked``: new planes measured against their vertices), which the benchmarks turn into an
 operation count.
