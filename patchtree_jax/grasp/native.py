@@ -191,17 +191,24 @@ def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
     raise AssertionError("unreachable")
 
 
-@functools.lru_cache(maxsize=32)
-def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality", carveout: int | None = None):
-    """The compiled kernel ``name`` for these defines; ``carveout``: the share of a multiprocessor's
-    L1/shared memory to ask for shared memory, in percent (a hint: the driver takes the next supported
-    size up; the rest is L1), or the driver's choice."""
+def _cupy():
+    """CuPy, or a ParameterError saying how to get it."""
     try:
         import cupy
     except ImportError as err:
         raise ParameterError(
             'backend="cuda" needs CuPy and an NVIDIA GPU (pip install cupy-cuda12x or cupy-cuda13x)'
         ) from err
+    return cupy
+
+
+@functools.lru_cache(maxsize=32)
+def _cuda_function(defines: tuple[str, ...], name: str = "epa_quality", carveout: int | None = None,
+                   device: int = 0):  # fmt: skip
+    """The compiled kernel ``name`` for these defines, loaded on GPU ``device`` (the current one);
+    ``carveout``: the share of a multiprocessor's L1/shared memory to ask for shared memory, in percent
+    (a hint: the driver takes the next supported size up; the rest is L1), or the driver's choice."""
+    cupy = _cupy()
     # PATCHTREE_NVRTC_FLAGS: extra NVRTC options, e.g. "--fmad=false" (no contraction into fused
     # multiply-adds: the two drivers then give the same bits; experiments/gpu_fmad_call.sh).
     extra = tuple(os.environ.get("PATCHTREE_NVRTC_FLAGS", "").split())
@@ -492,8 +499,8 @@ def _cuda_kernel(call: _Call, m: int, dtype: np.dtype) -> _CudaKernel:
         launch += (f"-DPT_PERSISTENT={int(driver == 'persistent')}",)
     defines = (*_defines(m, call.cone, dtype), *launch)
     name = "epa_quality_warp" if driver == "warp" else "epa_quality"
-    fn = _cuda_function(defines, name, _cuda_carveout())
-    import cupy  # importable: _cuda_function checked
+    cupy = _cupy()
+    fn = _cuda_function(defines, name, _cuda_carveout(), cupy.cuda.Device().id)
 
     max_blocks = None
     if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop

@@ -242,8 +242,13 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     # Float inputs keep their precision here (no float64 copy of a large float32 batch); the kernels cast.
     # values=False leaves the elementwise checks (check_values) to the caller.  xp: the array module of
     # points and normals (CuPy: GPU arrays for backend="cuda", validated where they are).
-    points = xp.asarray(points)
-    normals = xp.asarray(normals)
+    try:
+        points = xp.asarray(points)
+        normals = xp.asarray(normals)
+    except TypeError as err:  # CuPy refuses an implicit copy to the host
+        raise ParameterError(
+            f'points and normals in GPU memory need backend="cuda" (or a copy to the host): {err}'
+        ) from err
     points = points if points.dtype.kind == "f" else points.astype(np.float64)
     normals = normals if normals.dtype.kind == "f" else normals.astype(np.float64)
     if points.ndim != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
