@@ -441,6 +441,20 @@ def test_cuda_float64_redo_inside_the_stream(monkeypatch):
         np.testing.assert_array_equal(cuda[key], host[key], err_msg=key)
 
 
+def test_cuda_launch_size_follows_the_batch(monkeypatch):
+    """The default grasps a launch: the power of two nearest an eighth of the batch, within
+    2^16 to 2^19 (what the H100 runs of BENCHMARKS.md found best at 10^6 and 10^7 grasps)."""
+    monkeypatch.delenv("PATCHTREE_CUDA_CHUNK", raising=False)
+    sizes = [native._cuda_chunk(None, b) for b in (10, 10**5, 10**6, 4 * 10**6, 10**7, 10**9)]
+    assert sizes == [1 << 16, 1 << 16, 1 << 17, 1 << 19, 1 << 19, 1 << 19]
+    assert native._cuda_chunk(1000, 10**7) == 1000
+    monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "4096")
+    assert native._cuda_chunk(None, 10**7) == 4096
+    monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "lots")
+    with pytest.raises(ParameterError, match="PATCHTREE_CUDA_CHUNK"):
+        native._cuda_chunk(None, 10**7)
+
+
 @pytest.mark.parametrize(
     ("batch", "chunk"), [(1, 8), (5, 8), (100_000, 1 << 18), (10**6, 1 << 18), (10**7, 1 << 18), (77, 1)]
 )

@@ -18,7 +18,7 @@ facet slots its own polytope has used.
   global memory (80 KB for m = 3; every resident warp gets one).  k-edge cones, whose polytopes are
   small, run the thread driver: one grasp per thread, the polytope in local memory (about 84 KB for
   m = 3, 166 to 169 KB for m = 4 and 5), which the driver reserves for every resident thread.  The
-  batch is streamed (``_run_cuda``): launches of up to 2^18 grasps alternate between two CUDA streams,
+  batch is streamed (``_run_cuda``): launches of up to 2^16 to 2^19 grasps alternate between two CUDA streams,
   so that copies, checks, the float64 redo and the unpacking of one launch overlap the next one's
   kernel.  Points and normals already on the GPU (the CUDA array interface) are read in place.  In a
   process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
@@ -98,9 +98,12 @@ def _warp_scratch_bytes(m: int, cone: str | int, dtype: np.dtype) -> int:
 _HOST_CHUNK = 1 << 16
 # The output flags of the kernel (ints[:, 0]) that evaluate_native returns as bool fields.
 _FLAG_BITS = (("force_closure", 1), ("converged", 2), ("overflow", 4))
-# CUDA launches: grasps a launch once the stream pipeline is full (PATCHTREE_CUDA_CHUNK overrides; a
-# number at least the batch gives one launch), and of the first launch, whose copy no kernel hides.
-_CUDA_CHUNK = 1 << 18
+# CUDA launches: grasps a launch once the stream pipeline is full, the power of two nearest an eighth
+# of the batch within these bounds (PATCHTREE_CUDA_CHUNK overrides; a number at least the batch gives
+# one launch), and of the first launch, whose copy no kernel hides.  Measured on H100s (BENCHMARKS.md,
+# eighth session): at 10^6 grasps 2^17 a launch was best (2^16 0.98x, 2^18 0.95x), at 10^7 2^19
+# (2^18 0.99x, 2^17 0.96x).
+_CUDA_CHUNK_RANGE = (1 << 16, 1 << 19)
 _CUDA_FIRST_CHUNK = 1 << 15
 
 
@@ -289,7 +292,8 @@ def evaluate_native(
     (``quality.check_values``); for ``backend="cuda"`` on the GPU, after the transfer, instead of a host
     pass over the batch (what ``evaluate`` asks).
     ``chunk`` (``backend="cuda"``): grasps a launch once the stream pipeline is full (``_run_cuda``;
-    default ``$PATCHTREE_CUDA_CHUNK`` or 2^18); at least the batch: one launch, the kernel alone in
+    default ``$PATCHTREE_CUDA_CHUNK``, else 2^16 to 2^19 by batch size); at least the batch: one
+    launch, the kernel alone in
     ``timings``."""
     call = _Call(cone, tol, max_iter, sign_only, backend, "warp" if emulate_warp else "thread")
     grasps = (points, normals, mu, rho)
@@ -434,13 +438,15 @@ def _chunk_bounds(batch: int, chunk: int) -> list[tuple[int, int]]:
     return list(zip([0, *stops[:-1]], stops, strict=True))
 
 
-def _cuda_chunk(chunk: int | None) -> int:
-    """Grasps per launch: ``chunk``, else ``$PATCHTREE_CUDA_CHUNK``, else ``_CUDA_CHUNK``."""
+def _cuda_chunk(chunk: int | None, batch: int) -> int:
+    """Grasps per launch: ``chunk``, else ``$PATCHTREE_CUDA_CHUNK``, else the power of two nearest
+    ``batch / 8`` within ``_CUDA_CHUNK_RANGE``."""
     if chunk is None:
         text = os.environ.get("PATCHTREE_CUDA_CHUNK", "").strip()
         if text and not text.isdigit():
             raise ParameterError(f"PATCHTREE_CUDA_CHUNK must be a number of grasps, not {text!r}")
-        chunk = int(text) if text else _CUDA_CHUNK
+        low, high = _CUDA_CHUNK_RANGE
+        chunk = int(text) if text else int(np.clip(2 ** round(np.log2(max(batch, 1) / 8)), low, high))
     if chunk < 1:
         raise ParameterError(f"chunk must be at least 1 grasp, got {chunk}")
     return int(chunk)
@@ -536,7 +542,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     import cupy  # importable: _cuda_function checked
 
     batch = len(points)
-    bounds = _chunk_bounds(batch, _cuda_chunk(chunk))
+    bounds = _chunk_bounds(batch, _cuda_chunk(chunk, batch))
     largest = max(stop - start for start, stop in bounds)
 
     def to_gpu(a, dtype=None):  # host arrays are copied over; GPU ones (CuPy) stay, as views if they can
