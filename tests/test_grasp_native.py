@@ -396,6 +396,8 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
         native._cuda_function.cache_clear()
     for field in ("force_closure", "quality", "upper", "converged", "iterations"):
         np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field))
+    empty = grasp_quality(p[:0], n[:0], mu=0.5, rho=T.RHO, backend="cuda")
+    assert empty[0].shape == empty[1].shape == (0,)
     # Points and normals already on the GPU (here: the fake's arrays) are read where they are.
     fake = sys.modules["cupy"]
     on_gpu = grasp_quality(fake.asarray(p), fake.asarray(n), mu=0.5, rho=T.RHO, return_info=True,
@@ -448,6 +450,7 @@ def test_cuda_launch_size_follows_the_batch(monkeypatch):
     sizes = [native._cuda_chunk(None, b) for b in (10, 10**5, 10**6, 4 * 10**6, 10**7, 10**9)]
     assert sizes == [1 << 16, 1 << 16, 1 << 17, 1 << 19, 1 << 19, 1 << 19]
     assert native._cuda_chunk(1000, 10**7) == 1000
+    assert native._chunk_bounds(0, 1 << 17) == []  # an empty batch: no launch
     monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "4096")
     assert native._cuda_chunk(None, 10**7) == 4096
     monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "lots")

@@ -419,6 +419,8 @@ def _chunk_bounds(batch: int, chunk: int) -> list[tuple[int, int]]:
     ``_CUDA_FIRST_CHUNK`` up to ``chunk``, then ``chunk``, then halving back down where the batch has room
     (the first launch's copy to the GPU and the last one's fetch and float64 redo are the work no kernel
     hides, so both are small)."""
+    if batch <= 0:
+        return []
     size, ramp = max(1, min(chunk, _CUDA_FIRST_CHUNK)), []
     while size < chunk:
         ramp.append(size)
@@ -543,7 +545,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
 
     batch = len(points)
     bounds = _chunk_bounds(batch, _cuda_chunk(chunk, batch))
-    largest = max(stop - start for start, stop in bounds)
+    largest = max((stop - start for start, stop in bounds), default=0)
 
     def to_gpu(a, dtype=None):  # host arrays are copied over; GPU ones (CuPy) stay, as views if they can
         if hasattr(a, "__cuda_array_interface__"):
@@ -638,9 +640,10 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             stacklevel=3,
         )
     if timings is not None:  # from the first launch's start to the last one's end, on the GPU
-        marks[-1][1].synchronize()
+        if marks:
+            marks[-1][1].synchronize()
         ends = [cupy.cuda.get_elapsed_time(marks[0][0], stop) for _, stop in marks]
-        timings["kernel_s"] = max(ends) / 1e3
+        timings["kernel_s"] = max(ends, default=0.0) / 1e3
         timings["launches"] = len(bounds)
         timings["stream_s"] = t_done - t_loop  # host seconds from the first launch's copy to the last fetch
         timings["registers"] = getattr(kern.fn, "num_regs", None)
