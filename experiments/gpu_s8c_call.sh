@@ -1,6 +1,7 @@
 # Eighth session, third call (run: `bash experiments/gpu_s8c_call.sh`, carry .whl with .whl/k_base.cu =
-# `git show 08be22b:patchtree_jax/grasp/epa_kernel.cu` and .whl/k_slim_cold.cu = this session's kernel
-# with settle_plane out of line): the kernel A/B same run
+# `git show 08be22b:patchtree_jax/grasp/epa_kernel.cu` and .whl/k_slim_cold.cu = bf87170's kernel
+# (settle_plane out of line, PT_COLD) with the normal divided by its length as in f779c15): the kernel
+# A/B same run
 # (ab_cuda: m = 3 exact warp driver, m = 3 and m = 4 k = 8 thread driver, m = 5 exact), the host phases
 # of evaluate(backend="cuda") with the float64 redo inside the stream (bench_e2e_cuda), and the
 # benchmark: m = 3 to 10^7 grasps, m = 4 and 5 to 10^6.
