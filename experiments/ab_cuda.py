@@ -16,10 +16,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from tune_cuda import batch_parser, timed_batch  # noqa: E402
+from tune_cuda import batch_parser, kernel_runs, timed_batch  # noqa: E402
 
 from patchtree_jax.grasp import native  # noqa: E402
-from patchtree_jax.grasp.quality import _dtype  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,20 +29,16 @@ def main(argv: list[str] | None = None) -> int:
     if args.launch:
         os.environ["PATCHTREE_CUDA_LAUNCH"] = args.launch
     _, _, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
-    kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
+    kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False)
     print(f"# ab_cuda batch={args.batch} m={args.m} cone={cone} launch={native._cuda_launch(cone)}")
     print(f"{'source':>28} {'regs':>5} {'local B':>8} {'kernel g/s':>12} {'vs first':>9}  outputs")
     first = None
     for src in args.sources.split(","):
         native.SOURCE = Path(src)
         native._cuda_function.cache_clear()
-        rates = []
-        for _ in range(args.repeats + 1):  # the first call compiles
-            info: dict = {}
-            out = native.evaluate_native(pv, nv, mu, rho, **kw, dtype=np.dtype(_dtype()), timings=info,
-                                         redo_float64=False, chunk=len(pv))  # fmt: skip
-            rates.append(args.batch / info["kernel_s"])
-        rate = float(np.median(rates[1:]))
+        seconds, out, info = kernel_runs((pv, nv, mu, rho), args.repeats, **kw, redo_float64=False,
+                                         chunk=len(pv))  # fmt: skip
+        rate = args.batch / float(np.median(seconds))
         if first is None:
             first = (rate, out)
         same = all(np.array_equal(first[1][k], out[k]) for k in out)

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_quality import MU, RHO  # noqa: E402
-from tune_cuda import batch_parser, timed_batch  # noqa: E402
+from tune_cuda import batch_parser, kernel_runs, timed_batch  # noqa: E402
 
 from patchtree_jax.grasp.native import evaluate_native  # noqa: E402
 from patchtree_jax.grasp.quality import _dtype, _validate, check_values, evaluate  # noqa: E402
@@ -32,9 +32,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--chunks", default="65536,131072,262144,524288", help="grasps a launch, streamed")
     args = ap.parse_args(argv)
     p, n, (pv, nv, mu, rho, cone, tol, max_iter) = timed_batch(args)
-    kw = dict(
-        cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda", dtype=np.dtype(_dtype())
-    )
+    kernel_kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False)
+    kw = dict(kernel_kw, backend="cuda", dtype=np.dtype(_dtype()))
 
     def host_checked() -> None:  # the path before the sixth session: every check on the host
         v = _validate(p, n, MU, RHO, cone, 1e-4, None, None)
@@ -65,14 +64,9 @@ def main(argv: list[str] | None = None) -> int:
     rows["host checks alone"] = host_checks_alone
     print(f"# bench_e2e_cuda batch={args.batch} m={args.m} cone={cone}; best of {args.repeats}")
     # The kernel alone (one launch), and the GPU's span from the first streamed launch's start to the
-    # last one's end (CUDA events; both with the float64 redo's kernel).
+    # last one's end (CUDA events; the float64 redo runs on its own stream, outside both).
     for name, chunk in (("kernel alone, one launch", len(pv)), ("kernel span, streamed", None)):
-        kernel = []
-        for _ in range(args.repeats + 1):
-            info: dict = {}
-            evaluate_native(pv, nv, mu, rho, **kw, timings=info, chunk=chunk)
-            kernel.append(info["kernel_s"])
-        best = float(np.min(kernel[1:]))
+        best = min(kernel_runs((pv, nv, mu, rho), args.repeats, **kernel_kw, chunk=chunk)[0])
         print(f"{name:>44} {best * 1e3:9.1f} ms {args.batch / best:12.4g} grasps/s")
     for name, fn in rows.items():
         times = []

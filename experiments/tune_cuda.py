@@ -51,6 +51,18 @@ def timed_batch(args: argparse.Namespace) -> tuple:
     return p, n, _validate(p, n, MU, RHO, cone, 1e-4, None, None)[:7]
 
 
+def kernel_runs(grasps: tuple, repeats: int, **kw) -> tuple[list[float], dict, dict]:
+    """``repeats`` timed calls of ``evaluate_native(*grasps, backend="cuda", **kw)`` after one that
+    compiles: the kernel seconds of each (CUDA events, ``timings["kernel_s"]``), and the last call's
+    outputs and timings."""
+    seconds = []
+    for _ in range(repeats + 1):
+        info: dict = {}
+        out = evaluate_native(*grasps, backend="cuda", dtype=np.dtype(_dtype()), timings=info, **kw)
+        seconds.append(info["kernel_s"])
+    return seconds[1:], out, info
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = batch_parser(__doc__)
     ap.add_argument(
@@ -75,14 +87,11 @@ def main(argv: list[str] | None = None) -> int:
         os.environ["PATCHTREE_CUDA_LAUNCH"] = f"{block},{min_blocks}" + (f",{mode}" if mode else "")
         os.environ["PATCHTREE_CUDA_CARVEOUT"] = carveout[0] if carveout else ""
         mode = mode + (f" c{carveout[0]}%" if carveout else "")
-        kernel_s, e2e_s = [], []
+        e2e_s = []
         try:
+            kernel_s, out, info = kernel_runs((pv, nv, mu, rho), args.repeats, cone=cone, tol=tol,
+                                              max_iter=max_iter, sign_only=False, chunk=len(pv))  # fmt: skip
             for _ in range(args.repeats + 1):  # the first call compiles
-                info: dict = {}
-                kw = dict(cone=cone, tol=tol, max_iter=max_iter, sign_only=False, backend="cuda")
-                kw.update(dtype=np.dtype(_dtype()), timings=info, chunk=len(pv))  # one launch
-                out = evaluate_native(pv, nv, mu, rho, **kw)
-                kernel_s.append(info["kernel_s"])
                 t0 = time.perf_counter()
                 evaluate(p, n, mu=MU, rho=RHO, cone=cone, backend="cuda")
                 e2e_s.append(time.perf_counter() - t0)
@@ -95,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"{block:>5} {min_blocks:>6} {mode or 'one each':>10} {info['registers']!s:>5} "
             f"{info['local_bytes']!s:>8} "
-            f"{args.batch / np.median(kernel_s[1:]):>12.4g} "
+            f"{args.batch / np.median(kernel_s):>12.4g} "
             f"{args.batch / np.median(e2e_s[1:]):>12.4g} {same}",
             flush=True,
         )

@@ -159,10 +159,10 @@ def test_float64_redo_without_memory_keeps_the_float32_results(monkeypatch):
     real_run = native._run
 
     def float64_raises(error: Exception):
-        def run(grasps, call, dtype, timings, check_values=False, chunk=None):
+        def run(grasps, call, dtype, timings, check_values=False):
             if dtype == np.float64:
                 raise error
-            return real_run(grasps, call, dtype, timings, check_values, chunk)
+            return real_run(grasps, call, dtype, timings, check_values)
 
         return run
 
@@ -378,8 +378,6 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
     """chunk "40": the batch in launches of 40 grasps over the two streams (8 launches), a bad grasp in
     a late one."""
     import sys
-
-    from patchtree_jax.grasp import native
 
     monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", chunk)
     p, n = _grasps(70, 300, 3)

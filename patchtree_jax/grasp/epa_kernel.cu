@@ -1248,7 +1248,7 @@ extern "C" __global__ void __launch_bounds__(PT_BLOCK, PT_MIN_BLOCKS)
     Output o = solve_warp(points + 3 * PT_M * b, normals + 3 * PT_M * b, mu[b], rho[b], edge_cs, tol,
                           max_iter, sign_only, k_edges, S, g);
     if (lane_id() == 0) store(b, o, lower, upper, ints);
-    warp_sync();  // every lane is done with g before lane 0 sets up the next grasp
+    warp_sync();  // every lane is done with g before the lanes set up the next grasp in it
   }
 }
 #else

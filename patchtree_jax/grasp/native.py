@@ -303,7 +303,7 @@ def evaluate_native(
                                                       check_values, chunk, redo_float64)  # fmt: skip
         t1 = t2 = time.perf_counter()
     else:
-        lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values, chunk)
+        lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values)
         t1 = time.perf_counter()
         redone = np.zeros(len(lower), bool)
         if redo_float64 and np.dtype(dtype) == np.float32:
@@ -363,11 +363,10 @@ def _run(
     dtype: np.dtype,
     timings: dict | None,
     check_values: bool = False,
-    chunk: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One pass of the kernel in ``dtype`` over ``grasps = (points, normals [B, m, 3], mu, rho [B])``:
-    ``lower, upper [B]`` and the per-grasp integers ``[B, 8]`` (flags, iterations, n_facets,
-    max_visible, max_horizon, scanned, made, checked)."""
+    """One pass of the host kernel in ``dtype`` over ``grasps = (points, normals [B, m, 3], mu, rho
+    [B])``: ``lower, upper [B]`` and the per-grasp integers ``[B, 8]`` (flags, iterations, n_facets,
+    max_visible, max_horizon, scanned, made, checked).  The CUDA path is ``_run_cuda``."""
     points, normals, mu, rho = grasps
     cone, tol, max_iter, sign_only, backend = (
         call.cone, call.tol, call.max_iter, call.sign_only, call.backend
@@ -406,9 +405,6 @@ def _run(
             )  # fmt: skip
         if timings is not None:
             timings["kernel_s"] = time.perf_counter() - t0
-    elif backend == "cuda":
-        lower, upper, ints, _, _ = _run_cuda(points, normals, mu, rho, call, dtype, timings,
-                                             check_values, chunk, redo_float64=False)  # fmt: skip
     else:
         raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
     return lower, upper, ints
@@ -491,9 +487,7 @@ class _CudaKernel:
 
 @functools.lru_cache(maxsize=8)
 def _device_properties(device: int) -> dict:
-    import cupy
-
-    return cupy.cuda.runtime.getDeviceProperties(device)  # slow (milliseconds): once a device
+    return _cupy().cuda.runtime.getDeviceProperties(device)  # slow (milliseconds): once a device
 
 
 def _cuda_kernel(call: _Call, m: int, dtype: np.dtype) -> _CudaKernel:
@@ -507,12 +501,12 @@ def _cuda_kernel(call: _Call, m: int, dtype: np.dtype) -> _CudaKernel:
         launch += (f"-DPT_PERSISTENT={int(driver == 'persistent')}",)
     defines = (*_defines(m, call.cone, dtype), *launch)
     name = "epa_quality_warp" if driver == "warp" else "epa_quality"
-    cupy = _cupy()
-    fn = _cuda_function(defines, name, _cuda_carveout(), cupy.cuda.Device().id)
+    device = _cupy().cuda.Device().id
+    fn = _cuda_function(defines, name, _cuda_carveout(), device)
 
     max_blocks = None
     if driver != "thread":  # persistent: as many blocks as can be resident at once, then loop
-        props = _device_properties(cupy.cuda.Device().id)
+        props = _device_properties(device)
         shared_per_sm = int(props.get("sharedMemPerMultiprocessor", 228 * 1024))
         max_blocks = props["multiProcessorCount"] * _resident_blocks(fn, block, shared_per_sm)
     consts = (dtype.type(call.tol), np.int32(call.max_iter), np.int32(int(call.sign_only)),
@@ -541,7 +535,9 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     kern = _cuda_kernel(call, m, dtype)
     redo = redo_float64 and dtype == np.float32
     kern64 = _cuda_kernel(call, m, np.dtype(np.float64)) if redo else None
-    import cupy  # importable: _cuda_function checked
+    from patchtree_jax.grasp import quality  # not at the top: quality imports this module
+
+    cupy = _cupy()
 
     batch = len(points)
     bounds = _chunk_bounds(batch, _cuda_chunk(chunk, batch))
@@ -606,7 +602,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             fetch(slot, stream)  # waits for this stream's previous launch; the other one keeps running
             p, n = to_gpu(points[s0:s1]), to_gpu(normals[s0:s1])
             if check_values:
-                good = _good_grasps(p, n, cupy)
+                good = quality.good_grasps(p, n, cupy)
                 slot["ok"] &= good.all()
                 p = cupy.where(good[:, None, None], p, 0.0)  # bad grasps: coincident contacts
                 n = cupy.where(good[:, None, None], n, 1.0)
@@ -628,9 +624,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
                 bools[name][idx] = (ints[idx, 0] & bit) != 0
     t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
-        from patchtree_jax.grasp.quality import check_values as check
-
-        check(points, normals, cupy if hasattr(points, "__cuda_array_interface__") else np)  # raises
+        quality.check_values(points, normals, cupy if hasattr(points, "__cuda_array_interface__") else np)
         raise ParameterError("points and normals must be finite, and every normal nonzero")
     if no_memory:
         warnings.warn(
@@ -674,11 +668,3 @@ def _streams(cupy) -> tuple:
     if device not in _STREAMS:
         _STREAMS[device] = (cupy.cuda.Stream(), cupy.cuda.Stream(), cupy.cuda.Stream())
     return _STREAMS[device]
-
-
-def _good_grasps(points, normals, xp):
-    """``[B]`` bool: the grasp's points and normals ``[B, m, 3]`` are finite and its normals nonzero
-    (what ``quality.check_values`` asks), with the array module ``xp``."""
-    finite = xp.isfinite(points).all(axis=(1, 2)) & xp.isfinite(normals).all(axis=(1, 2))
-    lengths_sq = xp.einsum("bmi,bmi->bm", xp.nan_to_num(normals), xp.nan_to_num(normals))
-    return finite & (lengths_sq >= 1e-18).all(axis=1)

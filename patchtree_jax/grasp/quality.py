@@ -41,7 +41,7 @@ from patchtree_jax.grasp.hull import (
     hull_promote,
     hull_result,
 )
-from patchtree_jax.grasp.native import BACKENDS, evaluate_native
+from patchtree_jax.grasp.native import BACKENDS, _cupy, evaluate_native
 
 DEFAULT_TOL = 1e-4
 _STEP = 4  # support queries between compaction checks
@@ -214,6 +214,10 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
     return out
 
 
+# A normal shorter than this (squared length) counts as zero.
+_ZERO_NORMAL_SQ = 1e-18
+
+
 def check_values(points, normals, xp=np) -> None:
     """ParameterError unless ``points, normals [B, m, 3]`` are finite and every normal is nonzero, with the
     array module ``xp`` of the arrays (NumPy; CuPy for ``backend="cuda"``, where the check runs on the
@@ -221,9 +225,18 @@ def check_values(points, normals, xp=np) -> None:
     if not (bool(xp.isfinite(points).all()) and bool(xp.isfinite(normals).all())):
         raise ParameterError("points and normals must be finite (found NaN or inf)")
     lengths_sq = xp.einsum("bmi,bmi->bm", normals, normals)
-    if bool((lengths_sq < 1e-18).any()):
-        b, i = (int(v) for v in xp.argwhere(lengths_sq < 1e-18)[0])
+    if bool((lengths_sq < _ZERO_NORMAL_SQ).any()):
+        b, i = (int(v) for v in xp.argwhere(lengths_sq < _ZERO_NORMAL_SQ)[0])
         raise ParameterError(f"normal {i} of grasp {b} has zero length; normals must be nonzero")
+
+
+def good_grasps(points, normals, xp=np):
+    """``[B]`` bool: the grasps that pass ``check_values`` (points and normals ``[B, m, 3]`` finite,
+    normals nonzero), with the array module ``xp``; ``backend="cuda"`` masks a launch's grasps with it
+    on the GPU without stopping there."""
+    finite = xp.isfinite(points).all(axis=(1, 2)) & xp.isfinite(normals).all(axis=(1, 2))
+    lengths_sq = xp.einsum("bmi,bmi->bm", xp.nan_to_num(normals), xp.nan_to_num(normals))
+    return finite & (lengths_sq >= _ZERO_NORMAL_SQ).all(axis=1)
 
 
 def _on_gpu(a) -> bool:
@@ -262,7 +275,7 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
         check_values(points, normals)
     batch = points.shape[0]
     # Checked before broadcasting: a scalar is one check, not B.  On the host: they are small.
-    mu, rho = (xp.asnumpy(a) if _on_gpu(a) else a for a in (mu, rho))
+    mu, rho = (_cupy().asnumpy(a) if _on_gpu(a) else a for a in (mu, rho))
     mu, rho = (np.asarray(a, np.float64) if np.ndim(a) <= 1 else None for a in (mu, rho))
     if mu is None or not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ParameterError("mu must be a finite non-negative scalar or [B] array")
@@ -306,7 +319,7 @@ def evaluate(
     on_gpu = backend == "cuda"  # the elementwise checks then run on the GPU (native.py)
     xp = np
     if on_gpu and (_on_gpu(points) or _on_gpu(normals)):  # GPU arrays stay there: no copy to the host
-        import cupy as xp
+        xp = _cupy()
     points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
         points, normals, mu, rho, cone, tol, max_iter, devices, values=not on_gpu, xp=xp
     )
