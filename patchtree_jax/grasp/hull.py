@@ -46,7 +46,7 @@ class HullResult(NamedTuple):
     force_closure: jnp.ndarray  # bool: origin certified inside the inner polytope
     quality: jnp.ndarray  # the certified lower bound (0 unless force closure)
     lower: jnp.ndarray  # certified lower bound on d (clipped at 0)
-    upper: jnp.ndarray  # certified upper bound on d (negative: certified not force closure)
+    upper: jnp.ndarray  # certified upper bound on d (<= 0: certified not force closure)
     converged: jnp.ndarray  # bool: gap closed within tolerance (or verdict certified)
     iterations: jnp.ndarray  # int32 support queries made
     n_facets: jnp.ndarray  # int32 facets of the final inner polytope
