@@ -8,6 +8,7 @@ force-closure placements (k = 1 without a hand; more when a hand must filter the
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass
 from functools import lru_cache
@@ -152,6 +153,8 @@ def support_upper_bound(
     (per-vertex supports computed once), then along ``refine_steps`` projected-subgradient steps on
     the sphere from the best of them (a jitted JAX loop, float64 host values, float32 or float64
     in the loop; every ``h(u)`` it reports is a valid bound up to rounding, so 1e-5 relative is added).
+    Also along the rotations about the line through each pair of contacts (:func:`pair_rotation_bound`,
+    the fused kernel's second quick exit): 0 where no other contact resists one of them.
 
     Args:
         vertex_rows: ``[B, m]`` vertex ids of each grasp. points, normals: ``[n, 3]`` mesh vertices (m)
@@ -199,8 +202,42 @@ def support_upper_bound(
             refined = np.asarray(refine(c[idx], a0[idx], a1[idx], u0, mu), dtype=np.float64)[:bs]
             refined = refined.reshape(b, starts).min(axis=1)
             bound = np.minimum(bound, refined * (1 + 1e-5) + 1e-7)
-        out[k : k + step] = bound
+        twist = pair_rotation_bound(p[sel], c[sel], a0[sel], a1[sel], mu=mu, rho=rho)
+        out[k : k + step] = np.minimum(bound, twist)
     return out
+
+
+def pair_rotation_bound(
+    points: np.ndarray, centres: np.ndarray, axes_s: np.ndarray, axes_t: np.ndarray, *, mu: float, rho: float
+) -> np.ndarray:
+    """Upper bound ``[B]`` on d(G) along the rotations of the object about the line through two contacts.
+
+    Turning about the line through contacts a and b (angular velocity +-omega, omega = p_b - p_a) moves
+    contact o with velocity v_o = omega x (p_o - p_a) and a, b not at all: it is the wrench direction
+    u = (-omega x p_a, rho omega), with u.w = v_o.f for every force f at o.  So h(u) / |u| =
+    max(0, max_o (u.c_o + mu |A_o^T u|)) / |u| over the other contacts o: 0 exactly where none of them
+    resists (a pair of contacts alone is never force closure).  Nonzero values get the 1e-5 relative
+    margin of :func:`support_upper_bound`.
+
+    Args:
+        points: ``[B, m, 3]`` contact points (m). centres, axes_s, axes_t: ``[B, m, 6]`` wrench-disk centres
+            and axes (``c_i``, ``A_i``). mu, rho: friction coefficient and torque scale (m).
+    """
+    m = points.shape[1]
+    best = np.full(points.shape[0], np.inf)
+    for a, b in itertools.combinations(range(m), 2):  # at most 15 pairs; every grasp at once
+        omega = points[:, b] - points[:, a]
+        u = np.concatenate([-np.cross(omega, points[:, a]), rho * omega], axis=1)  # [B, 6]
+        norm = np.linalg.norm(u, axis=1)
+        others = [o for o in range(m) if o not in (a, b)]
+        along = np.einsum("bok,bk->bo", centres[:, others], u)  # [B, m - 2]
+        slide = mu * np.hypot(np.einsum("bok,bk->bo", axes_s[:, others], u),
+                              np.einsum("bok,bk->bo", axes_t[:, others], u))  # fmt: skip
+        for sign in (1.0, -1.0):
+            h = np.max(sign * along + slide, axis=1, initial=0.0)
+            value = np.where(h > 0, h * (1 + 1e-5) + 1e-7 * norm, 0.0) / np.maximum(norm, 1e-300)
+            best = np.minimum(best, np.where(norm > 0, value, np.inf))
+    return best
 
 
 class TopK:
