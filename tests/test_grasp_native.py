@@ -118,46 +118,11 @@ def test_c_backend_near_the_force_cone_half_space_boundary():
 
 @pytest.mark.parametrize("m", [3, 4])
 def test_c_backend_near_the_pair_rotation_boundary(m):
-    """Contacts a, b at -+5 cm on the x axis and contact o at (0, 4, 0) cm with its normal tilted by
-    theta about x, from y towards z: turning the object about the line through a and b moves o along z,
-    which o's friction cone resists exactly when theta < atan(mu) (the kernel's second quick exit).
-    For m = 4 a fourth contact sits opposite o on the same tilted circle.  On a grid of theta through
-    that boundary, randomly rotated, the kernel agrees with Qhull (k = 8), the exact-cone quality stays
-    between the inscribed and circumscribed pyramids, and past the boundary no support query is made."""
-    rng = np.random.default_rng(17 + m)
-    mu = 0.5
-    boundary = np.arctan(mu)
-    theta = boundary + np.linspace(-0.3, 0.3, 61)
-    b = len(theta)
-    c, s = np.cos(theta), np.sin(theta)
-    p = [np.tile([-0.05, 0.0, 0.0], (b, 1)), np.tile([0.05, 0.0, 0.0], (b, 1)),
-         np.tile([0.0, 0.04, 0.0], (b, 1))]  # fmt: skip
-    n = [np.tile([-1.0, 0.0, 0.0], (b, 1)), np.tile([1.0, 0.0, 0.0], (b, 1)),
-         np.stack([0 * c, c, s], -1)]  # fmt: skip
-    if m == 4:  # the same rotation moves (0, -4, 0) cm along -z; its normal tilts towards -z
-        p.append(np.tile([0.0, -0.04, 0.0], (b, 1)))
-        n.append(np.stack([0 * c, -c, -s], -1))
-    p, n = np.stack(p, 1), np.stack(n, 1)
-    n[:, :2] += rng.normal(scale=0.05, size=(b, 2, 3))  # a, b off the axis: a generic grasp
-    n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    rot, _ = np.linalg.qr(rng.normal(size=(b, 3, 3)))
-    p, n = np.einsum("bij,bmj->bmi", rot, p), np.einsum("bij,bmj->bmi", rot, n)
-    info8 = grasp_quality(p, n, mu=mu, rho=T.RHO, cone=8, return_info=True, backend="c")
-    ref8 = np.array([T.reference_quality(p[i], n[i], mu, T.RHO, 8) for i in range(b)])
-    np.testing.assert_array_less(np.abs(info8.quality - ref8), 2e-4 + 1e-3 * ref8)
-    past = theta > boundary + 1e-3
-    assert np.sum(ref8 > 1e-3) > 10 and np.all(ref8[past] < 1e-12)  # Qhull's rounding: 1e-16
-    info = grasp_quality(p, n, mu=mu, rho=T.RHO, cone="exact", return_info=True, backend="c")
-    outer = np.array([T.reference_quality(p[i], n[i], mu / np.cos(np.pi / 16), T.RHO, 16)
-                      for i in range(b)])  # fmt: skip
-    inner = np.array([T.reference_quality(p[i], n[i], mu, T.RHO, 16) for i in range(b)])
-    ok = info.converged
-    assert ok.mean() > 0.8
-    assert np.all(info.quality[ok] <= outer[ok] + 3e-4 + 2e-3 * outer[ok])
-    assert np.all(info.quality[ok] >= inner[ok] - 3e-4 - 2e-3 * outer[ok])
-    assert not np.any(info.force_closure[past]) and np.all(info.converged[past])
-    assert np.all(info.iterations[past] == 0) and np.all(info8.iterations[past] == 0)
-    assert np.all(info.upper[past] <= 0)
+    """Turning about the line through contacts a and b is resisted by contact o exactly when its normal's
+    tilt theta is below atan(mu) (the kernel's second quick exit); for m = 4 a fourth contact sits
+    opposite o.  Through that boundary the kernel agrees with Qhull and the pyramids
+    (``test_grasp_quality.check_pair_rotation_sweep``)."""
+    T.check_pair_rotation_sweep(m, "c")
 
 
 def _m4_exact_float32(batch: int):

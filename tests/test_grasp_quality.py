@@ -99,6 +99,52 @@ def ellipsoid_grasps(rng: np.random.Generator, batch: int, m: int, spread: bool 
     return p, n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
+def pair_rotation_grasps(rng: np.random.Generator, theta: np.ndarray, m: int = 3):
+    """Contacts a, b at -+5 cm on the x axis and o at (0, 4, 0) cm with its normal tilted by ``theta`` from
+    y towards z (for m = 4 also (0, -4, 0) cm, tilted towards -z), a and b's normals jittered off the
+    axis, each grasp randomly rotated: ``points, normals [len(theta), m, 3]``.  Turning about the line
+    through a and b moves o along z, which o's friction cone resists exactly when theta < atan(mu)."""
+    b = len(theta)
+    c, s = np.cos(theta), np.sin(theta)
+    p = [np.tile([-0.05, 0.0, 0.0], (b, 1)), np.tile([0.05, 0.0, 0.0], (b, 1)),
+         np.tile([0.0, 0.04, 0.0], (b, 1))]  # fmt: skip
+    n = [np.tile([-1.0, 0.0, 0.0], (b, 1)), np.tile([1.0, 0.0, 0.0], (b, 1)),
+         np.stack([0 * c, c, s], -1)]  # fmt: skip
+    if m == 4:  # the same rotation moves (0, -4, 0) cm along -z
+        p.append(np.tile([0.0, -0.04, 0.0], (b, 1)))
+        n.append(np.stack([0 * c, -c, -s], -1))
+    p, n = np.stack(p, 1), np.stack(n, 1)
+    n[:, :2] += rng.normal(scale=0.05, size=(b, 2, 3))  # a, b off the axis: a generic grasp
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    rot, _ = np.linalg.qr(rng.normal(size=(b, 3, 3)))
+    return np.einsum("bij,bmj->bmi", rot, p), np.einsum("bij,bmj->bmi", rot, n)
+
+
+def check_pair_rotation_sweep(m: int, backend: str) -> None:
+    """On a grid of theta through atan(mu) (``pair_rotation_grasps``) the kernel agrees with Qhull
+    (k = 8), the exact-cone quality stays between the inscribed and circumscribed 16-edge pyramids, and
+    past the boundary the grasps are decided without a support query (the quick exit), upper bound <= 0."""
+    mu = 0.5
+    boundary = np.arctan(mu)
+    theta = boundary + np.linspace(-0.3, 0.3, 61)
+    p, n = pair_rotation_grasps(np.random.default_rng(17 + m), theta, m)
+    info8 = grasp_quality(p, n, mu=mu, rho=RHO, cone=8, return_info=True, backend=backend)
+    ref8 = np.array([reference_quality(p[i], n[i], mu, RHO, 8) for i in range(len(p))])
+    np.testing.assert_array_less(np.abs(info8.quality - ref8), 2e-4 + 1e-3 * ref8)
+    past = theta > boundary + 1e-3
+    assert np.sum(ref8 > 1e-3) > 10 and np.all(ref8[past] < 1e-12)  # Qhull's rounding: 1e-16
+    info = grasp_quality(p, n, mu=mu, rho=RHO, cone="exact", return_info=True, backend=backend)
+    outer = np.array([reference_quality(p[i], n[i], mu / np.cos(np.pi / 16), RHO, 16) for i in range(len(p))])
+    inner = np.array([reference_quality(p[i], n[i], mu, RHO, 16) for i in range(len(p))])
+    ok = info.converged
+    assert ok.mean() > 0.8
+    assert np.all(info.quality[ok] <= outer[ok] + 3e-4 + 2e-3 * outer[ok])
+    assert np.all(info.quality[ok] >= inner[ok] - 3e-4 - 2e-3 * outer[ok])
+    assert not np.any(info.force_closure[past]) and np.all(info.converged[past])
+    assert np.all(info.iterations[past] == 0) and np.all(info8.iterations[past] == 0)
+    assert np.all(info.upper[past] <= 0)
+
+
 # ----------------------------------------------------------------------------- tests
 def test_cone8_matches_qhull_float32():
     rng = np.random.default_rng(0)
@@ -260,3 +306,8 @@ def test_capacity_promotion_continues_the_same_run(monkeypatch):
     assert np.mean(staged["n_facets"] > 16) > 0.5  # most grasps were promoted at least once
     for field in ("force_closure", "quality", "lower", "upper", "converged", "iterations", "n_facets"):
         np.testing.assert_array_equal(staged[field], one[field], err_msg=field)
+
+
+def test_near_the_pair_rotation_boundary():
+    """The XLA kernel's quick exit for a free rotation about two contacts (as the fused kernel's)."""
+    check_pair_rotation_sweep(3, "jax")

@@ -308,22 +308,17 @@ def test_support_upper_bound_is_an_upper_bound(small_mesh):
 
 
 def test_pair_rotation_bound_is_zero_exactly_where_the_rotation_is_free():
-    """Contacts a, b at -+5 cm on the x axis and o at (0, 4, 0) cm with its normal tilted by theta from y
-    towards z: turning about the line through a and b moves o along z, which o's friction cone resists
-    exactly when theta < atan(mu).  The pair-rotation bound is 0 past that angle, positive before it, and
-    never below the quality of the inscribed 8-edge pyramids (Qhull)."""
+    """Grasps swept through the angle at which turning about the line through two contacts becomes free
+    (``test_grasp_quality.pair_rotation_grasps``): the pair-rotation bound is 0 past that angle, positive
+    before it, and never below the quality of the inscribed 8-edge pyramids (Qhull)."""
+    from test_grasp_quality import pair_rotation_grasps
+
     from patchtree_jax.search.evaluate import pair_rotation_bound, support_upper_bound
 
     mu, rho = 0.5, 0.03
     theta = np.arctan(mu) + np.linspace(-0.3, 0.3, 41)
     b = len(theta)
-    points = np.broadcast_to([[-0.05, 0, 0], [0.05, 0, 0], [0, 0.04, 0]], (b, 3, 3)).copy()
-    normals = np.zeros((b, 3, 3))
-    normals[:, 0], normals[:, 1] = [-1, 0, 0], [1, 0, 0]
-    normals[:, 2] = np.stack([0 * theta, np.cos(theta), np.sin(theta)], -1)
-    rng = np.random.default_rng(3)
-    rot, _ = np.linalg.qr(rng.normal(size=(b, 3, 3)))
-    points, normals = np.einsum("bij,bmj->bmi", rot, points), np.einsum("bij,bmj->bmi", rot, normals)
+    points, normals = pair_rotation_grasps(np.random.default_rng(3), theta)
     fc, q = QhullQuality(mu, rho, edges=8)(points, normals)
     rows = np.arange(3 * b).reshape(b, 3)
     ub = support_upper_bound(rows, points.reshape(-1, 3), normals.reshape(-1, 3), mu=mu, rho=rho)

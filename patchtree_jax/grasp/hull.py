@@ -204,6 +204,55 @@ def _support(problem: _Problem, u: jnp.ndarray, exact: bool) -> tuple[jnp.ndarra
     return hs[i], problem.pool[i]
 
 
+def quick_exit(
+    points: jnp.ndarray, normals: jnp.ndarray, axes: jnp.ndarray, mu: jnp.ndarray
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Whether ONE grasp is decided not force closure without a polytope, and the upper bound on ``d``
+    that decides it (<= 0): the fused kernel's two quick exits (``setup_grasp`` in ``epa_kernel.cu``).
+
+    * Forces in an open half-space: for circular cones they are exactly when the unit normals fit in a
+      spherical cap of angular radius below 90 deg - atan(mu); the least cap around m points is centred
+      on a pair's midpoint or a triple's circumcentre, so the force directions -v tried are those
+      centres; the value is the support of W along (v, 0) (unit).
+    * A free rotation about the line through two contacts a, b (omega = p_b - p_a): contact o moves with
+      v_o = omega x (p_o - p_a), a and b not at all; along that twist, u = (-omega x p_a, rho omega), the
+      support of W is max(0, max_o v_o.n_o + mu |v_o - (v_o.n_o) n_o|) over the other contacts: 0 when
+      none of them resists (the value reported is then 0).
+
+    The circular cone's values bound those of the inscribed k-edge cone, so both exits hold for
+    ``cone=k`` too.  ``points, normals [m, 3]`` (unit normals), ``axes [m, 6, 2]`` (the disks' axes).
+    """
+    m = points.shape[0]
+    dtype = points.dtype
+    eps = jnp.finfo(dtype).eps
+    big = jnp.asarray(3.0e38, dtype)
+    pairs = [(a, b) for a in range(m) for b in range(a + 1, m)]
+    triples = [(a, b, k) for a in range(m) for b in range(a + 1, m) for k in range(b + 1, m)]
+    w = [normals[a] + normals[b] for a, b in pairs]
+    for a, b, k in triples:
+        c = jnp.cross(normals[b] - normals[a], normals[k] - normals[a])
+        w.append(jnp.where(_dot(c, normals[a]) < 0, -c, c))
+    w = jnp.stack(w)  # [P, 3] (-w: the force direction tried)
+    ww = _dot(w, w)
+    d = _dot(normals[None, :, :], w[:, None, :])  # [P, m]: n_i . w
+    h = jnp.max(-d + mu * jnp.sqrt(jnp.maximum(ww[:, None] - d * d, 0)), axis=1)
+    h = jnp.where(ww > 1e3 * eps, h * jax.lax.rsqrt(jnp.maximum(ww, jnp.finfo(dtype).tiny)), big)
+    half_space = jnp.min(h)
+    free = jnp.array(False)
+    for a, b in pairs:
+        omega = points[b] - points[a]
+        ok = _dot(omega, omega) > 1e6 * eps * eps * (_dot(points[a], points[a]) + _dot(points[b], points[b]))
+        plus, minus = jnp.array(True), jnp.array(True)
+        for o in (o for o in range(m) if o not in (a, b)):
+            v = jnp.cross(omega, points[o] - points[a])
+            vn = _dot(v, normals[o])
+            slide = mu * jnp.sqrt(_dot(v, axes[o, :3, 0]) ** 2 + _dot(v, axes[o, :3, 1]) ** 2)
+            plus, minus = plus & (vn + slide <= 0), minus & (slide - vn <= 0)
+        free = free | (ok & (plus | minus))
+    decided = (half_space <= 0) | free
+    return decided, jnp.where(half_space <= 0, half_space, jnp.zeros_like(half_space))
+
+
 def hull_init(
     points: jnp.ndarray,
     normals: jnp.ndarray,
@@ -218,7 +267,8 @@ def hull_init(
     friction ``mu``, torque scale ``rho`` (m), relative tolerance ``tol``; ``cone`` ``"exact"`` or ``k``.
 
     The inner polytope starts as the simplex of 7 points of ``W`` chosen greedily; an affinely
-    degenerate ``W`` (rank-deficient grasp) is finished at once: quality 0, not force closure.
+    degenerate ``W`` (rank-deficient grasp), or one that :func:`quick_exit` decides, is finished at once:
+    quality 0, not force closure (no support query).
     Invalid grasps (non-finite entries, zero normals, bad ``rho``) are finished at once as quality 0,
     not force closure, not converged.
     """
@@ -253,6 +303,8 @@ def hull_init(
     n0 = jnp.where(flip[:, None], -n0, n0)
     b0 = jnp.where(flip, -b0, b0)
 
+    quick, quick_upper = quick_exit(points, normals, axes, mu)
+    quick = quick & ~bad
     problem = _Problem(centres, axes, pool, mu, jnp.asarray(tol, dtype), atol, interior, bad, independent)
     poly = _State(
         vertices=jnp.zeros((MAX_VERTICES, DIM), dtype).at[:7].set(simplex),
@@ -262,10 +314,10 @@ def hull_init(
         facet_offsets=jnp.zeros((nf,), dtype).at[:7].set(b0),
         facet_valid=jnp.zeros((nf,), bool).at[:7].set(True),
         lower=jnp.min(b0),
-        upper=jnp.asarray(jnp.inf, dtype),
+        upper=jnp.where(quick, quick_upper, jnp.inf).astype(dtype),
         iterations=jnp.int32(0),
-        done=bad | ~independent,
-        converged=~bad & ~independent,
+        done=bad | ~independent | quick,
+        converged=~bad & (~independent | quick),
         overflow=jnp.array(False),
         max_visible=jnp.int32(0),
         max_horizon=jnp.int32(0),
