@@ -390,6 +390,48 @@ __device__ constexpr CapList kCaps = cap_list();
 constexpr CapList kCaps = cap_list();
 #endif
 
+// Whether a rotation about the line through a pair of contacts (kCaps' pairs from `first`, every
+// `step`-th) is resisted by no other contact's circular friction cone (setup_grasp's second quick exit).
+#ifdef __CUDACC__
+PT_FN
+#else
+static __attribute__((noinline))  // cold: out of line keeps the iteration's code as it was (host)
+#endif
+bool free_pair_rotation(const real* points, const real cen[][DIM], const real ax0[][DIM],
+                        const real ax1[][DIM], real mu, int first, int step) {
+  const real eps = (real)PT_EPS;
+  bool twist = false;
+  for (int t = first; t < kCaps.n; t += step) {
+    const int a = kCaps.a[t], b = kCaps.b[t];
+    if (kCaps.k[t] != b) continue;
+    const real* pa = points + 3 * a;
+    const real* pb = points + 3 * b;
+    real om[3], pa2 = 0, pb2 = 0, om2 = 0;
+    for (int c = 0; c < 3; ++c) {
+      om[c] = pb[c] - pa[c];
+      pa2 = pa2 + pa[c] * pa[c];
+      pb2 = pb2 + pb[c] * pb[c];
+      om2 = om2 + om[c] * om[c];
+    }
+    bool plus = true, minus = true;  // the rotation +omega, -omega: no other contact resists
+    for (int o = 0; o < PT_M; ++o) {
+      if (o == a || o == b) continue;
+      real r[3], v[3];
+      for (int c = 0; c < 3; ++c) r[c] = points[3 * o + c] - pa[c];
+      cross3(om, r, v);
+      const real vn = v[0] * cen[o][0] + v[1] * cen[o][1] + v[2] * cen[o][2];
+      const real vs = v[0] * ax0[o][0] + v[1] * ax0[o][1] + v[2] * ax0[o][2];
+      const real vt = v[0] * ax1[o][0] + v[1] * ax1[o][1] + v[2] * ax1[o][2];
+      const real slide = mu * sqrt(vs * vs + vt * vt);
+      plus = plus && vn + slide <= 0;
+      minus = minus && slide - vn <= 0;
+    }
+    // Coincident contacts define no line (the bound keeps omega well above rounding).
+    twist = twist || ((plus || minus) && om2 > (real)1e6 * eps * eps * (pa2 + pb2));
+  }
+  return twist;
+}
+
 // What a grasp's iteration needs, computed once (by both drivers): the wrench disks (centre, axes),
 // the pool of disk-boundary points, the tolerances, the seed simplex (its 7 vertices; facet j lacks
 // vertex j) with its planes and misfit bounds, and the interior point; and the setup's own work
@@ -475,46 +517,13 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
   // around m points is centred on a pair's midpoint or on a triple's circumcentre, so v is minus each
   // of those.  The circular cone's support value bounds that of the k-edge cone inscribed in it.
   // The lanes share the pairs and triples (kCaps; the least value is exact, whatever the order).
-  // --- and quick exit: a rotation about the line through two contacts that no other cone resists ---
-  // Rotating the object about the line through contacts a and b (angular velocity +-omega, omega =
-  // p_b - p_a) moves contact o with velocity v_o = omega x (p_o - p_a), and contacts a, b not at all.
-  // That twist is the wrench direction u = (-omega x p_a, rho omega): u.w = v_o.f for a force f at
-  // contact o (its wrench (f, p_o x f / rho)), so the support value of W along u is
-  // max(0, max over the other contacts of v_o.n_o + mu |v_o - (v_o.n_o) n_o|).  If every other
-  // contact's is <= 0, h(u) = 0: not force closure (a contact pair is never force closure, m = 2).
-  // As for the half-space exit, the circular cone's value bounds that of the inscribed k-edge cone.
   {
     real best = (real)3.0e38;
-    bool twist = false;
     for (int t = lane; t < kCaps.n; t += LANES) {
       const int a = kCaps.a[t], b = kCaps.b[t], k = kCaps.k[t];
       real w[3];
       if (k == b) {
         for (int c = 0; c < 3; ++c) w[c] = cen[a][c] + cen[b][c];
-        const real* pa = points + 3 * a;
-        const real* pb = points + 3 * b;
-        real om[3], pa2 = 0, pb2 = 0, om2 = 0;
-        for (int c = 0; c < 3; ++c) {
-          om[c] = pb[c] - pa[c];
-          pa2 = pa2 + pa[c] * pa[c];
-          pb2 = pb2 + pb[c] * pb[c];
-          om2 = om2 + om[c] * om[c];
-        }
-        bool plus = true, minus = true;  // the rotation +omega, -omega: no other contact resists
-        for (int o = 0; o < PT_M; ++o) {
-          if (o == a || o == b) continue;
-          real r[3], v[3];
-          for (int c = 0; c < 3; ++c) r[c] = points[3 * o + c] - pa[c];
-          cross3(om, r, v);
-          const real vn = v[0] * cen[o][0] + v[1] * cen[o][1] + v[2] * cen[o][2];
-          const real vs = v[0] * g.ax0[o][0] + v[1] * g.ax0[o][1] + v[2] * g.ax0[o][2];
-          const real vt = v[0] * g.ax1[o][0] + v[1] * g.ax1[o][1] + v[2] * g.ax1[o][2];
-          const real slide = mu * sqrt(vs * vs + vt * vt);
-          plus = plus && vn + slide <= 0;
-          minus = minus && slide - vn <= 0;
-        }
-        // Coincident contacts define no line (the bound keeps omega well above rounding).
-        twist = twist || ((plus || minus) && om2 > (real)1e6 * eps * eps * (pa2 + pb2));
       } else {
         real e1[3], e2[3];
         for (int c = 0; c < 3; ++c) {
@@ -529,8 +538,25 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
       best = h < best ? h : best;
     }
     best = L::min(best);
-    if (best <= 0 || L::any(twist)) {
-      out.upper = best <= 0 ? best : (real)0;
+    if (best <= 0) {
+      out.upper = best;
+      out.flags = 2;  // converged, not force closure
+      return false;
+    }
+  }
+  // --- quick exit: a rotation about the line through two contacts that no other cone resists ---
+  // Rotating the object about the line through contacts a and b (angular velocity +-omega, omega =
+  // p_b - p_a) moves contact o with velocity v_o = omega x (p_o - p_a), and contacts a, b not at all.
+  // That twist is the wrench direction u = (-omega x p_a, rho omega): u.w = v_o.f for a force f at
+  // contact o (its wrench (f, p_o x f / rho)), so the support value of W along u is
+  // max(0, max over the other contacts of v_o.n_o + mu |v_o - (v_o.n_o) n_o|).  If every other
+  // contact's is <= 0, h(u) = 0: not force closure (a contact pair is never force closure, m = 2).
+  // As for the half-space exit, the circular cone's value bounds that of the inscribed k-edge cone.
+  // The lanes share the pairs (kCaps' entries with k == b).
+  {
+    const bool twist = free_pair_rotation(points, cen, g.ax0, g.ax1, mu, lane, LANES);
+    if (L::any(twist)) {
+      out.upper = 0;
       out.flags = 2;  // converged, not force closure
       return false;
     }
