@@ -3,8 +3,6 @@
 # (tune_cuda's "same" column); and the warp driver against the host build (run: `bash
 # experiments/gpu_fmad_call.sh`, carry .whl).  About 2 minutes.
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
 export PATCHTREE_NVRTC_FLAGS=--fmad=false
 step 60 fmad_off_m3 python3 experiments/tune_cuda.py --batch 200000 --repeats 1 --configs "128,4;128,4,warp;64,8,warp"
 step 50 fmad_off_check env PATCHTREE_CUDA_LAUNCH=128,4,warp python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c

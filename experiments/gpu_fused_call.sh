@@ -1,9 +1,8 @@
 # One device call that measures the fused CUDA quality kernel (backend="cuda"), in priority order, each
 # step bounded and its output kept under $OUT as it goes (run: `bash experiments/gpu_fused_call.sh`,
 # carry .whl).  About 7 minutes at most; the first two steps alone answer the 10^7 grasps/s question.
+STEP_TAIL=40
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the fused kernel's per-thread polytopes need GPU memory
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -40; }
 step 150 bench_cuda_m3 python3 experiments/bench_quality.py --backends cuda --ms 3 --max-batch 10000000
 step 60 check_cuda_vs_c python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
 step 90 tune_cuda python3 experiments/tune_cuda.py --batch 1000000

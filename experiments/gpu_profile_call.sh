@@ -6,9 +6,8 @@
 # evaluate(backend="cuda") (bench_e2e_cuda), the m = 3 benchmark to 10^7 grasps, then Nsight Compute on
 # one launch of the warp driver with line info.  Clocks are left as found (--clock-control none).
 # About 9 minutes.
+STEP_TAIL=8
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -8; }
 K=patchtree_jax/grasp/epa_kernel.cu
 step 120 ab_m3_exact python3 experiments/ab_cuda.py --sources .whl/k_s6.cu,$K --m 3 --cone exact --launch 128,4,warp
 PATCHTREE_NVRTC_FLAGS=--fmad=false step 90 ab_m3_exact_fmad_off python3 experiments/ab_cuda.py --sources .whl/k_s6.cu,$K --batch 200000 --m 3 --cone exact --launch 128,4,warp

@@ -5,8 +5,6 @@
 # carve-outs of the warp driver (tune_cuda), the k = 8 thread driver's walk order against the seventh
 # session's passes (ab_cuda), and the m = 3 benchmark to 10^7 grasps.  About 8 minutes.
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
 K=patchtree_jax/grasp/epa_kernel.cu
 step 100 e2e_m3 python3 experiments/bench_e2e_cuda.py --batch 1000000 --m 3 --cone exact --repeats 3
 step 170 tune_m3 python3 experiments/tune_cuda.py --batch 1000000 --m 3 --cone exact --repeats 3 \

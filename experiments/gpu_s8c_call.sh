@@ -6,8 +6,6 @@
 # of evaluate(backend="cuda") with the float64 redo inside the stream (bench_e2e_cuda), and the
 # benchmark: m = 3 to 10^7 grasps, m = 4 and 5 to 10^6.
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
 K=patchtree_jax/grasp/epa_kernel.cu
 A=.whl/k_base.cu,.whl/k_slim_cold.cu,$K
 step 100 ab_m3_exact python3 experiments/ab_cuda.py --sources $A --m 3 --cone exact --launch 128,4,warp

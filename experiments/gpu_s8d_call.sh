@@ -2,9 +2,8 @@
 # evaluate(backend="cuda") with the flags unpacked as launches come back and the launches ramping down
 # (bench_e2e_cuda at 10^6 and 10^7 grasps, with inputs already on the GPU), and the m = 3 benchmark to
 # 10^7 grasps.
+STEP_TAIL=14
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -14; }
 step 90 e2e_m3 python3 experiments/bench_e2e_cuda.py --batch 1000000 --m 3 --cone exact --repeats 3 --chunks 65536,131072,262144
 step 150 e2e_m3_1e7 python3 experiments/bench_e2e_cuda.py --batch 10000000 --m 3 --cone exact --repeats 2 --chunks 131072,262144,524288
 step 150 bench_m3 python3 experiments/bench_quality.py --backends cuda --ms 3 --max-batch 10000000

@@ -4,8 +4,6 @@
 # driver, m = 3 and m = 4 k = 8 thread driver), the fused CUDA kernel against the fused C++ build on the
 # same grasps (check_backends), and the benchmark: m = 3 to 10^7 grasps, m = 4 and 5 to 10^6.
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -12; }
 K=patchtree_jax/grasp/epa_kernel.cu
 A=.whl/k_s8.cu,$K
 step 100 ab_m3_exact python3 experiments/ab_cuda.py --sources $A --m 3 --cone exact --launch 128,4,warp

@@ -5,3 +5,7 @@ python3 -m pip install -q --no-index --no-deps --no-compile --no-cache-dir --upg
 export PYTHONPATH=/tmp/site:$PWD PYTHONUNBUFFERED=1; unset MUJOCO_GL PYOPENGL_PLATFORM
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$OUT/gpu.txt"
 nproc | tee -a "$OUT/gpu.txt"
+export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the fused kernels' polytopes need GPU memory beside JAX
+# step SECONDS NAME CMD...: run CMD with a time limit, its output to $OUT/NAME.txt, the last
+# $STEP_TAIL (default 12) lines to the call's own output.
+step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -"${STEP_TAIL:-12}"; }

@@ -2,9 +2,8 @@
 # the thread driver, in priority order, each step bounded and its output kept under $OUT as it goes
 # (run: `bash experiments/gpu_warp_call.sh`, carry .whl).  About 7 minutes at most.  The benchmarks use
 # the warp launch that ran m = 3 exact cones fastest in the first step.
+STEP_TAIL=30
 source experiments/gpu_setup.sh || exit 1
-export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the kernels' polytopes need GPU memory beside JAX
-step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -30; }
 step 100 tune_m3 python3 experiments/tune_cuda.py --batch 1000000 --repeats 2 \
   --configs "128,4;128,4,warp;128,8,warp;256,4,warp;64,8,warp"
 best=$(python3 - "$OUT/tune_m3.txt" <<'PY'

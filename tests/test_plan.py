@@ -311,7 +311,7 @@ def test_pair_rotation_bound_is_zero_exactly_where_the_rotation_is_free():
     """Grasps swept through the angle at which turning about the line through two contacts becomes free
     (``test_grasp_quality.pair_rotation_grasps``): the pair-rotation bound is 0 past that angle, positive
     before it, and never below the quality of the inscribed 8-edge pyramids (Qhull)."""
-    from test_grasp_quality import pair_rotation_grasps
+    from test_grasp_quality import pair_rotation_grasps, reference_frames
 
     from patchtree_jax.search.evaluate import pair_rotation_bound, support_upper_bound
 
@@ -326,10 +326,7 @@ def test_pair_rotation_bound_is_zero_exactly_where_the_rotation_is_free():
     assert np.all(ub[past] == 0) and not fc[past].any()
     assert np.all(ub >= q) and np.sum(fc) > 10
     # the bound alone: positive where o resists (before the angle), 0 past it
-    a = np.where(np.abs(normals[..., :1]) >= 0.9, [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
-    s = np.cross(normals, a)
-    s /= np.linalg.norm(s, axis=-1, keepdims=True)
-    t = np.cross(normals, s)
+    s, t = reference_frames(normals)
     six = lambda v: np.concatenate([v, np.cross(points, v) / rho], -1)  # noqa: E731
     twist = pair_rotation_bound(points, six(normals), six(s), six(t), mu=mu, rho=rho)
     assert np.all(twist[past] == 0) and np.all(twist[theta < np.arctan(mu) - 1e-6] > 0)

@@ -53,8 +53,8 @@ _MIN_COMPACT = 512  # smaller buckets run to the end without compaction
 @dataclass(frozen=True)
 class QualityInfo:
     """Per-grasp results ``[B]``: verdict, quality (the certified lower bound; 0 unless force closure),
-    the bracket ``lower <= d <= upper`` (``upper <= 0``: certified not force closure; the fused kernels'
-    quick exits report 0 or less there), whether the gap closed to the tolerance, and the number of support
+    the bracket ``lower <= d <= upper`` (``upper <= 0``: certified not force closure; the kernels' quick
+    exits report 0 or less there), whether the gap closed to the tolerance, and the number of support
     queries made (0 where a quick exit decided)."""
 
     force_closure: np.ndarray

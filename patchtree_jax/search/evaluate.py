@@ -143,6 +143,7 @@ def support_upper_bound(
     refine_steps: int = 60,
     starts: int = 1,
     seed: int = 0,
+    pair_rotations: bool = True,
 ) -> np.ndarray:
     """Certified upper bound ``[B]`` on the Ferrari–Canny quality of grasps on mesh vertices.
 
@@ -153,8 +154,9 @@ def support_upper_bound(
     (per-vertex supports computed once), then along ``refine_steps`` projected-subgradient steps on
     the sphere from the best of them (a jitted JAX loop, float64 host values, float32 or float64
     in the loop; every ``h(u)`` it reports is a valid bound up to rounding, so 1e-5 relative is added).
-    Also along the rotations about the line through each pair of contacts (:func:`pair_rotation_bound`,
-    the fused kernel's second quick exit): 0 where no other contact resists one of them.
+    With ``pair_rotations``, also along the rotations about the line through each pair of contacts
+    (:func:`pair_rotation_bound`, the kernels' second quick exit): 0 where no other contact resists one
+    of them.
 
     Args:
         vertex_rows: ``[B, m]`` vertex ids of each grasp. points, normals: ``[n, 3]`` mesh vertices (m)
@@ -202,8 +204,9 @@ def support_upper_bound(
             refined = np.asarray(refine(c[idx], a0[idx], a1[idx], u0, mu), dtype=np.float64)[:bs]
             refined = refined.reshape(b, starts).min(axis=1)
             bound = np.minimum(bound, refined * (1 + 1e-5) + 1e-7)
-        twist = pair_rotation_bound(p[sel], c[sel], a0[sel], a1[sel], mu=mu, rho=rho)
-        out[k : k + step] = np.minimum(bound, twist)
+        if pair_rotations:
+            bound = np.minimum(bound, pair_rotation_bound(p[sel], c[sel], a0[sel], a1[sel], mu=mu, rho=rho))
+        out[k : k + step] = bound
     return out
 
 
@@ -299,11 +302,10 @@ def bounded_best(
     if rows.shape[0] == 0:
         return 0
 
-    def bound(sel: np.ndarray, level: int) -> np.ndarray:
+    def bound(sel: np.ndarray, level: int) -> np.ndarray:  # the pair rotations once, at the cheapest
         nd, steps, starts = BOUND_STRENGTHS[level]
-        return support_upper_bound(
-            sel, vertices, normals, mu=mu, rho=rho, n_directions=nd, refine_steps=steps, starts=starts
-        )
+        return support_upper_bound(sel, vertices, normals, mu=mu, rho=rho, n_directions=nd,
+                                   refine_steps=steps, starts=starts, pair_rotations=level == 0)  # fmt: skip
 
     level = 0
     ub = bound(rows, level)
