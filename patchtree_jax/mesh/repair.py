@@ -45,7 +45,8 @@ def merge_duplicate_vertices(
     merged = n - len(first)
     new_vertices = vertices[first[order]]
     new_faces = rank[inverse.ravel()][faces]
-    return new_vertices, new_faces, [f"merged {merged} duplicate vertices (texture/normal seams)"]
+    note = f"merged {merged} duplicate vertices (texture or normal seams, or corners stored per triangle)"
+    return new_vertices, new_faces, [note]
 
 
 def remove_degenerate_faces(
