@@ -60,6 +60,8 @@ class BatchOptions:
     seed: int = 0
     devices: int | None = None
     leaf_budget: int | None = None
+    kernel: str = "jax"
+    hand_candidates: int = 256
 
 
 def discover_meshes(folder: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
@@ -122,6 +124,8 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
             hand=options.hand,
             cone=options.cone,
             seed=options.seed,
+            kernel=options.kernel,
+            hand_candidates=options.hand_candidates,
             **extra,
         )
         record["plan"] = result.to_json()

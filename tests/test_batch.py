@@ -79,6 +79,25 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
     assert len(_lines(out)) == 2
 
 
+@pytest.mark.skipif(
+    not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler on PATH"
+)
+def test_batch_kernel_option_reaches_the_planner(folder: Path, tmp_path: Path) -> None:
+    """``kernel="c"`` plans with the fused C++ kernel (recorded in params) and finds the XLA kernel's
+    grasp: the same contacts, the quality within the kernels' float32 tolerance."""
+    from dataclasses import replace
+
+    plans = {}
+    for kernel in ("jax", "c"):
+        out = tmp_path / f"{kernel}.jsonl"
+        run_batch(folder, out, replace(FAST, kernel=kernel), workers=1)
+        plans[kernel] = {r["object"]: r for r in _lines(out)}["pebble.ply"]["plan"]
+        assert plans[kernel]["params"]["kernel"] == kernel
+    jax_plan, c_plan = plans["jax"], plans["c"]
+    assert [c["vertex"] for c in c_plan["contacts"]] == [c["vertex"] for c in jax_plan["contacts"]]
+    assert c_plan["quality_gstar"] == pytest.approx(jax_plan["quality_gstar"], rel=1e-3)
+
+
 def test_torn_last_line_is_dropped_and_redone(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "results.jsonl"
     out.write_text('{"object": "broken.obj", "status": "error", "error": "x"}\n{"object": "pebble.ply", "sta')

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from patchtree_jax.batch import BatchOptions, run_batch, summary_dict
+from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError
 
 
@@ -44,6 +45,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         help="local worker processes (1: in-process, or one child process with --time-limit)",
     )
     parser.add_argument("--devices", type=int, default=None, help="JAX devices to shard kernel batches over")
+    add_search_options(parser)
     parser.add_argument("--recursive", action="store_true", help="search FOLDER recursively")
     parser.add_argument(
         "--retry-failed",
@@ -94,6 +96,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         seed=args.seed,
         devices=args.devices,
         leaf_budget=args.leaf_budget,
+        kernel=args.kernel,
+        hand_candidates=args.hand_candidates,
     )
     summary = run_batch(
         args.folder,

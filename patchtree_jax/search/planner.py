@@ -314,6 +314,7 @@ def plan(
     innermost = np.asarray(tree.innermost_vertex, dtype=np.int64)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
     normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    kernel_used = kernel if evaluator is None else "custom"  # recorded in params
     if evaluator is None:
         evaluator = QualityEvaluator(
             mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size), backend=kernel
@@ -498,6 +499,7 @@ def plan(
             "seed": int(seed),
             "rejection": rejection,
             "hand": hand,
+            "kernel": kernel_used,
             "truncated": truncated,
             "force_closure_evaluations": int(evaluator.force_closure_evaluations),
             "quality_evaluations": int(evaluator.quality_evaluations),
