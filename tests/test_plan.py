@@ -380,3 +380,31 @@ def test_plan_with_fused_c_kernel_matches_qhull_brute_force(small_mesh, small_tr
     assert res.quality_g0 <= brute.quality * (1 + 1e-4) + 1e-6  # a certified lower bound never beats it
     with pytest.raises(Exception, match="kernel"):
         plan(small_mesh, fingers=3, tree=small_tree, kernel="opencl")
+
+
+def test_auto_tree_takes_a_coarser_solid_where_the_icosahedron_exceeds_the_budget(caplog) -> None:
+    """For 5 fingers on the cup, no icosahedron tree on the threshold ladders fits the 45-leaf budget
+    (its coarsest has more leaves); the default then takes a coarser solid whose tree fits. A solid
+    the caller names is kept: its coarsest tree, over the budget, with a warning naming C(t, 5)."""
+    import logging
+
+    from patchtree_jax.mesh import asset_path, load_mesh
+    from patchtree_jax.search.planner import DELTA_G_LADDER, DELTA_TAU_LADDER_PER_RHO, LEAF_BUDGET
+    from patchtree_jax.tree import build_tree
+
+    mesh = load_mesh(asset_path("cup"))
+    coarsest_ico = build_tree(
+        mesh,
+        delta_g=DELTA_G_LADDER[-1],
+        delta_tau=DELTA_TAU_LADDER_PER_RHO[-1] * mesh.rho,
+        solid="icosahedron",
+    )
+    assert coarsest_ico.n_leaves > LEAF_BUDGET[5]
+    tree, _, _ = auto_tree(mesh, 5)
+    assert tree.n_leaves <= LEAF_BUDGET[5]
+    assert tree.params["solid"] in ("octahedron", "tetrahedron")
+    with caplog.at_level(logging.WARNING, logger="patchtree_jax.search"):
+        forced, _, _ = auto_tree(mesh, 5, solid="icosahedron")
+    assert forced.params["solid"] == "icosahedron"
+    assert forced.n_leaves == coarsest_ico.n_leaves
+    assert f"C({coarsest_ico.n_leaves}, 5) = {math.comb(coarsest_ico.n_leaves, 5):.3g}" in caplog.text

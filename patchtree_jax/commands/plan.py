@@ -62,7 +62,12 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         default=None,
         help="tree threshold, m of torque (default: c*rho, auto)",
     )
-    parser.add_argument("--solid", default="icosahedron", help="tetrahedron, octahedron or icosahedron")
+    parser.add_argument(
+        "--solid",
+        default=None,
+        help="tetrahedron, octahedron or icosahedron (default: the icosahedron, or a coarser solid where "
+        "its trees exceed the leaf budget)",
+    )
     parser.add_argument("--kappa-max", type=_float_expr, default=None, help="fingertip curvature, 1/m, < 0")
     parser.add_argument("--cone", type=_cone, default="exact", help="'exact' (default) or an edge count")
     parser.add_argument(

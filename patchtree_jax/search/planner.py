@@ -13,12 +13,17 @@ rule is invariant under scaling the object), with the smallest ``c`` of the ladd
 0.5, 0.75, 1, 1.5, 2, 3, 5 that keeps the number of leaves t within a budget per finger
 count (200 for m = 3, 80 for m = 4, 45 for m = 5: C(t, m) of about 1.3 M valid leaf tuples,
 comparable to the paper's trees of 157-329 leaves for m = 3). Only if even ``c = 5`` exceeds
-the budget is ``delta_g`` doubled (up to 8 pi/5). A threshold given by the caller is kept
-as given and only the other one is searched.
+the budget is ``delta_g`` doubled (up to 8 pi/5). If no threshold on the icosahedron's ladders
+fits, the same ladders are searched with the octahedron and then the tetrahedron (unless the caller
+names the solid): a coarser solid cuts a patch's Gauss image into 8 or 4 children instead of 20, which
+is what keeps objects with creases or handles (a plate, the mug) within the budget for m = 4 and 5.
+A threshold given by the caller is kept as given and only the other one is searched. A tree still
+over the budget is used as it is, with a warning that names the number of leaf tuples.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import time
@@ -35,10 +40,13 @@ from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
 from patchtree_jax.search.rejection import QuickRejection
 
+log = logging.getLogger("patchtree_jax.search")
+
 DEFAULT_DELTA_G = math.pi / 5
 DELTA_TAU_LADDER_PER_RHO = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0)
 DELTA_G_LADDER = (math.pi / 5, 2 * math.pi / 5, 4 * math.pi / 5, 8 * math.pi / 5)
 LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
+SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
 HANDS = ("none", "shadow")
 
 
@@ -48,7 +56,7 @@ def auto_tree(
     *,
     delta_g: float | None = None,
     delta_tau: float | None = None,
-    solid: str = "icosahedron",
+    solid: str | None = None,
     kappa_max: float | None = None,
     leaf_budget: int | None = None,
 ):
@@ -56,11 +64,16 @@ def auto_tree(
 
     Missing thresholds are searched on the ladders ``DELTA_TAU_LADDER_PER_RHO x rho`` (finest first)
     and ``DELTA_G_LADDER`` for the finest tree with at most ``leaf_budget`` leaves (default
-    ``LEAF_BUDGET[fingers]``); when none fits, the coarsest one tried is returned.
+    ``LEAF_BUDGET[fingers]``). With ``solid=None`` the ladders are searched with each solid of
+    ``SOLID_LADDER`` in turn (icosahedron first) until one fits; a given solid is kept. When none fits,
+    the coarsest tree tried is returned (the tetrahedron's, or the given solid's, at the largest
+    thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces. The
+    solid used is in ``tree.params["solid"]``.
     """
     from patchtree_jax.tree import build_tree
 
     budget = int(leaf_budget if leaf_budget is not None else LEAF_BUDGET.get(int(fingers), 200))
+    solids = SOLID_LADDER if solid is None else (solid,)
     g_ladder = (float(delta_g),) if delta_g is not None else DELTA_G_LADDER
     t_ladder = (
         (float(delta_tau),)
@@ -68,11 +81,20 @@ def auto_tree(
         else tuple(c * float(mesh.rho) for c in DELTA_TAU_LADDER_PER_RHO)
     )
     tree = None
-    for dg in g_ladder:
-        for dt in t_ladder:
-            tree = build_tree(mesh, delta_g=dg, delta_tau=dt, solid=solid, kappa_max=kappa_max)
-            if tree.n_leaves <= budget:
-                return tree, dg, dt
+    for sol in solids:
+        for dg in g_ladder:
+            for dt in t_ladder:
+                tree = build_tree(mesh, delta_g=dg, delta_tau=dt, solid=sol, kappa_max=kappa_max)
+                if tree.n_leaves <= budget:
+                    return tree, dg, dt
+    name = Path(getattr(mesh, "source", None) or "mesh").name
+    t, m = tree.n_leaves, int(fingers)
+    log.warning(
+        "%s: the coarsest patch tree tried has %d leaves, over the budget of %d for %d fingers: the "
+        "search faces C(%d, %d) = %.3g leaf tuples and may take long (give --delta-g, --delta-tau or "
+        "--solid coarser, or plan with fewer fingers)",
+        name, t, budget, m, t, m, math.comb(t, m),
+    )  # fmt: skip
     return tree, dg, dt
 
 
@@ -227,7 +249,7 @@ def plan(
     hand: str = "none",
     delta_g: float | None = None,
     delta_tau: float | None = None,
-    solid: str = "icosahedron",
+    solid: str | None = None,
     kappa_max: float | None = None,
     cone: str | int = "exact",
     seed: int = 0,
@@ -252,7 +274,9 @@ def plan(
         fingers: m in {3, 4, 5}. mu: friction coefficient (default 0.5).
         hand: "none" (any force-closure grasp) or "shadow" (kinematically feasible on the Shadow Hand).
         delta_g, delta_tau: tree thresholds (sr of total Gaussian curvature, metres of torque
-            variation); defaults searched by :func:`auto_tree`. solid, kappa_max: passed to ``build_tree``.
+            variation); defaults searched by :func:`auto_tree`. solid: the Platonic solid of the
+            Gauss-map stage (default None: the icosahedron, or a coarser one where the icosahedron's
+            trees exceed the leaf budget, see :func:`auto_tree`). kappa_max: passed to ``build_tree``.
         leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
         evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
             JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
@@ -493,7 +517,7 @@ def plan(
         params={
             "delta_g": delta_g,
             "delta_tau": delta_tau,
-            "solid": solid,
+            "solid": tree.params.get("solid", solid) if hasattr(tree, "params") else solid,
             "kappa_max": kappa_max,
             "cone": cone,
             "seed": int(seed),
