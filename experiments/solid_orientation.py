@@ -16,7 +16,6 @@ import math
 import tempfile
 from pathlib import Path
 
-import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
