@@ -19,6 +19,7 @@ from patchtree_jax.mesh import asset_path
 
 sys.path.insert(0, str(Path(__file__).parent))
 from batch_stand_ins import hang_if_slow  # noqa: E402  (workers import it by this name)
+from conftest import requires_cxx  # noqa: E402
 
 # A coarse tree (at most 30 leaves) keeps each plan to a few hundred kernel evaluations.
 FAST = BatchOptions(fingers=3, leaf_budget=30)
@@ -79,9 +80,7 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
     assert len(_lines(out)) == 2
 
 
-@pytest.mark.skipif(
-    not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler on PATH"
-)
+@requires_cxx
 def test_batch_kernel_option_reaches_the_planner(folder: Path, tmp_path: Path) -> None:
     """``kernel="c"`` plans with the fused C++ kernel (recorded in params) and finds the XLA kernel's
     grasp: the same contacts, the quality within the kernels' float32 tolerance."""

@@ -7,20 +7,18 @@ same source (``backend="cuda"`` runs only where CuPy and a GPU exist; see experi
 from __future__ import annotations
 
 import platform
-import shutil
 
 import numpy as np
 import pytest
 import test_grasp_quality as T
+from conftest import requires_cxx
 
 from patchtree_jax.errors import ParameterError
 from patchtree_jax.grasp import force_closure, grasp_quality, native
 from patchtree_jax.grasp.native import evaluate_native
 from patchtree_jax.grasp.quality import default_max_iter
 
-pytestmark = pytest.mark.skipif(
-    not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler on PATH"
-)
+pytestmark = requires_cxx
 
 
 def _grasps(seed: int, batch: int, m: int):

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 
 import numpy as np
 import pytest
 import trimesh
+from conftest import requires_cxx
 from scipy.spatial import ConvexHull, QhullError
 
 from patchtree_jax.cli import main
@@ -370,7 +370,7 @@ def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree)
         assert ra.force_closure == (rb.force_closure if count else None)
 
 
-@pytest.mark.skipif(not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler")
+@requires_cxx
 def test_plan_with_fused_c_kernel_matches_qhull_brute_force(small_mesh, small_tree):
     """``kernel="c"`` (the fused C++ quality kernel) in the planner, with 4-edge cones, against brute
     force over every leaf tuple with the float64 Qhull reference of the same cones."""

@@ -16,7 +16,7 @@ comparable to the paper's trees of 157-329 leaves for m = 3). Only if even ``c =
 the budget is ``delta_g`` doubled (up to 8 pi/5). If no threshold on the icosahedron's ladders
 fits, the same ladders are searched with the octahedron and then the tetrahedron (unless the caller
 names the solid): a coarser solid cuts a patch's Gauss image into 8 or 4 children instead of 20, which
-is what keeps objects with creases or handles (a plate, the mug) within the budget for m = 4 and 5.
+is what keeps objects with handles and rims (the mug, the cup) within the budget for m = 4 and 5.
 A threshold given by the caller is kept as given and only the other one is searched. A tree still
 over the budget is used as it is, with a warning that names the number of leaf tuples.
 """
