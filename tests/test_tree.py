@@ -349,10 +349,18 @@ def test_monotone_small_patch_merge(cylinder_mesh):
 
 
 def test_sphere_node_curvature_equals_triangle_area():
-    """On a sphere the Gauss map is the radial projection: a node's γ is the area of its triangle T_N."""
+    """On a sphere the Gauss map is the radial projection: a node's γ is the area of its triangle T_N.
+
+    The sphere is turned by a fixed generic rotation: trimesh's icosphere is the icosahedron subdivided,
+    so unturned every vertex normal on a facet edge is a tie, and ties go to the lower facet id (a
+    flat face must stay in one region), which moves whole edge strips of faces to one side."""
+    from scipy.spatial.transform import Rotation
+
     from patchtree_jax.sphere import triangle_solid_angle
 
-    mesh = ObjectMesh.from_arrays(*icosphere(0.05, 5))
+    vertices, faces = icosphere(0.05, 5)
+    turn = Rotation.from_rotvec([0.3141, 0.2718, 0.1618]).as_matrix()
+    mesh = ObjectMesh.from_arrays(vertices @ turn.T, faces)
     tree = build_tree(mesh, delta_g=np.pi / 40, delta_tau=0.01)
     nodes = np.flatnonzero(tree.stage == STAGE_NORMAL)
     area = triangle_solid_angle(tree.triangle[nodes])
@@ -363,3 +371,22 @@ def test_sphere_node_curvature_equals_triangle_area():
     # depth-2 facets of the icosahedron: γ = 4π/20 up to the boundary faces
     facets = tree.children(1)
     np.testing.assert_allclose(tree.gamma[facets], 4 * np.pi / 20, rtol=0.05)
+
+
+def test_flat_faces_do_not_depend_on_the_last_bits_of_their_normals(tmp_path):
+    """A plate written as OBJ (decimal text) and as STL (float32) has the same geometry, but its flat
+    faces' normals differ by rounding (1e-16); the axes lie on the icosahedron's edges and the quadrant
+    splits of collinear torques have one degenerate axis, so both are ties. Same tree either way (before
+    the tie tolerance: 811 leaves from the OBJ, 140 from the STL)."""
+    import trimesh
+
+    from patchtree_jax.mesh import load_mesh
+
+    plate = trimesh.creation.box(extents=[0.12, 0.08, 0.004])
+    sizes = []
+    for name in ("plate.obj", "plate.stl"):
+        plate.export(tmp_path / name)
+        mesh = load_mesh(tmp_path / name)
+        tree = build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho)
+        sizes.append(np.sort(np.diff(tree.region_ptr)[tree.is_leaf]))
+    np.testing.assert_array_equal(sizes[0], sizes[1])

@@ -21,6 +21,13 @@ SOLIDS: tuple[str, ...] = ("tetrahedron", "octahedron", "icosahedron")
 
 N_FACETS: dict[str, int] = {"tetrahedron": 4, "octahedron": 8, "icosahedron": 20}
 
+TIE_TOLERANCE = 1e-9
+"""Two spherical regions whose tests differ by at most this (times ``|p|``) count as a tie, and a tie goes
+to the lower id. The canonical solids put the coordinate axes on facet edges (the icosahedron) or at
+vertices (the octahedron), so an axis-aligned flat face has all its normals on a boundary: with an exact
+``argmax`` the last bits of each normal (1e-16, from the file's decimal rounding or the subdivision) would
+scatter one flat face over two or more regions (a 12 x 8 x 0.4 cm plate: 105 leaves from OBJ, 20 from STL)."""
+
 
 def _solid_vertices(name: str) -> np.ndarray:
     if name == "tetrahedron":
@@ -87,7 +94,8 @@ def locate_in_facets(points: np.ndarray, name: str, allowed: np.ndarray | None =
     The ray from the centre along ``p`` leaves an inscribed regular solid through the facet
     whose plane it meets first, i.e. the facet maximising ``p · c_f`` (``c_f`` the unit facet
     normal; every facet plane has the same distance to the centre). This is exact for a
-    regular solid, vectorised, and ties (a direction on an edge) go to the lower facet id.
+    regular solid, vectorised, and ties (a direction on an edge, within :data:`TIE_TOLERANCE`) go to the
+    lower facet id.
 
     Args:
         points: ``[n, 3]`` directions (need not be unit).
@@ -106,5 +114,12 @@ def locate_in_facets(points: np.ndarray, name: str, allowed: np.ndarray | None =
         score += q[:, 2:3] * normals[:, 2]
         if allowed is not None:
             score[~allowed[start : start + chunk]] = -np.inf
-        out[start : start + chunk] = np.argmax(score, axis=1)
+        out[start : start + chunk] = first_near_max(score, TIE_TOLERANCE * np.linalg.norm(q, axis=1))
     return out
+
+
+def first_near_max(score: np.ndarray, tolerance: np.ndarray | float) -> np.ndarray:
+    """Index ``[n]`` of the first column of ``score [n, c]`` within ``tolerance`` (``[n]`` or scalar) of
+    its row's maximum: ``argmax`` with near-ties going to the lowest index (see :data:`TIE_TOLERANCE`)."""
+    best = np.max(score, axis=1)
+    return np.argmax(score >= (best - tolerance)[:, None], axis=1).astype(np.int64)

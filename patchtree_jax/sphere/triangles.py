@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from patchtree_jax.sphere.solids import TIE_TOLERANCE, first_near_max
+
 
 def solid_angle(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """Signed solid angle ``[...]`` (steradian) subtended at the origin by the triangle (a, b, c).
@@ -107,8 +109,9 @@ def locate_in_split(
 
     Three side tests against the inner great circles (:func:`split_planes`): a point is in corner child
     k when it is strictly on corner k's side of circle k, in the central child otherwise. For a point
-    inside its parent this is exact containment (points on an inner edge go to the lower child id);
-    a point numerically outside the parent goes to the child across the nearest inner circle.
+    inside its parent this is exact containment (points on an inner edge, within ``TIE_TOLERANCE``, go
+    to the lower child id); a point numerically outside the parent goes to the child across the nearest
+    inner circle.
 
     Args:
         points: ``[n, 3]`` directions.
@@ -118,6 +121,7 @@ def locate_in_split(
     """
     if planes is None:
         planes = split_planes(triangles)
-    s = np.einsum("nki,ni->nk", planes, np.asarray(points, dtype=np.float64))
+    p = np.asarray(points, dtype=np.float64)
+    s = np.einsum("nki,ni->nk", planes, p)
     score = np.concatenate([s, -np.max(s, axis=1, keepdims=True)], axis=1)
-    return np.argmax(score, axis=1).astype(np.int64)
+    return first_near_max(score, TIE_TOLERANCE * np.linalg.norm(p, axis=1))

@@ -73,7 +73,7 @@ from patchtree_jax.sphere import (
     split4,
     split_planes,
 )
-from patchtree_jax.sphere.solids import platonic_solid
+from patchtree_jax.sphere.solids import TIE_TOLERANCE, platonic_solid
 from patchtree_jax.sphere.triangles import solid_angle, triangle_solid_angle
 from patchtree_jax.tree.graph import boundary_distance, label_components, merge_small_components, mesh_edges
 from patchtree_jax.tree.monotone import (
@@ -440,7 +440,10 @@ def build_tree(
             vmask = (wants & can)[g]
             vs_t = vs[vmask]
             x = pca.coords[vmask]
-            slot_t = (x[:, 0] >= 0).astype(np.int64) + 2 * (x[:, 1] >= 0).astype(np.int64)
+            # a vertex on a quadrant's edge (within TIE_TOLERANCE of the group's torque variation) goes to the
+            # + side: along a degenerate axis (collinear torques) all coordinates are rounding noise
+            tie = (TIE_TOLERANCE * np.linalg.norm(pca.extent, axis=1))[g[vmask]]
+            slot_t = (x[:, 0] >= -tie).astype(np.int64) + 2 * (x[:, 1] >= -tie).astype(np.int64)
 
         # normal split: slot of each vertex in the 4-split of its node's triangle
         vs_n = np.zeros(0, np.int64)
