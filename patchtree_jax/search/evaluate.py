@@ -290,6 +290,7 @@ def bounded_best(
     *,
     mu: float,
     rho: float,
+    progress: bool = False,
 ) -> int:
     """Offer grasps ``rows [B, m]`` (vertex ids) to ``keep`` exactly as evaluating them all would, running
     the quality kernel only in decreasing order of a certified upper bound until the k-th best quality
@@ -298,6 +299,8 @@ def bounded_best(
     The bound (:func:`support_upper_bound`) is tightened in steps (``BOUND_STRENGTHS``): the cheapest for
     every grasp; each time a k-th best quality is known, the next strength for the grasps whose bound is
     still above it. A grasp with a bound of at most 0 is proved not force closure without a kernel call.
+    With ``progress``, a tqdm bar on stderr counts the grasps evaluated and shows the k-th best quality
+    and the next grasp's bound: the pass ends when the first reaches the second.
     """
     if rows.shape[0] == 0:
         return 0
@@ -312,6 +315,11 @@ def bounded_best(
     order = np.argsort(-ub, kind="stable")
     rows, ub = rows[order], ub[order]
     done = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(desc="quality, best bound first", unit="grasp", leave=False, dynamic_ncols=True)
     while done < rows.shape[0] and not keep.threshold >= ub[done]:
         if level + 1 < len(BOUND_STRENGTHS) and np.isfinite(keep.threshold):
             level += 1
@@ -324,5 +332,11 @@ def bounded_best(
         stop = min(rows.shape[0], done + step)
         fc, q = evaluator.quality_only(vertices[rows[done:stop]], normals[rows[done:stop]])
         keep.update(rows[done:stop], q, fc)
+        if bar is not None:
+            bar.update(stop - done)
+            following = float(ub[stop]) if stop < rows.shape[0] else 0.0
+            bar.set_postfix(kth_best=f"{keep.threshold:.4f}", next_bound=f"{following:.4f}", refresh=False)
         done = stop
+    if bar is not None:
+        bar.close()
     return int(rows.shape[0] - done)

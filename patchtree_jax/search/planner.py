@@ -290,7 +290,7 @@ def plan(
             per-grasp C++ build, compiled at first use) or "cuda" (the same on an NVIDIA GPU via CuPy).
         cone: "exact" circular friction cones or an edge count.
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
-        progress: tqdm bar on stderr during the search.
+        progress: tqdm bars on stderr during the search and the quality pass in bound order.
         tree: a prebuilt PatchTree of this mesh (skips the tree stage).
         scale: passed to ``load_mesh`` when a path is given.
         rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
@@ -416,6 +416,7 @@ def plan(
             keep,
             mu=float(mu),
             rho=float(mesh.rho),
+            progress=progress,
         )
         kernel_rows += offered.shape[0] - skipped_by_bound
     elapsed = time.perf_counter() - t0
