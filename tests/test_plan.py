@@ -408,3 +408,21 @@ def test_auto_tree_takes_a_coarser_solid_where_the_icosahedron_exceeds_the_budge
     assert forced.params["solid"] == "icosahedron"
     assert forced.n_leaves == coarsest_ico.n_leaves
     assert f"C({coarsest_ico.n_leaves}, 5) = {math.comb(coarsest_ico.n_leaves, 5):.3g}" in caplog.text
+
+
+@requires_cxx
+def test_long_xla_kernel_runs_on_the_cpu_suggest_the_fused_kernel(caplog) -> None:
+    """One warning after a minute of XLA quality kernels on the CPU (a thin pen with five fingers took
+    338 s there against 7 s with kernel="c"); none for short runs or for the other kernels."""
+    import jax
+
+    from patchtree_jax.search.planner import SLOW_KERNEL_SECONDS, _hint_fused_kernel
+
+    if jax.default_backend() != "cpu":
+        pytest.skip("the hint is for the CPU")
+    with caplog.at_level("WARNING", logger="patchtree_jax.search"):
+        _hint_fused_kernel("jax", SLOW_KERNEL_SECONDS / 2)
+        _hint_fused_kernel("c", 10 * SLOW_KERNEL_SECONDS)
+        assert not caplog.records
+        _hint_fused_kernel("jax", 2 * SLOW_KERNEL_SECONDS)
+    assert len(caplog.records) == 1 and "--kernel c" in caplog.records[0].getMessage()

@@ -50,6 +50,28 @@ SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
 HANDS = ("none", "shadow")
 
 
+#: Seconds of XLA quality kernels on the CPU after which the planner suggests the fused C++ kernel.
+SLOW_KERNEL_SECONDS = 60.0
+
+
+def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
+    """One warning when the XLA kernels ran long on the CPU and a C++ compiler could run the fused build
+    of the same algorithm (``kernel="c"``: 40 to 65x faster there, same bracket and tolerance)."""
+    if kernel_used != "jax" or kernel_seconds < SLOW_KERNEL_SECONDS:
+        return
+    import shutil
+
+    import jax
+
+    if jax.default_backend() != "cpu" or not any(shutil.which(c) for c in ("c++", "g++", "clang++")):
+        return
+    log.warning(
+        "the XLA quality kernels took %.0f s on the CPU; kernel='c' (--kernel c), the fused C++ build of the "
+        "same algorithm with the same certified bracket, ran 40 to 65x faster in BENCHMARKS.md",
+        kernel_seconds,
+    )
+
+
 def auto_tree(
     mesh,
     fingers: int,
@@ -426,6 +448,7 @@ def plan(
         else (evaluator.seconds - outer_s0)
     )
     timings["search"] = elapsed - timings["kernels"]
+    _hint_fused_kernel(kernel_used, timings["kernels"])
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
     cand_rows, cand_q = keep.best_first()
