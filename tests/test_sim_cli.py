@@ -84,3 +84,22 @@ def test_shake_bad_input(sphere_plan, tmp_path, capsys):
         main(["shake", str(mesh_path), "--hand-candidates", "0", "--json"])
     assert stop.value.code == 2
     assert "--hand-candidates: must be positive" in capsys.readouterr().err
+
+
+def test_mjx_import_notices_about_the_absent_warp_backend_are_dropped() -> None:
+    """mujoco.mjx prints "Failed to import warp: ..." on stdout where NVIDIA Warp is absent; the
+    project's import drops exactly those notices (checked in fresh interpreters: the notice is printed
+    only at the first import)."""
+    import subprocess
+    import sys
+
+    plain = subprocess.run([sys.executable, "-c", "import mujoco.mjx"], capture_output=True, text=True)
+    if "Failed to import warp" not in plain.stdout:
+        pytest.skip("this mujoco-mjx prints no notice here (Warp installed, or a newer wheel)")
+    ours = subprocess.run(
+        [sys.executable, "-c", "from patchtree_jax._mjx import import_mjx; print(import_mjx().__name__)"],
+        capture_output=True,
+        text=True,
+    )
+    assert ours.returncode == 0 and ours.stdout.strip() == "mujoco.mjx"
+    assert "Failed to import" not in ours.stdout + ours.stderr

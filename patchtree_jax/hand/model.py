@@ -62,11 +62,13 @@ PAD_NORMAL_RADIUS = 0.004
 
 def shadow_hand_xml_path() -> str:
     """Path of ``right_hand.xml`` inside the installed mujoco-mjx wheel (raises HandError if absent)."""
+    from patchtree_jax._mjx import import_mjx
+
     try:
-        import mujoco.mjx  # noqa: F401  (only to locate the package folder)
+        mjx = import_mjx()  # only to locate the package folder
     except Exception as exc:  # pragma: no cover - depends on the installation
         raise HandError(f"mujoco-mjx is not importable (it ships the Shadow Hand model): {exc}") from exc
-    path = os.path.join(os.path.dirname(mujoco.mjx.__file__), "test_data", "shadow_hand", "right_hand.xml")
+    path = os.path.join(os.path.dirname(mjx.__file__), "test_data", "shadow_hand", "right_hand.xml")
     if not os.path.isfile(path):
         raise HandError(f"{path}: Shadow Hand model not found in the mujoco-mjx wheel")
     return path

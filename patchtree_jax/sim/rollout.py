@@ -14,7 +14,6 @@ rollout) and the padding dropped from the output.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import os
 import sys
@@ -24,6 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from patchtree_jax._mjx import import_mjx
 from patchtree_jax.errors import SimulationError
 from patchtree_jax.sim.disturbance import Disturbance, applied_wrenches
 from patchtree_jax.sim.scene import SimScene
@@ -46,13 +46,6 @@ class Trace:
     sensordata: np.ndarray
     backend: str
     steps: int
-
-
-def import_mjx():
-    """``mujoco.mjx``, imported with its optional-backend notices sent to stderr (stdout stays JSON)."""
-    with contextlib.redirect_stdout(sys.stderr):
-        from mujoco import mjx
-    return mjx
 
 
 def resolve_backend(backend: str) -> str:

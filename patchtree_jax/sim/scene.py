@@ -60,8 +60,6 @@ body (a 3 cm sphere site around its pad).
 
 from __future__ import annotations
 
-import contextlib
-import sys
 from dataclasses import dataclass
 
 import mujoco
@@ -87,12 +85,10 @@ def hand_spec() -> mujoco.MjSpec:
     except ImportError:  # pragma: no cover - the hand module is part of the package
         import os
 
-        with contextlib.redirect_stdout(sys.stderr):
-            import mujoco.mjx
+        from patchtree_jax._mjx import import_mjx
 
-        path = os.path.join(
-            os.path.dirname(mujoco.mjx.__file__), "test_data", "shadow_hand", "right_hand.xml"
-        )
+        package = os.path.dirname(import_mjx().__file__)
+        path = os.path.join(package, "test_data", "shadow_hand", "right_hand.xml")
         return mujoco.MjSpec.from_file(path)
 
 
