@@ -426,3 +426,35 @@ def test_long_xla_kernel_runs_on_the_cpu_suggest_the_fused_kernel(caplog) -> Non
         assert not caplog.records
         _hint_fused_kernel("jax", 2 * SLOW_KERNEL_SECONDS)
     assert len(caplog.records) == 1 and "--kernel c" in caplog.records[0].getMessage()
+
+
+def test_auto_tree_bisection_picks_the_tree_of_the_finest_first_scan() -> None:
+    """auto_tree bisects the delta_tau ladder (the leaf count falls along it: a larger delta_tau only
+    prunes the torque stage). Reference: every ladder rung built in order, the first that fits the budget
+    taken, solids and delta_g in the planner's order; and the leaf counts along each rung are monotone."""
+    from patchtree_jax.mesh import asset_path, load_mesh
+    from patchtree_jax.search.planner import (
+        DELTA_G_LADDER,
+        DELTA_TAU_LADDER_PER_RHO,
+        LEAF_BUDGET,
+        SOLID_LADDER,
+        auto_tree,
+    )
+    from patchtree_jax.tree import build_tree
+
+    mesh = load_mesh(asset_path("cup"))
+    counts = {
+        (sol, dg, c): build_tree(mesh, delta_g=dg, delta_tau=c * mesh.rho, solid=sol).n_leaves
+        for sol in SOLID_LADDER
+        for dg in DELTA_G_LADDER
+        for c in DELTA_TAU_LADDER_PER_RHO
+    }
+    for sol in SOLID_LADDER:
+        for dg in DELTA_G_LADDER:
+            row = [counts[sol, dg, c] for c in DELTA_TAU_LADDER_PER_RHO]
+            assert row == sorted(row, reverse=True), (sol, dg, row)
+    for m in (3, 4, 5):
+        first = next(key for key, n in counts.items() if n <= LEAF_BUDGET[m])  # dict order = scan order
+        tree, dg, dt = auto_tree(mesh, m)
+        assert (tree.params["solid"], dg) == first[:2] and dt == pytest.approx(first[2] * mesh.rho)
+        assert tree.n_leaves == counts[first]

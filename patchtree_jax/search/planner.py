@@ -102,13 +102,29 @@ def auto_tree(
         if delta_tau is not None
         else tuple(c * float(mesh.rho) for c in DELTA_TAU_LADDER_PER_RHO)
     )
-    tree = None
+
+    def build(dg: float, i: int, sol: str):
+        return build_tree(mesh, delta_g=dg, delta_tau=t_ladder[i], solid=sol, kappa_max=kappa_max)
+
+    tree, dg, dt = None, g_ladder[-1], t_ladder[-1]
     for sol in solids:
         for dg in g_ladder:
-            for dt in t_ladder:
-                tree = build_tree(mesh, delta_g=dg, delta_tau=dt, solid=sol, kappa_max=kappa_max)
-                if tree.n_leaves <= budget:
-                    return tree, dg, dt
+            # A smaller delta_tau only splits more (the torque stage splits every node the larger one
+            # splits, and the normal stage does not depend on it), so the leaf count falls along the
+            # ladder: build the coarsest first (if it is over budget, so is every finer one), then
+            # bisect for the finest that fits. The same tree as trying the ladder finest first.
+            tree = build(dg, len(t_ladder) - 1, sol)
+            if tree.n_leaves > budget:
+                continue
+            lo, hi, best = 0, len(t_ladder) - 1, tree
+            while lo < hi:
+                mid = (lo + hi) // 2
+                candidate = build(dg, mid, sol)
+                if candidate.n_leaves <= budget:
+                    hi, best = mid, candidate
+                else:
+                    lo = mid + 1
+            return best, dg, t_ladder[hi]
     name = Path(getattr(mesh, "source", None) or "mesh").name
     t, m = tree.n_leaves, int(fingers)
     log.warning(
