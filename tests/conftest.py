@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 from pathlib import Path
 
 import pytest
@@ -21,10 +20,10 @@ os.environ.setdefault(
 )
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 
+from patchtree_jax.grasp.native import compiler_available  # noqa: E402  (after JAX_PLATFORMS is set)
+
 #: Skips a test of the fused C++ kernel (``backend="c"``) where no C++ compiler is on PATH.
-requires_cxx = pytest.mark.skipif(
-    not any(shutil.which(c) for c in ("c++", "g++", "clang++")), reason="no C++ compiler on PATH"
-)
+requires_cxx = pytest.mark.skipif(not compiler_available(), reason="no C++ compiler on PATH")
 
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"

@@ -138,11 +138,23 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("PATCHTREE_CACHE", Path.home() / ".cache" / "patchtree_jax"))
 
 
-def _compiler() -> str:
+def _find_compiler() -> str | None:
     for name in (os.environ.get("CXX"), "c++", "g++", "clang++"):
         if name and shutil.which(name):
             return name
-    raise ParameterError('backend="c" needs a C++ compiler on PATH (set CXX, or install g++)')
+    return None
+
+
+def compiler_available() -> bool:
+    """Whether ``backend="c"`` can build here: ``$CXX``, else ``c++``/``g++``/``clang++``, on PATH."""
+    return _find_compiler() is not None
+
+
+def _compiler() -> str:
+    name = _find_compiler()
+    if name is None:
+        raise ParameterError('backend="c" needs a C++ compiler on PATH (set CXX, or install g++)')
+    return name
 
 
 def _host_isa_flags(cpuinfo: str | None = None) -> list[str]:

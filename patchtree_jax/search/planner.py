@@ -56,18 +56,18 @@ SLOW_KERNEL_SECONDS = 60.0
 
 def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
     """One warning when the XLA kernels ran long on the CPU and a C++ compiler could run the fused build
-    of the same algorithm (``kernel="c"``: 40 to 65x faster there, same bracket and tolerance)."""
+    of the same algorithm (``kernel="c"``: 34 to 64x faster there in one run, same bracket and tolerance)."""
     if kernel_used != "jax" or kernel_seconds < SLOW_KERNEL_SECONDS:
         return
-    import shutil
-
     import jax
 
-    if jax.default_backend() != "cpu" or not any(shutil.which(c) for c in ("c++", "g++", "clang++")):
+    from patchtree_jax.grasp.native import compiler_available
+
+    if jax.default_backend() != "cpu" or not compiler_available():
         return
     log.warning(
         "the XLA quality kernels took %.0f s on the CPU; kernel='c' (--kernel c), the fused C++ build of the "
-        "same algorithm with the same certified bracket, ran 40 to 65x faster in BENCHMARKS.md",
+        "same algorithm with the same certified bracket, ran 34 to 64x faster in BENCHMARKS.md",
         kernel_seconds,
     )
 
@@ -106,7 +106,6 @@ def auto_tree(
     def build(dg: float, i: int, sol: str):
         return build_tree(mesh, delta_g=dg, delta_tau=t_ladder[i], solid=sol, kappa_max=kappa_max)
 
-    tree, dg, dt = None, g_ladder[-1], t_ladder[-1]
     for sol in solids:
         for dg in g_ladder:
             # A smaller delta_tau only splits more (the torque stage splits every node the larger one
@@ -133,7 +132,7 @@ def auto_tree(
         "--solid coarser, or plan with fewer fingers)",
         name, t, budget, m, t, m, math.comb(t, m),
     )  # fmt: skip
-    return tree, dg, dt
+    return tree, dg, t_ladder[-1]
 
 
 def resolve_mesh_path(name_or_path: str | os.PathLike[str]) -> Path:
