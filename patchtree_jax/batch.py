@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from patchtree_jax.errors import ParameterError, PatchTreeError
+from patchtree_jax.mesh.smoothing import FEATURE_SCALE_M
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
@@ -57,6 +58,7 @@ class BatchOptions:
     shake: bool = False
     shake_quick: bool = True
     scale: float | None = None
+    feature_scale: float | None = FEATURE_SCALE_M
     seed: int = 0
     devices: int | None = None
     leaf_budget: int | None = None
@@ -111,7 +113,7 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         from patchtree_jax.mesh import load_mesh
         from patchtree_jax.search import plan
 
-        mesh = load_mesh(path, scale=options.scale)
+        mesh = load_mesh(path, scale=options.scale, feature_scale=options.feature_scale)
         extra: dict[str, Any] = {}
         if options.devices is not None:
             extra["devices"] = options.devices

@@ -33,6 +33,17 @@ def add_common_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
 
+def add_feature_scale_flag(parser: argparse.ArgumentParser) -> None:
+    """--feature-scale, for the commands that load a mesh (``load_mesh(feature_scale=...)``)."""
+    parser.add_argument(
+        "--feature-scale",
+        type=float,
+        default=1e-3,
+        help="m: on meshes with shorter mean edges, normals and curvature are averaged over this radius "
+        "(default 0.001; 0: as measured)",
+    )
+
+
 def to_jsonable(obj: Any) -> Any:
     """Convert numpy scalars/arrays and tuples recursively into JSON types (NaN/inf become null)."""
     if isinstance(obj, dict):

@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from patchtree_jax.batch import BatchOptions, run_batch, summary_dict
+from patchtree_jax.cli import add_feature_scale_flag
 from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError
 
@@ -33,6 +34,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.add_argument("--cone", default="exact", help="'exact' or the number of cone edges k")
     parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
+    add_feature_scale_flag(parser)
     parser.add_argument("--shake", action="store_true", help="also run the (quick) shake test per object")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -93,6 +95,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         cone=cone,
         shake=args.shake,
         scale=args.scale,
+        feature_scale=args.feature_scale,
         seed=args.seed,
         devices=args.devices,
         leaf_budget=args.leaf_budget,

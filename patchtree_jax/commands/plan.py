@@ -6,6 +6,7 @@ import argparse
 import json
 from typing import Any
 
+from patchtree_jax.cli import add_feature_scale_flag
 from patchtree_jax.commands.tree import _float_expr
 
 
@@ -74,6 +75,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--seed", type=int, default=0, help="seed of the local moves' finger order (default 0)"
     )
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
+    add_feature_scale_flag(parser)
     parser.add_argument(
         "--rejection",
         choices=("paper", "friction", "none"),
@@ -132,6 +134,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         cone=args.cone,
         seed=args.seed,
         scale=args.scale,
+        feature_scale=args.feature_scale,
         rejection=args.rejection,
         leaf_budget=args.leaf_budget,
         max_evaluations=args.max_evaluations,

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from patchtree_jax.cli import add_feature_scale_flag
 from patchtree_jax.errors import ParameterError, PatchTreeError
 
 _PI_FORM = re.compile(
@@ -69,6 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
     parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
+    add_feature_scale_flag(parser)
     parser.add_argument(
         "--zero-band",
         type=float,
@@ -122,7 +124,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ParameterError(f"--scale must be positive, got {args.scale}")
     path = resolve_mesh_argument(args.mesh)
     t0 = time.perf_counter()
-    mesh = load_mesh(path, scale=args.scale, refine=None if args.no_refine else "auto")
+    mesh = load_mesh(
+        path, scale=args.scale, refine=None if args.no_refine else "auto", feature_scale=args.feature_scale
+    )
     t1 = time.perf_counter()
     tree = build_tree(
         mesh,

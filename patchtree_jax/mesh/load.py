@@ -16,11 +16,16 @@ Order of operations, each change reported as one line in ``ObjectMesh.repairs``:
 4. refinement (``refine="auto"``: meshes under 3000 vertices are Loop-subdivided, with sharp
    creases kept, until they have at least 3000); ``refine`` may also be a vertex count (int),
    a maximum edge length in metres (float), or ``None``/``False`` for none;
-5. ``ObjectMesh.from_arrays``: centre-of-mass frame, mass properties, curvature.
+5. ``ObjectMesh.from_arrays``: centre-of-mass frame, mass properties, curvature;
+6. feature scale (``feature_scale``, default 1 mm, at most a tenth of rho): on a mesh whose mean edge
+   is shorter than it, normals and curvature are averaged over that radius
+   (:mod:`patchtree_jax.mesh.smoothing`), so that scanner noise below a fingertip's scale does not
+   shatter the patch tree; the vertices stay where they are.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import re
@@ -34,6 +39,12 @@ from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
 from patchtree_jax.mesh.refine import refine_mesh
+from patchtree_jax.mesh.smoothing import (
+    FEATURE_SCALE_M,
+    mean_edge_length,
+    smooth_vertex_fields,
+    smoothing_steps,
+)
 
 HOLE_PERIMETER = 0.5
 """Holes with a perimeter up to this fraction of the largest extent are filled."""
@@ -133,6 +144,7 @@ def load_mesh(
     repair: bool = True,
     density: float = 1000.0,
     refine: str | int | float | bool | None = "auto",
+    feature_scale: float | None = FEATURE_SCALE_M,
 ) -> ObjectMesh:
     """Load, repair, scale and refine a mesh file into an :class:`ObjectMesh` (metres, COM frame).
 
@@ -144,6 +156,8 @@ def load_mesh(
         density: kg/m³.
         refine: "auto", a minimum vertex count (int), a maximum edge length in m (float),
             or None/False.
+        feature_scale: m; on a mesh whose mean edge is shorter, normals and curvature are averaged
+            over this radius (capped at rho / 10); None or 0 keeps them as measured.
 
     Raises:
         MeshError: naming the file and the problem (missing, unreadable, empty, NaN/inf,
@@ -217,10 +231,45 @@ def load_mesh(
     vertices, faces, refine_note = _refine(vertices, faces, refine, name)
     if refine_note:
         notes.append(refine_note)
+    if feature_scale is not None and not (np.isfinite(feature_scale) and feature_scale >= 0):
+        raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
     mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
+    if feature_scale:
+        mesh = at_feature_scale(mesh, float(feature_scale))
     if scale is None and unit_note:
         log.warning("%s: %s", name, unit_note)
     return mesh
+
+
+def at_feature_scale(mesh: ObjectMesh, radius_m: float) -> ObjectMesh:
+    """``mesh`` with normals and curvature averaged over ``min(radius_m, rho / 10)`` where its mean
+    edge is shorter than that (:mod:`patchtree_jax.mesh.smoothing`); otherwise ``mesh`` itself."""
+    radius = min(radius_m, 0.1 * mesh.rho)
+    edge = mean_edge_length(mesh.vertices, mesh.faces)
+    steps = smoothing_steps(edge, radius)
+    if steps == 0:
+        return mesh
+    normals, gauss, mean = smooth_vertex_fields(
+        mesh.faces,
+        mesh.vertex_area,
+        [mesh.vertex_normals, mesh.gaussian_curvature, mesh.mean_curvature],
+        steps,
+    )
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 0, normals / np.where(length > 0, length, 1.0), mesh.vertex_normals)
+    disc = np.sqrt(np.maximum(mean * mean - gauss, 0.0))
+    note = (
+        f"normals and curvature averaged over {radius * 1e3:.2g} mm ({steps} one-ring steps; mean edge "
+        f"{edge * 1e3:.2g} mm is finer than the fingertip's feature scale)"
+    )
+    return dataclasses.replace(
+        mesh,
+        vertex_normals=normals,
+        gaussian_curvature=gauss,
+        mean_curvature=mean,
+        principal_curvatures=np.stack([mean - disc, mean + disc], axis=1),
+        repairs=[*mesh.repairs, note],
+    )
 
 
 def _refine(

@@ -35,6 +35,7 @@ import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
+from patchtree_jax.mesh.smoothing import FEATURE_SCALE_M
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
@@ -47,6 +48,8 @@ DELTA_TAU_LADDER_PER_RHO = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0)
 DELTA_G_LADDER = (math.pi / 5, 2 * math.pi / 5, 4 * math.pi / 5, 8 * math.pi / 5)
 LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
 SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
+MAX_LEAF_TUPLES = 10**10
+"""Above this many leaf tuples C(t, m) ``plan`` refuses: the bunny's 2.2e7 took 3 minutes here."""
 HANDS = ("none", "shadow")
 
 
@@ -89,8 +92,9 @@ def auto_tree(
     ``LEAF_BUDGET[fingers]``). With ``solid=None`` the ladders are searched with each solid of
     ``SOLID_LADDER`` in turn (icosahedron first) until one fits; a given solid is kept. When none fits,
     the coarsest tree tried is returned (the tetrahedron's, or the given solid's, at the largest
-    thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces. The
-    solid used is in ``tree.params["solid"]``.
+    thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces; above
+    ``MAX_LEAF_TUPLES`` of them a ``ParameterError`` says so instead. The solid used is in
+    ``tree.params["solid"]``.
     """
     from patchtree_jax.tree import build_tree
 
@@ -126,6 +130,13 @@ def auto_tree(
             return best, dg, t_ladder[hi]
     name = Path(getattr(mesh, "source", None) or "mesh").name
     t, m = tree.n_leaves, int(fingers)
+    if math.comb(t, m) > MAX_LEAF_TUPLES:
+        raise ParameterError(
+            f"{name}: the coarsest patch tree tried has {t} leaves, and C({t}, {m}) = {math.comb(t, m):.3g} "
+            f"leaf tuples are beyond any search (the leaf budget for {m} fingers is {budget}); a noisy scan "
+            "needs a larger --feature-scale (e.g. 0.003 m), otherwise give --delta-g, --delta-tau or --solid "
+            "coarser"
+        )
     log.warning(
         "%s: the coarsest patch tree tried has %d leaves, over the budget of %d for %d fingers: the "
         "search faces C(%d, %d) = %.3g leaf tuples and may take long (give --delta-g, --delta-tau or "
@@ -269,7 +280,10 @@ class _Counted:
 
 def _check_params(fingers: int, mu: float, hand: str, cone: str | int) -> None:
     if not isinstance(fingers, int | np.integer) or not 3 <= int(fingers) <= 5:
-        raise ParameterError(f"fingers must be 3, 4 or 5 (got {fingers!r}); force closure needs m > 2")
+        raise ParameterError(
+            f"fingers must be 3, 4 or 5 (got {fingers!r}): point contacts need at least 3 for force closure, "
+            "and the Shadow Hand has 5 fingers"
+        )
     if not (isinstance(mu, int | float) and math.isfinite(mu) and mu > 0):
         raise ParameterError(f"mu must be a positive finite friction coefficient (got {mu!r})")
     if hand not in HANDS:
@@ -293,6 +307,7 @@ def plan(
     progress: bool = False,
     tree=None,
     scale: float | None = None,
+    feature_scale: float | None = FEATURE_SCALE_M,
     rejection: str = "paper",
     batch_size: int = 4096,
     hand_candidates: int = 256,
@@ -329,7 +344,7 @@ def plan(
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bars on stderr during the search and the quality pass in bound order.
         tree: a prebuilt PatchTree of this mesh (skips the tree stage).
-        scale: passed to ``load_mesh`` when a path is given.
+        scale, feature_scale: passed to ``load_mesh`` when a path is given.
         rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
         batch_size: kernel batch size. hand_candidates / hand_batch: how many best force-closure
             candidates are kept for the hand, and how many are checked per IK batch.
@@ -352,7 +367,7 @@ def plan(
     if isinstance(mesh_or_path, ObjectMesh):
         mesh = mesh_or_path
     else:
-        mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale)
+        mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale, feature_scale=feature_scale)
     timings["load"] = time.perf_counter() - t0
 
     for name, value in (("delta_g", delta_g), ("delta_tau", delta_tau)):
