@@ -8,7 +8,20 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from patchtree_jax.errors import PatchTreeError
+from patchtree_jax.errors import ParameterError, PatchTreeError
+
+
+def check_output_path(path: str | os.PathLike[str] | None, suffix: str | None = None) -> None:
+    """Refuse an output path before any work: its folder must exist, and its suffix be ``suffix``
+    (case-insensitive) when one is given. ``None`` (no output asked for) passes."""
+    if path is None:
+        return
+    target = Path(path)
+    parent = target.parent if str(target.parent) else Path(".")
+    if not parent.is_dir():
+        raise PatchTreeError(f"{target}: output folder {parent} does not exist")
+    if suffix is not None and target.suffix.lower() != suffix:
+        raise ParameterError(f"{target}: expected a {suffix} file name")
 
 
 @contextlib.contextmanager

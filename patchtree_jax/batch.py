@@ -3,7 +3,9 @@
 The run is resumable: results are appended to a JSON-lines file, one object per line,
 flushed and fsynced as each object finishes, so a crash loses at most the objects in
 flight. On restart, objects that already have a line are skipped (failed and timed-out
-ones too, unless ``retry_failed``); a torn last line left by a crash is dropped.
+ones too, unless ``retry_failed``); a torn last line left by a crash is dropped. Every line
+records the options that shape its result; resuming with other options is refused, so that one
+file never mixes results of different settings.
 
 Objects fan out over local worker processes (``spawn``, since JAX does not survive
 ``fork``) or, with ``ray_address``, over a Ray cluster. A failure of one object is
@@ -64,6 +66,12 @@ class BatchOptions:
     leaf_budget: int | None = None
     kernel: str = "jax"
     hand_candidates: int = 256
+
+
+def result_options(options: BatchOptions) -> dict[str, Any]:
+    """The options that change an object's result, as recorded in its line (not the kernel or devices,
+    which compute the same certified brackets)."""
+    return {k: v for k, v in asdict(options).items() if k not in ("kernel", "devices")}
 
 
 def discover_meshes(folder: str | os.PathLike[str], *, recursive: bool = False) -> list[Path]:
@@ -505,8 +513,13 @@ def run_batch(
             ``(path, key, options) -> record`` (tests substitute slow ones).
     """
     options = options or BatchOptions()
+    from patchtree_jax.search.planner import _check_params
+
+    _check_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
     if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
         raise ParameterError(f"time limit must be a positive number of seconds, not {time_limit}")
+    if workers is not None and not (isinstance(workers, int) and workers >= 1):
+        raise ParameterError(f"workers must be a positive number of processes, not {workers!r}")
     root = Path(folder)
     meshes = discover_meshes(root, recursive=recursive)
     if not meshes:
@@ -517,6 +530,19 @@ def run_batch(
     done = read_done(out_path)
     if retry_failed:
         done = {k: v for k, v in done.items() if v.get("status") == "ok"}
+    settings = result_options(options)
+    for key, record in done.items():
+        recorded = record.get("options")
+        if isinstance(recorded, dict) and recorded != settings:
+            changed = ", ".join(
+                f"{name} {recorded.get(name)!r} -> {value!r}"
+                for name, value in settings.items()
+                if recorded.get(name) != value
+            )
+            raise ParameterError(
+                f"{out_path}: {key} was recorded with other options ({changed}); resuming would mix "
+                "results, so write to another --out (or rerun with the recorded options)"
+            )
     jobs = [(str(p), object_key(p, root)) for p in meshes if object_key(p, root) not in done]
     counts = {"ok": 0, "error": 0, "timeout": 0}
     started = time.perf_counter()
@@ -528,6 +554,7 @@ def run_batch(
         bar = tqdm(total=len(jobs), desc="objects", unit="obj", leave=False)
 
     def sink(record: dict[str, Any]) -> None:
+        record.setdefault("options", settings)
         _append(out_path, record)
         status = record.get("status")
         counts[status if status in ("ok", "timeout") else "error"] += 1

@@ -239,3 +239,36 @@ def test_ray_time_limit_cancels_the_task(slow_folder: Path, tmp_path: Path) -> N
     assert records["b_fast.ply"]["pid"] != hung  # the next objects ran in another Ray worker
     # ray.cancel(force=True) killed the worker process; Ray reaps it asynchronously.
     assert _gone(hung, wait_s=30.0)
+
+
+def test_bad_options_are_refused_before_anything_is_written(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "bad.jsonl"
+    for options, message in (
+        (BatchOptions(fingers=7), "fingers must be 3, 4 or 5"),
+        (BatchOptions(mu=0.0), "mu must be a positive"),
+        (BatchOptions(cone=2), "cone must be"),
+    ):
+        with pytest.raises(ParameterError, match=message):
+            run_batch(slow_folder, out, options, workers=1, process_fn=hang_if_slow)
+    with pytest.raises(ParameterError, match="workers"):
+        run_batch(slow_folder, out, workers=0, process_fn=hang_if_slow)
+    assert not out.exists()
+
+
+def test_resuming_with_other_options_is_refused(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "mixed.jsonl"
+    out.write_text('{"object": "b_fast.ply", "status": "ok"}\n')  # an older line, without options
+    first = run_batch(
+        slow_folder, out, BatchOptions(mu=0.7), workers=1, time_limit=1.0, process_fn=hang_if_slow
+    )
+    assert (first.skipped, first.ok) == (1, 1)
+    assert _lines(out)[-1]["options"]["mu"] == 0.7
+    before = out.read_bytes()
+    with pytest.raises(ParameterError, match=r"other options \(mu 0.7 -> 0.5\)"):
+        run_batch(slow_folder, out, BatchOptions(), workers=1, time_limit=1.0, process_fn=hang_if_slow)
+    assert out.read_bytes() == before
+    # The same options resume; only the other kernel or devices is no reason to refuse.
+    again = run_batch(
+        slow_folder, out, BatchOptions(mu=0.7, kernel="c"), workers=1, time_limit=1.0, process_fn=hang_if_slow
+    )
+    assert again.skipped == 3

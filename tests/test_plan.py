@@ -232,6 +232,28 @@ def test_cli_bad_input_one_line_exit_2(argv, capsys):
     assert len(err) == 1 and "error" in err[0]
 
 
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--out", "{tmp}/missing/plan.json"], "output folder"),
+        (["--png", "{tmp}/plan.jpeg"], "expected a .png"),
+    ],
+)
+def test_cli_plan_refuses_bad_outputs_before_planning(extra, message, tmp_path, capsys, monkeypatch):
+    import patchtree_jax.search as search
+
+    def no_planning(*args, **kwargs):
+        raise AssertionError("planned before checking the outputs")
+
+    monkeypatch.setattr(search, "plan", no_planning)
+    png = tmp_path / "plan.png"
+    argv = ["plan", "pebble", "--hand", "none", "--png", str(png), *(a.format(tmp=tmp_path) for a in extra)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+    assert list(tmp_path.iterdir()) == []  # nothing written, not even the picture
+
+
 @pytest.mark.parametrize("argv", [["plan", "pebble", "--fingers", "2"], ["plan", "pebble", "--cone", "2"]])
 def test_cli_argparse_rejects(argv):
     with pytest.raises(SystemExit) as e:

@@ -82,10 +82,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             cone = int(cone)
         except ValueError as error:
             raise ParameterError(f"--cone must be 'exact' or an integer, not {args.cone!r}") from error
-    if args.fingers < 2:
-        raise ParameterError(f"--fingers must be at least 2, not {args.fingers}")
-    if args.mu < 0:
-        raise ParameterError(f"--mu must be non-negative, not {args.mu}")
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise ParameterError(f"--time-limit must be a positive number of seconds, not {args.time_limit}")
     options = BatchOptions(

@@ -74,8 +74,11 @@ def curvature_summary(mesh: Any) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    from patchtree_jax._io import check_output_path
     from patchtree_jax.mesh import load_mesh
     from patchtree_jax.mesh.repair import face_components
+
+    check_output_path(args.png, ".png")
 
     if args.density is not None and not args.density > 0:
         raise MeshError(f"--density must be positive, got {args.density}")

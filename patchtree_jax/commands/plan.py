@@ -118,9 +118,12 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from patchtree_jax._io import atomic_output
+    from patchtree_jax._io import atomic_output, check_output_path
     from patchtree_jax.cli import to_jsonable
     from patchtree_jax.search import plan
+
+    check_output_path(args.png, ".png")  # before the planning, and before any file is written
+    check_output_path(args.out)
 
     result = plan(
         args.mesh,

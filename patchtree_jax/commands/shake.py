@@ -72,7 +72,10 @@ def _optimal_from_json(path: str):
 
 
 def run(args) -> dict:
+    from patchtree_jax._io import check_output_path
     from patchtree_jax.sim.rollout import import_mjx
+
+    check_output_path(args.png, ".png")
 
     import_mjx()  # mujoco.mjx prints optional-backend notices on stdout at import: send them to stderr
     from patchtree_jax.sim.protocols import ProtocolConfig

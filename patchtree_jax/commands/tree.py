@@ -6,11 +6,10 @@ import argparse
 import math
 import re
 import time
-from pathlib import Path
 from typing import Any
 
 from patchtree_jax.cli import add_feature_scale_flag
-from patchtree_jax.errors import ParameterError, PatchTreeError
+from patchtree_jax.errors import ParameterError
 
 _PI_FORM = re.compile(
     r"^(?:(?P<a>[0-9.]+(?:e[+-]?[0-9]+)?)\s*\*?\s*)?pi(?:\s*/\s*(?P<b>[0-9.]+(?:e[+-]?[0-9]+)?))?$"
@@ -101,25 +100,15 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return parser
 
 
-def _check_output(path: str | None, suffix: str) -> None:
-    if path is None:
-        return
-    target = Path(path)
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise PatchTreeError(f"{target}: output folder {parent} does not exist")
-    if target.suffix.lower() != suffix:
-        raise ParameterError(f"{target}: expected a {suffix} file name")
-
-
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    from patchtree_jax._io import check_output_path
     from patchtree_jax.commands.inspect import resolve_mesh_argument
     from patchtree_jax.mesh import load_mesh
     from patchtree_jax.tree import build_tree
 
-    _check_output(args.png, ".png")
-    _check_output(args.glb, ".glb")
-    _check_output(args.save, ".npz")
+    check_output_path(args.png, ".png")
+    check_output_path(args.glb, ".glb")
+    check_output_path(args.save, ".npz")
     if args.scale is not None and not (math.isfinite(args.scale) and args.scale > 0):
         raise ParameterError(f"--scale must be positive, got {args.scale}")
     path = resolve_mesh_argument(args.mesh)
