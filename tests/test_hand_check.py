@@ -108,3 +108,30 @@ def test_to_json_fields(solved):
     assert out["assignments_tried"] == 30
     assert len(out["qpos"]) == 24 and all(isinstance(v, float) for v in out["qpos"].values())
     json.dumps(out)
+
+
+def test_pad_reach_bound_holds_for_sampled_postures_in_mujoco_c():
+    """The triangle-inequality bound on pad-to-pad distances against MuJoCo C's forward kinematics at
+    random joint angles within the limits (wrist at zero)."""
+    from patchtree_jax.hand.check import pad_reach_bound_m, within_reach
+    from patchtree_jax.hand.model import WRIST_JOINTS, hand_info, load_shadow_hand
+
+    model, info = load_shadow_hand(), hand_info()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(3)
+    low, high = info.joint_range.T
+    wrist = np.array([model.joint(j).name in WRIST_JOINTS for j in range(model.njnt)])
+    bound = pad_reach_bound_m()
+    widest = np.zeros_like(bound)
+    for _ in range(400):
+        data.qpos[:] = np.where(wrist, 0.0, rng.uniform(low, high))
+        mujoco.mj_kinematics(model, data)
+        pads = data.site_xpos[info.pad_site]
+        widest = np.maximum(widest, np.linalg.norm(pads[:, None] - pads[None], axis=-1))
+    assert np.all(widest <= bound + 1e-9)
+    assert widest.max() > 0.5 * bound.max()  # a bound, but not a vacuous one
+    # Contacts farther apart than any pads can be are refused without IK; a hand-sized grasp is not.
+    span = bound.max() + 0.01
+    far = np.array([[[0.0, 0.0, 0.0], [span, 0.0, 0.0], [0.0, 0.02, 0.0]]])
+    near = np.array([[[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.05, 0.0]]])
+    assert within_reach(np.concatenate([far, near])).tolist() == [False, True]

@@ -27,12 +27,50 @@ from patchtree_jax.errors import HandError, ParameterError
 from patchtree_jax.hand.assignment import finger_assignments
 from patchtree_jax.hand.ik_jax import IKOptions, solve_batch, solver_arrays, start_postures
 from patchtree_jax.hand.kinematics import forward_kinematics
-from patchtree_jax.hand.model import DISTAL_BODIES, hand_info, load_shadow_hand
+from patchtree_jax.hand.model import DISTAL_BODIES, WRIST_JOINTS, hand_info, load_shadow_hand
 from patchtree_jax.hand.penetration import hand_surface_samples, object_distance, penetration_depth
 
 POSITION_TOL_M = 0.002
 NORMAL_TOL_DEG = 20.0
 PENETRATION_TOL_M = 0.002
+
+
+@functools.lru_cache(maxsize=1)
+def pad_reach_bound_m() -> np.ndarray:
+    """``[5, 5]`` m: an upper bound on the distance between two fingers' pad points over all joint angles
+    (wrist at zero, so the palm is rigid).
+
+    Each finger is a chain of hinges; the anchor of a hinge lies on its axis, so the distance between
+    consecutive anchors, and from the last anchor to the pad, never changes. By the triangle inequality
+    a pad stays within the sum ``L_f`` of those lengths of its finger's first anchor ``a_f``, which is
+    fixed in the palm: ``|p_f - p_g| <= |a_f - a_g| + L_f + L_g``.
+    """
+    model = load_shadow_hand()
+    info = hand_info()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    first, length = [], []
+    for site, body in zip(info.pad_site, info.distal_body, strict=True):
+        chain, b = [], int(body)
+        while b > 0:
+            joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] == b]
+            if joints and model.joint(joints[0]).name not in WRIST_JOINTS:
+                chain.append(np.asarray(data.xanchor[joints[0]], dtype=np.float64))
+            b = int(model.body_parentid[b])
+        points = [*chain[::-1], np.asarray(data.site_xpos[site], dtype=np.float64)]  # palm to pad
+        first.append(points[0])
+        length.append(sum(float(np.linalg.norm(q - p)) for p, q in zip(points[:-1], points[1:], strict=True)))
+    first_arr, length_arr = np.array(first), np.array(length)
+    gap = np.linalg.norm(first_arr[:, None] - first_arr[None], axis=-1)
+    return gap + length_arr[:, None] + length_arr[None]
+
+
+def within_reach(points: np.ndarray) -> np.ndarray:
+    """``[B]`` bool: no two contacts of ``points [B, m, 3]`` (m) are farther apart than any two pads can
+    be (``pad_reach_bound_m``) plus twice ``POSITION_TOL_M``. False proves a grasp infeasible without IK."""
+    p = np.asarray(points, dtype=np.float64)
+    spread = np.linalg.norm(p[:, :, None] - p[:, None], axis=-1).max(axis=(1, 2))
+    return spread <= pad_reach_bound_m().max() + 2.0 * POSITION_TOL_M
 
 
 @dataclass(frozen=True, eq=False)

@@ -159,5 +159,7 @@ def validate_arrays(
         raise MeshError(f"face indices out of range [0, {len(v)})", path)
     bad = ~np.isfinite(v).all(axis=1)
     if bad.any():
-        raise MeshError(f"{int(bad.sum())} vertices have NaN or infinite coordinates", path)
+        count = int(bad.sum())
+        which = "1 vertex has" if count == 1 else f"{count} vertices have"
+        raise MeshError(f"{which} NaN or infinite coordinates", path)
     return v, f

@@ -369,6 +369,14 @@ def plan(
     else:
         mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale, feature_scale=feature_scale)
     timings["load"] = time.perf_counter() - t0
+    from patchtree_jax.mesh.repair import face_components
+
+    bodies = int(face_components(mesh.faces, mesh.n_vertices).max()) + 1 if mesh.n_faces else 0
+    if bodies > 1:
+        log.warning(
+            "%s: %d separate bodies, planned as one rigid object (contacts may fall on different bodies)",
+            Path(getattr(mesh, "source", None) or "mesh").name, bodies,
+        )  # fmt: skip
 
     for name, value in (("delta_g", delta_g), ("delta_tau", delta_tau)):
         if value is not None and not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -487,11 +495,20 @@ def plan(
     check = None
     if hand == "shadow":
         from patchtree_jax.hand import check_grasps
+        from patchtree_jax.hand.check import within_reach
 
         def check(vid_rows: np.ndarray, show: bool = False) -> list:
             return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=show)
 
         t0 = time.perf_counter()
+        reach = within_reach(vertices[cand_rows]) if cand_rows.shape[0] else np.zeros(0, bool)
+        if cand_rows.shape[0] and not reach.any():
+            log.warning(
+                "%s: the contacts of all %d candidate grasps are farther apart than the Shadow Hand's "
+                "fingertips can be: no grasp is within its reach",
+                Path(getattr(mesh, "source", None) or "mesh").name, cand_rows.shape[0],
+            )  # fmt: skip
+        cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         chosen = None
         for s in range(0, cand_rows.shape[0], int(hand_batch)):
             sols = check(cand_rows[s : s + int(hand_batch)], progress)
