@@ -33,14 +33,11 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def resolve_mesh_argument(name: str) -> str:
-    """A path as given, or the bundled asset of that name when no such file exists."""
-    from pathlib import Path
+    """A path as given, or the bundled asset of that name when no such file exists (the planner's rule,
+    with its message for neither)."""
+    from patchtree_jax.search.planner import resolve_mesh_path
 
-    from patchtree_jax.mesh import ASSET_NAMES, asset_path
-
-    if not Path(name).exists() and name in ASSET_NAMES:
-        return str(asset_path(name))
-    return name
+    return str(resolve_mesh_path(name))
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:

@@ -93,6 +93,8 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
     trimesh_log.setLevel(logging.CRITICAL)
     try:
         loaded = trimesh.load(name, process=False)
+    except IndexError as error:  # trimesh indexes the vertex array with the faces as read
+        raise MeshError(f"faces refer to vertices the file does not have ({error})", name) from None
     except Exception as error:  # trimesh raises many types on bad files
         raise MeshError(f"cannot read the file as a mesh ({type(error).__name__}: {error})", name) from None
     finally:

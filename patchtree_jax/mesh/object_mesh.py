@@ -22,6 +22,8 @@ class ObjectMesh:
         vertices: ``[n, 3]`` metres, origin at the centre of mass.
         faces: ``[f, 3]`` int64 vertex indices, counter-clockwise seen from outside.
         vertex_normals: ``[n, 3]`` unit outward normals (angle-weighted mean of the face normals).
+            ``load_mesh`` averages these and the curvatures below over its ``feature_scale`` on meshes
+            finer than it (reported in ``repairs``).
         gaussian_curvature: ``[n]`` 1/m², angle defect over mixed Voronoi area.
         mean_curvature: ``[n]`` 1/m, signed; the paper's convention: negative where convex
             (outward normals, kappa1, kappa2 <= 0 on a convex surface).
