@@ -140,7 +140,7 @@ def auto_tree(
     log.warning(
         "%s: the coarsest patch tree tried has %d leaves, over the budget of %d for %d fingers: the "
         "search faces C(%d, %d) = %.3g leaf tuples and may take long (give --delta-g, --delta-tau or "
-        "--solid coarser, or plan with fewer fingers)",
+        "--solid coarser, or plan with fewer fingers; a noisy scan may need --feature-scale 0.003)",
         name, t, budget, m, t, m, math.comb(t, m),
     )  # fmt: skip
     return tree, dg, t_ladder[-1]
