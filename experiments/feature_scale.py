@@ -18,6 +18,7 @@ import numpy as np
 import trimesh
 
 from patchtree_jax import build_tree, load_mesh
+from patchtree_jax.mesh.smoothing import mean_edge_length
 from patchtree_jax.tree.monotone import CONVEX, curvature_class
 
 
@@ -41,9 +42,9 @@ def main() -> None:
             ]
             path = Path(tmp) / f"sphere_{sub}.ply"
             sphere.export(path)
-            edge = float(sphere.edges_unique_length.mean())
             for scale in args.scales:
                 mesh = load_mesh(path, feature_scale=scale or None)
+                edge = mean_edge_length(mesh.vertices, mesh.faces)
                 radial = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
                 cos = np.clip(np.einsum("ij,ij->i", mesh.vertex_normals, radial), -1.0, 1.0)
                 convex = curvature_class(mesh.gaussian_curvature, mesh.mean_curvature, mesh.rho) == CONVEX
