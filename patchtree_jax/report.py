@@ -11,7 +11,8 @@ configuration unless ``full``), and writes into ``out_dir``:
 - ``summary.md`` and ``index.html``: one page with the headline numbers and the pictures.
 
 Everything is written to a temporary folder beside ``out_dir`` first and moved into place at the end,
-so a failure leaves no half-written report.
+so a failure leaves no half-written report. An existing ``out_dir`` is replaced only when it is empty or
+holds nothing but a previous report's files (``check_report_folder``, before any work).
 """
 
 from __future__ import annotations
@@ -114,6 +115,36 @@ img {{ max-width: 100%; }} figure {{ margin: 1em 0; }} figcaption {{ color: #555
     (folder / "index.html").write_text(page, encoding="utf-8")
 
 
+REPORT_FILES = frozenset(
+    {"plan.json", "shake.json", "tree.png", "grasp.png", "hand.png", "shake.png", "summary.md", "index.html"}
+)
+"""What a report folder holds: only a folder of these (or an empty one) is ever replaced."""
+
+
+def check_report_folder(out_dir: str | os.PathLike[str]) -> Path:
+    """The absolute report folder, refused before any work unless replacing it loses nothing of the user's:
+    it must not exist, or be empty, or hold only a previous report's files; never the working folder or
+    one above it; its parent must exist."""
+    given = Path(out_dir)
+    target = given.resolve()
+    if target.exists() and not target.is_dir():
+        raise ParameterError(f"{given}: exists and is not a folder")
+    if not target.parent.is_dir():
+        raise ParameterError(f"{given}: parent folder {target.parent} does not exist")
+    cwd = Path.cwd().resolve()
+    if target == cwd or target in cwd.parents or target == target.parent:
+        raise ParameterError(f"{given}: is the working folder or above it; give a new folder for the report")
+    if target.is_dir():
+        foreign = sorted(p.name for p in target.iterdir() if p.name not in REPORT_FILES or not p.is_file())
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+            raise ParameterError(
+                f"{given}: holds files that are not a report's ({shown}); it would be replaced, so give "
+                "a new or empty folder"
+            )
+    return target
+
+
 def write_report(
     mesh_or_name: str | os.PathLike[str],
     out_dir: str | os.PathLike[str],
@@ -140,12 +171,8 @@ def write_report(
     from patchtree_jax.viz.patch_plot import plot_patch_tree
     from patchtree_jax.viz.sim_plots import plot_shake_report
 
-    target = Path(out_dir)
-    if target.exists() and not target.is_dir():
-        raise ParameterError(f"{target}: exists and is not a folder")
-    parent = target.parent if str(target.parent) else Path(".")
-    if not parent.is_dir():
-        raise ParameterError(f"{target}: parent folder {parent} does not exist")
+    target = check_report_folder(out_dir)
+    parent = target.parent
     started = time.perf_counter()
     config = ProtocolConfig() if full else ProtocolConfig.quick()
     sim, plan_result = plan_and_simulate(
