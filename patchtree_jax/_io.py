@@ -35,6 +35,8 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     directory = target.parent if str(target.parent) else Path(".")
     if not directory.is_dir():
         raise PatchTreeError(f"{target}: output folder {directory} does not exist")
+    if target.is_dir():
+        raise PatchTreeError(f"{target}: is a folder; give a file name")
     fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix, dir=directory)
     os.close(fd)
     tmp = Path(tmp_name)

@@ -221,6 +221,9 @@ def test_c_backend_degenerate_grasps_score_zero():
 
 def test_backend_errors():
     p, n = _grasps(50, 4, 3)
+    for backend in ("jax", "c"):  # one contact: refused by both, not a JAX stack error or zeros
+        with pytest.raises(ParameterError, match="between 2 and 8, got 1"):
+            grasp_quality(p[:, :1], n[:, :1], backend=backend)
     with pytest.raises(ParameterError, match="backend"):
         grasp_quality(p, n, backend="fortran")
     with pytest.raises(ParameterError, match="devices"):

@@ -17,6 +17,7 @@ from conftest import requires_cxx
 from scipy.spatial import ConvexHull, QhullError
 
 from patchtree_jax.cli import main
+from patchtree_jax.errors import ParameterError
 from patchtree_jax.mesh import ObjectMesh
 from patchtree_jax.search import (
     auto_tree,
@@ -81,6 +82,26 @@ def small_tree(small_mesh):
 def small_plan(small_mesh, small_tree):
     ev = QhullQuality(0.5, small_mesh.rho)
     return plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev), ev
+
+
+def test_plan_refuses_a_tree_of_another_mesh(small_tree):
+    other = trimesh.creation.icosphere(subdivisions=1)
+    mesh = ObjectMesh.from_arrays(other.vertices * 0.04, other.faces)
+    with pytest.raises(ParameterError, match="tree was built on a mesh of"):
+        plan(mesh, fingers=3, tree=small_tree, hand="none")
+
+
+def test_no_force_closure_grasp_is_said(caplog):
+    # An open spherical cap of half-angle 50 deg: every normal is within 50 deg of -z, and with mu = 0.5
+    # (cone half-angle 26.6 deg) every friction cone lies in the half-space z < 0: no force closure.
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
+    centres = sphere.vertices[sphere.faces].mean(axis=1)
+    cap = sphere.submesh([np.flatnonzero(centres[:, 2] < -0.04 * np.cos(np.radians(50)))], append=True)
+    mesh = ObjectMesh.from_arrays(cap.vertices, cap.faces)
+    with caplog.at_level("WARNING", logger="patchtree_jax.search"):
+        result = plan(mesh, fingers=3, mu=0.5, hand="none", evaluator=QhullQuality(0.5, mesh.rho))
+    assert result.quality_gstar == 0 and len(result.contact_point) == 0
+    assert any("no force-closure grasp among" in r.getMessage() for r in caplog.records)
 
 
 def test_plan_finds_within_one_percent_of_brute_force(small_mesh, small_tree, small_plan):

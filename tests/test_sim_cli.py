@@ -103,3 +103,24 @@ def test_mjx_import_notices_about_the_absent_warp_backend_are_dropped() -> None:
     )
     assert ours.returncode == 0 and ours.stdout.strip() == "mujoco.mjx"
     assert "Failed to import" not in ours.stdout + ours.stderr
+
+
+def test_shake_refuses_a_plan_of_another_mesh_and_damaged_poses(sphere_plan, tmp_path, capsys):
+    mesh_path, plan_path, _ = sphere_plan
+    plan = json.loads(plan_path.read_text())
+    other = tmp_path / "big_sphere.ply"
+    trimesh.creation.icosphere(subdivisions=3, radius=0.06).export(other)  # contacts 3 cm inside it
+    assert main(["shake", str(other), "--grasp", str(plan_path), "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "off the surface of" in err[0] and "plan.json" in err[0]
+    for field, value, message in (
+        ("quat", [0.0, 0.0, 0.0, 0.0], "not a rotation"),
+        ("pos", [float("nan"), 0.0, 0.0], "NaN or infinite"),
+    ):
+        damaged = json.loads(json.dumps(plan))
+        damaged["hand"]["object_pose"][field] = value
+        path = tmp_path / f"damaged_{field}.json"
+        path.write_text(json.dumps(damaged))
+        assert main(["shake", str(mesh_path), "--grasp", str(path), "--json"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0] and path.name in err[0]

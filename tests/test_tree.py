@@ -285,6 +285,34 @@ def test_deterministic_and_save_load_round_trip(ellipsoid_mesh, ellipsoid_tree, 
     assert loaded.height == ellipsoid_tree.height and loaded.n_leaves == ellipsoid_tree.n_leaves
 
 
+def test_damaged_tree_files_are_refused_with_the_file_named(ellipsoid_tree, tmp_path):
+    from patchtree_jax.errors import PatchTreeError
+
+    path = tmp_path / "tree.npz"
+    ellipsoid_tree.save(path)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(path.read_bytes()[:200])
+    text = tmp_path / "text.npz"
+    text.write_text("not a tree")
+    cases = {truncated: "cannot read patch tree", text: "not a patch tree file"}
+    for name, change in (
+        ("child_idx", lambda a: a + 10**6),
+        ("parent", lambda a: a[:2]),
+        ("params_json", lambda a: np.array("{oops")),
+    ):
+        damaged = tmp_path / f"bad_{name}.npz"
+        np.savez(damaged, **{**arrays, name: change(arrays[name])})
+        cases[damaged] = "damaged patch tree file"
+    for bad, message in cases.items():
+        with pytest.raises(PatchTreeError, match=message) as caught:
+            PatchTree.load(bad)
+        assert str(bad) in str(caught.value)
+    with pytest.raises(PatchTreeError, match="is a folder"):
+        ellipsoid_tree.save(tmp_path)
+
+
 def test_thresholds_monotone_in_leaf_count(ellipsoid_mesh):
     coarse = build_tree(ellipsoid_mesh, delta_g=np.pi / 5, delta_tau=0.02)
     fine = build_tree(ellipsoid_mesh, delta_g=np.pi / 20, delta_tau=0.005)

@@ -60,15 +60,54 @@ def _optimal_from_json(path: str):
         hand = data.get("hand")
         if not hand:
             raise SimulationError(f"{path}: the plan has no hand solution (plan with --hand shadow)")
-        return GraspToTest(
+        grasp = GraspToTest(
             label="optimal",
             quality=float(data["quality_gstar"]),
             points=np.array([c["point"] for c in contacts], dtype=np.float64),
             normals=np.array([c["normal"] for c in contacts], dtype=np.float64),
             hand=_hand_from_json(hand),
-        ), float(data.get("mu", 0.5))
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        )
+        mu = float(data.get("mu", 0.5))
+    except KeyError as exc:
+        raise ParameterError(f"{path}: not a readable plan JSON (no field {exc})") from exc
+    except (OSError, ValueError, TypeError) as exc:
         raise ParameterError(f"{path}: not a readable plan JSON ({exc})") from exc
+    pose = grasp.hand
+    numbers = [grasp.points, grasp.normals, pose.object_pos, pose.object_quat_wxyz, [*pose.qpos.values(), mu]]
+    if not all(np.all(np.isfinite(np.asarray(a, dtype=np.float64))) for a in numbers):
+        raise ParameterError(f"{path}: the plan holds NaN or infinite numbers")
+    if grasp.points.ndim != 2 or grasp.points.shape[1:] != (3,) or grasp.normals.shape != grasp.points.shape:
+        raise ParameterError(f"{path}: contacts need a 3-vector point and normal each")
+    if len(pose.fingers) != len(grasp.points):
+        n_fingers = len(pose.fingers)
+        raise ParameterError(f"{path}: {len(grasp.points)} contacts but {n_fingers} fingers in the hand")
+    if pose.object_pos.shape != (3,) or pose.object_quat_wxyz.shape != (4,):
+        raise ParameterError(f"{path}: object_pose needs pos [3] and quat [4] (w, x, y, z)")
+    if not 0.5 < np.linalg.norm(pose.object_quat_wxyz) < 2.0:
+        raise ParameterError(
+            f"{path}: object_pose quat is not a rotation (norm {np.linalg.norm(pose.object_quat_wxyz):g})"
+        )
+    return grasp, mu
+
+
+def _check_contacts_on_mesh(grasp_path: str, mesh_name: str, points: np.ndarray, mesh) -> None:
+    """Refuse a plan whose contacts lie off this mesh's surface by more than 2 mm (a plan of another mesh).
+
+    The distance to the nearest vertex, less the farthest any surface point lies from its triangle's
+    nearest vertex (the longest edge over sqrt(3)), is a lower bound on the distance to the surface: a
+    contact on the surface is never refused."""
+    from scipy.spatial import cKDTree
+
+    tri = mesh.vertices[mesh.faces]
+    gap = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1).max()) / np.sqrt(3.0)
+    distance, _ = cKDTree(mesh.vertices).query(points)
+    off = distance - gap
+    worst = int(np.argmax(off)) if len(off) else 0
+    if len(off) and off[worst] > 2e-3:
+        raise ParameterError(
+            f"{grasp_path}: contact {worst} lies at least {off[worst] * 1e3:.3g} mm off the surface of "
+            f"{mesh_name}: the plan was made for another mesh (or another --scale)"
+        )
 
 
 def run(args) -> dict:
@@ -91,8 +130,7 @@ def run(args) -> dict:
 
         mesh = load_mesh(resolve_mesh_path(args.mesh))
         optimal, mu = _optimal_from_json(args.grasp)
-        if len(optimal.points) and np.abs(optimal.points).max() > 2 * np.abs(mesh.vertices).max():
-            raise ParameterError(f"{args.grasp}: its contacts do not lie on {args.mesh}")
+        _check_contacts_on_mesh(args.grasp, args.mesh, optimal.points, mesh)
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     sim, _ = plan_and_simulate(
         args.mesh,

@@ -270,8 +270,8 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
             f"points and normals must both be [B, m, 3] arrays, got {points.shape} and {normals.shape}"
         )
     m = points.shape[1]
-    if not 1 <= m <= 8:
-        raise ParameterError(f"the number of contacts m must be between 1 and 8, got {m}")
+    if not 2 <= m <= 8:
+        raise ParameterError(f"the number of contacts m must be between 2 and 8, got {m}")
     if values:
         check_values(points, normals)
     batch = points.shape[0]
@@ -372,7 +372,10 @@ def grasp_quality(
     outward normals (normalised here; zero or non-finite entries raise ``ParameterError``); ``mu``:
     friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres (torque is divided by it;
     scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges (DESIGN.md frame);
-    ``tol``: relative gap at which the bracket counts as closed; ``max_iter``: support queries per grasp;
+    ``tol``: relative gap at which the bracket counts as closed, ``upper - lower <= tol * upper + atol``,
+    where ``atol = 256 eps`` times the largest wrench norm is the floor the dtype resolves (about 3e-5 in
+    float32, 6e-14 in float64; qualities near it have a larger relative gap); ``max_iter``: support
+    queries per grasp;
     ``devices``: shard the batch over this many JAX devices; ``backend``: ``"jax"`` (the XLA kernel,
     default), ``"c"`` (the fused per-grasp C++ kernel, compiled at first use by the system compiler;
     OpenMP threads) or ``"cuda"`` (the same kernel on an NVIDIA GPU through CuPy) — same algorithm,

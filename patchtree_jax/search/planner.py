@@ -389,6 +389,11 @@ def plan(
             leaf_budget=leaf_budget,
         )  # fmt: skip
     else:
+        n_tree = len(np.asarray(tree.leaf_of_vertex))
+        if n_tree != mesh.n_vertices:
+            raise ParameterError(
+                f"the tree was built on a mesh of {n_tree} vertices, and this mesh has {mesh.n_vertices}"
+            )
         delta_g = tree.params.get("delta_g", delta_g) if hasattr(tree, "params") else delta_g
         delta_tau = tree.params.get("delta_tau", delta_tau) if hasattr(tree, "params") else delta_tau
     timings["tree"] = time.perf_counter() - t0
@@ -490,6 +495,11 @@ def plan(
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
     cand_rows, cand_q = keep.best_first()
+    if cand_rows.shape[0] == 0:
+        log.warning(
+            "%s: no force-closure grasp among the %d leaf tuples tested (mu = %g, %d fingers)",
+            Path(getattr(mesh, "source", None) or "mesh").name, int(tested), float(mu), fingers,
+        )  # fmt: skip
     hand_solution = None
     timings["hand"] = 0.0
     check = None
@@ -509,6 +519,7 @@ def plan(
                 Path(getattr(mesh, "source", None) or "mesh").name, cand_rows.shape[0],
             )  # fmt: skip
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
+        offered = cand_rows.shape[0]
         chosen = None
         for s in range(0, cand_rows.shape[0], int(hand_batch)):
             sols = check(cand_rows[s : s + int(hand_batch)], progress)
@@ -520,6 +531,12 @@ def plan(
             if chosen is not None:
                 break
         timings["hand"] = time.perf_counter() - t0
+        if chosen is None and offered:
+            log.warning(
+                "%s: none of the %d best force-closure grasps is feasible on the Shadow Hand (try more "
+                "--hand-candidates, or --hand none for the grasp alone)",
+                Path(getattr(mesh, "source", None) or "mesh").name, offered,
+            )  # fmt: skip
         cand_rows = cand_rows[chosen : chosen + 1] if chosen is not None else cand_rows[:0]
         cand_q = cand_q[chosen : chosen + 1] if chosen is not None else cand_q[:0]
 

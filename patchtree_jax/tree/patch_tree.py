@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -186,14 +187,43 @@ class PatchTree:
         """Read a tree written by :meth:`save`."""
         try:
             with np.load(path, allow_pickle=False) as data:
+                if not hasattr(data, "files"):  # a plain .npy array, not an archive of arrays
+                    raise PatchTreeError(f"{path}: not a patch tree file (one array, not an .npz archive)")
                 missing = [name for name in _ARRAY_FIELDS if name not in data]
                 if missing or "params_json" not in data:
                     raise PatchTreeError(f"{path}: not a patch tree file (missing {', '.join(missing)})")
                 arrays = {name: data[name] for name in _ARRAY_FIELDS}
-                params = json.loads(str(data["params_json"]))
-        except (OSError, ValueError) as error:
+                try:
+                    params = json.loads(str(data["params_json"]))
+                except json.JSONDecodeError as error:
+                    raise PatchTreeError(f"{path}: damaged patch tree file (params_json: {error})") from None
+        except (OSError, EOFError, zipfile.BadZipFile, KeyError) as error:
             raise PatchTreeError(f"{path}: cannot read patch tree: {error}") from error
+        except ValueError as error:  # np.load's guess at a text file mentions pickles; it is not one
+            raise PatchTreeError(f"{path}: not a patch tree file (not an .npz archive of arrays)") from error
+        _check_consistent(arrays, str(path))
         return cls(**arrays, params=params)
+
+
+def _check_consistent(arrays: dict[str, np.ndarray], path: str) -> None:
+    """Refuse a tree file whose arrays disagree on the node count or point outside it (a damaged file)."""
+    n = len(arrays["parent"])
+    per_node = [
+        k for k in ("depth", "stage", "rank", "is_leaf", "monotone_type", "triangle", "rect") if k in arrays
+    ]
+    wrong = [k for k in per_node if len(arrays[k]) != n]
+    wrong += [
+        k for k in ("child_ptr", "mono_dirs_ptr", "region_ptr") if k in arrays and len(arrays[k]) != n + 1
+    ]
+    if wrong:
+        raise PatchTreeError(f"{path}: damaged patch tree file ({', '.join(wrong)} disagree with {n} nodes)")
+    for name, low in (("parent", -1), ("child_idx", 0), ("leaf_of_vertex", -1)):
+        a = arrays.get(name)
+        if a is not None and a.size and (a.min() < low or a.max() >= n):
+            raise PatchTreeError(f"{path}: damaged patch tree file ({name} outside the {n} nodes)")
+    ptr = arrays["child_ptr"]
+    if len(ptr) and (ptr[0] != 0 or ptr[-1] != len(arrays["child_idx"]) or np.any(np.diff(ptr) < 0)):
+        raise PatchTreeError(f"{path}: damaged patch tree file (child_ptr does not index child_idx)")
 
 
 assert {f.name for f in fields(PatchTree)} == set(_ARRAY_FIELDS) | {"params"}
