@@ -113,6 +113,9 @@ def test_shake_refuses_a_plan_of_another_mesh_and_damaged_poses(sphere_plan, tmp
     assert main(["shake", str(other), "--grasp", str(plan_path), "--json"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "off the surface of" in err[0] and "plan.json" in err[0]
+    assert main(["shake", str(mesh_path), "--grasp", str(plan_path), "--fingers", "4", "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--fingers asks for 4" in err[0]
     for field, value, message in (
         ("quat", [0.0, 0.0, 0.0, 0.0], "not a rotation"),
         ("pos", [float("nan"), 0.0, 0.0], "NaN or infinite"),

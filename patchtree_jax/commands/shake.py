@@ -25,7 +25,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("mesh", help="mesh file or bundled asset name")
     parser.add_argument("--grasp", help="plan JSON (patchtree plan --hand shadow --json); planned if absent")
-    parser.add_argument("--fingers", type=int, default=3, help="fingers m when planning (default 3)")
+    parser.add_argument(
+        "--fingers",
+        type=int,
+        default=None,
+        help="fingers m when planning (default 3; with --grasp: the plan's)",
+    )
     parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
     parser.add_argument(
         "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
@@ -131,10 +136,15 @@ def run(args) -> dict:
         mesh = load_mesh(resolve_mesh_path(args.mesh))
         optimal, mu = _optimal_from_json(args.grasp)
         _check_contacts_on_mesh(args.grasp, args.mesh, optimal.points, mesh)
+        if args.fingers is not None and args.fingers != len(optimal.points):
+            raise ParameterError(
+                f"{args.grasp}: the plan has {len(optimal.points)} fingers, and --fingers asks for "
+                f"{args.fingers}"
+            )
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     sim, _ = plan_and_simulate(
         args.mesh,
-        fingers=args.fingers,
+        fingers=args.fingers if args.fingers is not None else (len(optimal.points) if optimal else 3),
         mu=mu,
         seed=args.seed,
         ordinary=not args.no_ordinary,
