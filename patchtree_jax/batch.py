@@ -516,6 +516,10 @@ def run_batch(
     from patchtree_jax.search.planner import _check_params
 
     _check_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
+    if options.shake and options.hand != "shadow":
+        raise ParameterError(
+            "the shake test needs the Shadow Hand's grasp: use hand='shadow' (--hand shadow)"
+        )
     if time_limit is not None and not (math.isfinite(time_limit) and time_limit > 0):
         raise ParameterError(f"time limit must be a positive number of seconds, not {time_limit}")
     if workers is not None and not (isinstance(workers, int) and workers >= 1):

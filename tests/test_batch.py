@@ -247,6 +247,7 @@ def test_bad_options_are_refused_before_anything_is_written(slow_folder: Path, t
         (BatchOptions(fingers=7), "fingers must be 3, 4 or 5"),
         (BatchOptions(mu=0.0), "mu must be a positive"),
         (BatchOptions(cone=2), "cone must be"),
+        (BatchOptions(shake=True), "needs the Shadow Hand"),  # hand="none" has no grasp to shake
     ):
         with pytest.raises(ParameterError, match=message):
             run_batch(slow_folder, out, options, workers=1, process_fn=hang_if_slow)

@@ -30,7 +30,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--fingers", type=int, default=3, help="number of fingers m (3 to 5)")
     parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient")
     parser.add_argument(
-        "--hand", choices=("none", "shadow"), default="none", help="kinematic feasibility check"
+        "--hand",
+        choices=("none", "shadow"),
+        default=None,
+        help="kinematic feasibility check (default none; shadow with --shake, which needs the hand)",
     )
     parser.add_argument("--cone", default="exact", help="'exact' or the number of cone edges k")
     parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
@@ -87,7 +90,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     options = BatchOptions(
         fingers=args.fingers,
         mu=args.mu,
-        hand=args.hand,
+        hand=args.hand or ("shadow" if args.shake else "none"),
         cone=cone,
         shake=args.shake,
         scale=args.scale,
