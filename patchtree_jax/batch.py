@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from patchtree_jax.errors import ParameterError, PatchTreeError
-from patchtree_jax.mesh.smoothing import FEATURE_SCALE_M
+from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
@@ -513,9 +513,7 @@ def run_batch(
             ``(path, key, options) -> record`` (tests substitute slow ones).
     """
     options = options or BatchOptions()
-    from patchtree_jax.search.planner import _check_params
-
-    _check_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
+    check_plan_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
     if options.shake and options.hand != "shadow":
         raise ParameterError(
             "the shake test needs the Shadow Hand's grasp: use hand='shadow' (--hand shadow)"

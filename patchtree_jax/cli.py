@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import PatchTreeError
+from patchtree_jax.plan_options import FEATURE_SCALE_M
 
 COMMANDS = ("inspect", "tree", "plan", "shake", "batch", "report")
 
@@ -38,9 +39,9 @@ def add_feature_scale_flag(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--feature-scale",
         type=float,
-        default=1e-3,
+        default=FEATURE_SCALE_M,
         help="m: on meshes with shorter mean edges, normals and curvature are averaged over this radius "
-        "(default 0.001; 0: as measured)",
+        f"(default {FEATURE_SCALE_M:g}; 0: as measured)",
     )
 
 

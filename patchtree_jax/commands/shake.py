@@ -103,10 +103,10 @@ def _check_contacts_on_mesh(grasp_path: str, mesh_name: str, points: np.ndarray,
     contact on the surface is never refused."""
     from scipy.spatial import cKDTree
 
-    tri = mesh.vertices[mesh.faces]
-    gap = float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1).max()) / np.sqrt(3.0)
+    from patchtree_jax.hand.penetration import vertex_gap_m
+
     distance, _ = cKDTree(mesh.vertices).query(points)
-    off = distance - gap
+    off = distance - vertex_gap_m(mesh.vertices, mesh.faces)
     worst = int(np.argmax(off)) if len(off) else 0
     if len(off) and off[worst] > 2e-3:
         raise ParameterError(
@@ -144,7 +144,7 @@ def run(args) -> dict:
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     sim, _ = plan_and_simulate(
         args.mesh,
-        fingers=args.fingers if args.fingers is not None else (len(optimal.points) if optimal else 3),
+        fingers=args.fingers or 3,  # used only when planning; with --grasp the plan's contacts decide
         mu=mu,
         seed=args.seed,
         ordinary=not args.no_ordinary,

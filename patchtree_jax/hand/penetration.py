@@ -111,6 +111,14 @@ SDF_CAP_M = 0.02
 FINE_DEPTH_M = 0.003
 
 
+def vertex_gap_m(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """m: how far a point of the surface ``(vertices [n, 3], faces [f, 3])`` can be from its nearest mesh
+    vertex, at most: the longest edge over sqrt(3). So the distance to the nearest vertex, less this, is a
+    lower bound on the distance to the surface."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
+    return float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1).max()) / np.sqrt(3.0)
+
+
 class ObjectDistance:
     """Inside test and conservative depth of points against one closed triangle mesh (object frame).
 
@@ -133,8 +141,7 @@ class ObjectDistance:
         )
         self.tree = cKDTree(dense)
         self.vertex_tree = cKDTree(self.vertices)
-        edges = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1)
-        self.vertex_gap = float(edges.max()) / np.sqrt(3.0)  # farthest surface point from every vertex
+        self.vertex_gap = vertex_gap_m(self.vertices, self.faces)
         # xy buckets of triangles for the vertical ray test
         self.tri = tri
         span = np.maximum(self.hi[:2] - self.lo[:2], 1e-9)

@@ -39,12 +39,8 @@ from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
 from patchtree_jax.mesh.refine import refine_mesh
-from patchtree_jax.mesh.smoothing import (
-    FEATURE_SCALE_M,
-    mean_edge_length,
-    smooth_vertex_fields,
-    smoothing_steps,
-)
+from patchtree_jax.mesh.smoothing import mean_edge_length, smooth_vertex_fields, smoothing_steps
+from patchtree_jax.plan_options import FEATURE_SCALE_M
 
 HOLE_PERIMETER = 0.5
 """Holes with a perimeter up to this fraction of the largest extent are filled."""

@@ -24,9 +24,6 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-FEATURE_SCALE_M = 1e-3
-"""Default radius (m) over which ``load_mesh`` averages normals and curvature on meshes finer than it."""
-
 
 def mean_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
     """Mean length (m) of the faces' edges, shared edges counted once per face: ``[n, 3]``, ``[f, 3]``."""
@@ -66,10 +63,9 @@ def smooth_vertex_fields(
     weighted = (ring @ sp.diags(weights)).tocsr()
     total = np.asarray(weighted.sum(axis=1)).ravel()
     average = sp.diags(np.where(total > 0, 1.0 / np.where(total > 0, total, 1.0), 0.0)) @ weighted
-    out = []
-    for x in fields:
-        y = np.asarray(x, dtype=np.float64)
-        for _ in range(steps):
-            y = average @ y
-        out.append(y)
-    return out
+    columns = [np.asarray(x, dtype=np.float64).reshape(n, -1) for x in fields]
+    stacked = np.concatenate(columns, axis=1)  # [n, k total]: one sparse product per step for all fields
+    for _ in range(steps):
+        stacked = average @ stacked
+    parts = np.split(stacked, np.cumsum([c.shape[1] for c in columns])[:-1], axis=1)
+    return [p.reshape(np.shape(x)) for p, x in zip(parts, fields, strict=True)]

@@ -35,7 +35,7 @@ import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
-from patchtree_jax.mesh.smoothing import FEATURE_SCALE_M
+from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
@@ -50,7 +50,6 @@ LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
 SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
 MAX_LEAF_TUPLES = 10**10
 """Above this many leaf tuples C(t, m) ``plan`` refuses: the bunny's 2.2e7 took 3 minutes here."""
-HANDS = ("none", "shadow")
 
 
 #: Seconds of XLA quality kernels on the CPU after which the planner suggests the fused C++ kernel.
@@ -73,6 +72,11 @@ def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
         "same algorithm with the same certified bracket, ran 34 to 64x faster in BENCHMARKS.md",
         kernel_seconds,
     )
+
+
+def _mesh_label(mesh) -> str:
+    """The mesh's file name for messages (``mesh`` for one made from arrays)."""
+    return Path(getattr(mesh, "source", None) or "mesh").name
 
 
 def auto_tree(
@@ -128,7 +132,7 @@ def auto_tree(
                 else:
                     lo = mid + 1
             return best, dg, t_ladder[hi]
-    name = Path(getattr(mesh, "source", None) or "mesh").name
+    name = _mesh_label(mesh)
     t, m = tree.n_leaves, int(fingers)
     if math.comb(t, m) > MAX_LEAF_TUPLES:
         raise ParameterError(
@@ -278,20 +282,6 @@ class _Counted:
         return fc, np.where(fc & np.isfinite(q), q, 0.0)
 
 
-def _check_params(fingers: int, mu: float, hand: str, cone: str | int) -> None:
-    if not isinstance(fingers, int | np.integer) or not 3 <= int(fingers) <= 5:
-        raise ParameterError(
-            f"fingers must be 3, 4 or 5 (got {fingers!r}): point contacts need at least 3 for force closure, "
-            "and the Shadow Hand has 5 fingers"
-        )
-    if not (isinstance(mu, int | float) and math.isfinite(mu) and mu > 0):
-        raise ParameterError(f"mu must be a positive finite friction coefficient (got {mu!r})")
-    if hand not in HANDS:
-        raise ParameterError(f"hand must be one of {HANDS} (got {hand!r})")
-    if not (cone == "exact" or (isinstance(cone, int | np.integer) and int(cone) >= 3)):
-        raise ParameterError(f"cone must be 'exact' or an edge count >= 3 (got {cone!r})")
-
-
 def plan(
     mesh_or_path,
     *,
@@ -354,7 +344,7 @@ def plan(
     Returns:
         :class:`PlanResult`.
     """
-    _check_params(fingers, mu, hand, cone)
+    check_plan_params(fingers, mu, hand, cone)
     if kernel not in BACKENDS:
         raise ParameterError(f"kernel must be one of {', '.join(BACKENDS)} (got {kernel!r})")
     fingers = int(fingers)
@@ -371,11 +361,11 @@ def plan(
     timings["load"] = time.perf_counter() - t0
     from patchtree_jax.mesh.repair import face_components
 
-    bodies = int(face_components(mesh.faces, mesh.n_vertices).max()) + 1 if mesh.n_faces else 0
+    bodies = int(face_components(mesh.faces, mesh.n_vertices).max()) + 1
     if bodies > 1:
         log.warning(
             "%s: %d separate bodies, planned as one rigid object (contacts may fall on different bodies)",
-            Path(getattr(mesh, "source", None) or "mesh").name, bodies,
+            _mesh_label(mesh), bodies,
         )  # fmt: skip
 
     for name, value in (("delta_g", delta_g), ("delta_tau", delta_tau)):
@@ -498,7 +488,7 @@ def plan(
     if cand_rows.shape[0] == 0:
         log.warning(
             "%s: no force-closure grasp among the %d leaf tuples tested (mu = %g, %d fingers)",
-            Path(getattr(mesh, "source", None) or "mesh").name, int(tested), float(mu), fingers,
+            _mesh_label(mesh), int(tested), float(mu), fingers,
         )  # fmt: skip
     hand_solution = None
     timings["hand"] = 0.0
@@ -511,12 +501,12 @@ def plan(
             return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=show)
 
         t0 = time.perf_counter()
-        reach = within_reach(vertices[cand_rows]) if cand_rows.shape[0] else np.zeros(0, bool)
+        reach = within_reach(vertices[cand_rows])
         if cand_rows.shape[0] and not reach.any():
             log.warning(
                 "%s: the contacts of all %d candidate grasps are farther apart than the Shadow Hand's "
                 "fingertips can be: no grasp is within its reach",
-                Path(getattr(mesh, "source", None) or "mesh").name, cand_rows.shape[0],
+                _mesh_label(mesh), cand_rows.shape[0],
             )  # fmt: skip
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         offered = cand_rows.shape[0]
@@ -535,7 +525,7 @@ def plan(
             log.warning(
                 "%s: none of the %d best force-closure grasps is feasible on the Shadow Hand (try more "
                 "--hand-candidates, or --hand none for the grasp alone)",
-                Path(getattr(mesh, "source", None) or "mesh").name, offered,
+                _mesh_label(mesh), offered,
             )  # fmt: skip
         cand_rows = cand_rows[chosen : chosen + 1] if chosen is not None else cand_rows[:0]
         cand_q = cand_q[chosen : chosen + 1] if chosen is not None else cand_q[:0]

@@ -206,23 +206,23 @@ class PatchTree:
 
 
 def _check_consistent(arrays: dict[str, np.ndarray], path: str) -> None:
-    """Refuse a tree file whose arrays disagree on the node count or point outside it (a damaged file)."""
+    """Refuse a tree file whose arrays disagree on the node count or point outside it (a damaged file).
+    ``arrays`` holds every field of ``_ARRAY_FIELDS`` (checked by the caller)."""
     n = len(arrays["parent"])
-    per_node = [
-        k for k in ("depth", "stage", "rank", "is_leaf", "monotone_type", "triangle", "rect") if k in arrays
+    wrong = [
+        k
+        for k in ("depth", "stage", "rank", "is_leaf", "monotone_type", "triangle", "rect")
+        if len(arrays[k]) != n
     ]
-    wrong = [k for k in per_node if len(arrays[k]) != n]
-    wrong += [
-        k for k in ("child_ptr", "mono_dirs_ptr", "region_ptr") if k in arrays and len(arrays[k]) != n + 1
-    ]
+    wrong += [k for k in ("child_ptr", "mono_dirs_ptr", "region_ptr") if len(arrays[k]) != n + 1]
     if wrong:
         raise PatchTreeError(f"{path}: damaged patch tree file ({', '.join(wrong)} disagree with {n} nodes)")
     for name, low in (("parent", -1), ("child_idx", 0), ("leaf_of_vertex", -1)):
-        a = arrays.get(name)
-        if a is not None and a.size and (a.min() < low or a.max() >= n):
+        a = arrays[name]
+        if a.size and (a.min() < low or a.max() >= n):
             raise PatchTreeError(f"{path}: damaged patch tree file ({name} outside the {n} nodes)")
     ptr = arrays["child_ptr"]
-    if len(ptr) and (ptr[0] != 0 or ptr[-1] != len(arrays["child_idx"]) or np.any(np.diff(ptr) < 0)):
+    if ptr[0] != 0 or ptr[-1] != len(arrays["child_idx"]) or np.any(np.diff(ptr) < 0):
         raise PatchTreeError(f"{path}: damaged patch tree file (child_ptr does not index child_idx)")
 
 
