@@ -61,6 +61,7 @@ class BatchOptions:
     shake_quick: bool = True
     scale: float | None = None
     feature_scale: float | None = FEATURE_SCALE_M
+    exclude_creases: bool = True
     seed: int = 0
     devices: int | None = None
     leaf_budget: int | None = None
@@ -134,6 +135,7 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
             hand=options.hand,
             cone=options.cone,
             seed=options.seed,
+            exclude_creases=options.exclude_creases,
             kernel=options.kernel,
             hand_candidates=options.hand_candidates,
             **extra,
@@ -156,7 +158,7 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
             config = ProtocolConfig.quick() if options.shake_quick else ProtocolConfig()
             run, _ = plan_and_simulate(
                 path, mu=options.mu, seed=options.seed, config=config, optimal=optimal, mesh=result.mesh
-            )
+            )  # the grasp is given: exclude_creases shaped it above
             record["shake"] = run.result
         record["status"] = "ok"
     except PatchTreeError as error:

@@ -45,6 +45,26 @@ def add_feature_scale_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_crease_flag(parser: argparse.ArgumentParser, *, planner: bool) -> None:
+    """The choice whether contacts may sit on sharp edges and corners (``exclude_creases``): the planner's
+    commands exclude them unless ``--crease-contacts``; ``tree`` keeps them (the paper's tree) unless
+    ``--exclude-creases``. Both set ``args.exclude_creases``."""
+    if planner:
+        parser.add_argument(
+            "--crease-contacts",
+            dest="exclude_creases",
+            action="store_false",
+            help="allow contacts on sharp edges and corners, whose vertex normal is an average of faces "
+            "more than 30 deg apart (default: excluded)",
+        )
+    else:
+        parser.add_argument(
+            "--exclude-creases",
+            action="store_true",
+            help="leave sharp edges and corners out of the patches, as plan does (default: kept)",
+        )
+
+
 def to_jsonable(obj: Any) -> Any:
     """Convert numpy scalars/arrays and tuples recursively into JSON types (NaN/inf become null)."""
     if isinstance(obj, dict):

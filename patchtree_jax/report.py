@@ -157,10 +157,11 @@ def write_report(
     progress: bool = False,
     hand_candidates: int = 256,
     kernel: str = "jax",
+    exclude_creases: bool = True,
 ) -> dict[str, Any]:
     """Run plan (with the Shadow Hand) and the shake tests on one object; write the report folder.
     ``hand_candidates``: best force-closure grasps the hand IK checks; ``kernel``: the quality kernel's
-    backend (see ``plan``).
+    backend; ``exclude_creases``: no contacts on sharp edges and corners (both as in ``plan``).
 
     Returns a dict with the folder, the files written and the headline numbers.
     """
@@ -185,6 +186,7 @@ def write_report(
         progress=progress,
         hand_candidates=hand_candidates,
         kernel=kernel,
+        exclude_creases=exclude_creases,
     )
     plan_json = to_jsonable(plan_result.to_json())
     plan_json.setdefault("mesh", str(mesh_or_name))

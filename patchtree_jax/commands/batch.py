@@ -95,6 +95,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         shake=args.shake,
         scale=args.scale,
         feature_scale=args.feature_scale,
+        exclude_creases=args.exclude_creases,
         seed=args.seed,
         devices=args.devices,
         leaf_budget=args.leaf_budget,

@@ -6,7 +6,7 @@ import argparse
 import json
 from typing import Any
 
-from patchtree_jax.cli import add_feature_scale_flag
+from patchtree_jax.cli import add_crease_flag, add_feature_scale_flag
 from patchtree_jax.commands.tree import _float_expr
 
 
@@ -100,8 +100,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def add_search_options(parser: argparse.ArgumentParser) -> None:
-    """``--hand-candidates N`` and ``--kernel``: the planner's ``hand_candidates`` and ``kernel``
-    (plan, shake and report share them)."""
+    """``--hand-candidates N``, ``--kernel`` and ``--crease-contacts``: the planner's ``hand_candidates``,
+    ``kernel`` and ``exclude_creases`` (plan, shake, report and batch share them)."""
+    add_crease_flag(parser, planner=True)
     parser.add_argument(
         "--kernel",
         choices=("jax", "c", "cuda"),
@@ -134,6 +135,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         delta_tau=args.delta_tau,
         solid=args.solid,
         kappa_max=args.kappa_max,
+        exclude_creases=args.exclude_creases,
         cone=args.cone,
         seed=args.seed,
         scale=args.scale,

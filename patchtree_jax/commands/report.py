@@ -47,5 +47,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         backend=args.backend,
         hand_candidates=args.hand_candidates,
         kernel=args.kernel,
+        exclude_creases=args.exclude_creases,
         progress=not (args.quiet or args.json),
     )

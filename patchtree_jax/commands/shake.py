@@ -157,6 +157,7 @@ def run(args) -> dict:
         mesh=mesh,
         hand_candidates=args.hand_candidates,
         kernel=args.kernel,
+        exclude_creases=args.exclude_creases,
     )
     out = dict(sim.result)
     out["mesh"] = str(args.mesh)

@@ -8,7 +8,7 @@ import re
 import time
 from typing import Any
 
-from patchtree_jax.cli import add_feature_scale_flag
+from patchtree_jax.cli import add_crease_flag, add_feature_scale_flag
 from patchtree_jax.errors import ParameterError
 
 _PI_FORM = re.compile(
@@ -67,6 +67,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="fingertip's largest principal curvature, 1/m, negative (-1/r): excludes "
         "points with a principal curvature above -kappa_max (footnote 3)",
     )
+    add_crease_flag(parser, planner=False)
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
     parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
     add_feature_scale_flag(parser)
@@ -123,6 +124,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         delta_tau=args.delta_tau,
         solid=args.solid,
         kappa_max=args.kappa_max,
+        exclude_creases=args.exclude_creases,
         zero_band=args.zero_band,
         min_patch_area=args.min_patch_area,
         min_region_vertices=args.min_region_vertices,

@@ -20,7 +20,9 @@ Order of operations, each change reported as one line in ``ObjectMesh.repairs``:
 6. feature scale (``feature_scale``, default 1 mm, at most a tenth of rho): on a mesh whose mean edge
    is shorter than it, normals and curvature are averaged over that radius
    (:mod:`patchtree_jax.mesh.smoothing`), so that scanner noise below a fingertip's scale does not
-   shatter the patch tree; the vertices stay where they are.
+   shatter the patch tree; the vertices stay where they are. A file refined in step 4 is averaged only
+   if its own mean edge was already shorter: the noise is in the file's vertices, and a coarse file
+   subdivided below the scale has none (its sharp edges stay sharp, ``crease_vertex``).
 """
 
 from __future__ import annotations
@@ -226,6 +228,7 @@ def load_mesh(
             notes.extend(step_notes)
     if len(faces) == 0:
         raise MeshError("no faces left after repair", name)
+    file_edge = mean_edge_length(vertices, faces)  # the file's own sampling, where any noise is
     vertices, faces, refine_note = _refine(vertices, faces, refine, name)
     if refine_note:
         notes.append(refine_note)
@@ -233,17 +236,26 @@ def load_mesh(
         raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
     mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
     if feature_scale:
-        mesh = at_feature_scale(mesh, float(feature_scale))
+        mesh = at_feature_scale(mesh, float(feature_scale), sampling_edge_m=file_edge)
     if scale is None and unit_note:
         log.warning("%s: %s", name, unit_note)
     return mesh
 
 
-def at_feature_scale(mesh: ObjectMesh, radius_m: float) -> ObjectMesh:
+def at_feature_scale(
+    mesh: ObjectMesh, radius_m: float, *, sampling_edge_m: float | None = None
+) -> ObjectMesh:
     """``mesh`` with normals and curvature averaged over ``min(radius_m, rho / 10)`` where its mean
-    edge is shorter than that (:mod:`patchtree_jax.mesh.smoothing`); otherwise ``mesh`` itself."""
+    edge is shorter than that (:mod:`patchtree_jax.mesh.smoothing`); otherwise ``mesh`` itself.
+
+    ``sampling_edge_m``: the mean edge of the file before refinement, where ``load_mesh`` refined it. The
+    averaging is for noise in the file's vertices; a coarse file refined below the feature scale has none
+    (Loop subdivision adds smooth points), so it is left as it is, sharp edges included.
+    """
     radius = min(radius_m, 0.1 * mesh.rho)
     edge = mean_edge_length(mesh.vertices, mesh.faces)
+    if sampling_edge_m is not None and smoothing_steps(sampling_edge_m, radius) == 0:
+        return mesh
     steps = smoothing_steps(edge, radius)
     if steps == 0:
         return mesh
@@ -266,6 +278,7 @@ def at_feature_scale(mesh: ObjectMesh, radius_m: float) -> ObjectMesh:
         gaussian_curvature=gauss,
         mean_curvature=mean,
         principal_curvatures=np.stack([mean - disc, mean + disc], axis=1),
+        crease_vertex=np.zeros(mesh.n_vertices, dtype=bool),
         repairs=[*mesh.repairs, note],
     )
 

@@ -39,6 +39,10 @@ class ObjectMesh:
         scale: the factor applied to the file's coordinates.
         is_watertight: whether the (repaired) surface is closed.
         boundary_vertex: ``[n]`` bool, vertex lies on an open boundary.
+        crease_vertex: ``[n]`` bool, vertex on a sharp edge or corner: a face there has its normal more
+            than 30° from the vertex normal (:mod:`patchtree_jax.mesh.creases`). All False where
+            ``load_mesh`` averaged the normals over its feature scale (a finer crease is averaged like
+            noise). ``plan`` places no contact on these by default.
 
     Curvature at boundary vertices is filled from interior neighbours (see
     :mod:`patchtree_jax.mesh.curvature`).
@@ -60,6 +64,7 @@ class ObjectMesh:
     scale: float = 1.0
     is_watertight: bool = True
     boundary_vertex: np.ndarray | None = None
+    crease_vertex: np.ndarray | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -102,6 +107,7 @@ class ObjectMesh:
         Raises:
             MeshError: empty, wrongly shaped, non-finite, out-of-range indices, no volume.
         """
+        from patchtree_jax.mesh.creases import crease_vertices
         from patchtree_jax.mesh.curvature import vertex_curvature
         from patchtree_jax.mesh.mass import is_closed, mass_properties
 
@@ -129,6 +135,7 @@ class ObjectMesh:
             scale=float(scale),
             is_watertight=is_closed(f, len(v)),
             boundary_vertex=curv.boundary_vertex,
+            crease_vertex=crease_vertices(centred, f, curv.vertex_normals),
         )
 
 

@@ -88,6 +88,7 @@ def auto_tree(
     solid: str | None = None,
     kappa_max: float | None = None,
     leaf_budget: int | None = None,
+    exclude_creases: bool = True,
 ):
     """Build the patch tree with the default (or given) thresholds: ``(tree, delta_g, delta_tau)``.
 
@@ -98,7 +99,8 @@ def auto_tree(
     the coarsest tree tried is returned (the tetrahedron's, or the given solid's, at the largest
     thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces; above
     ``MAX_LEAF_TUPLES`` of them a ``ParameterError`` says so instead. The solid used is in
-    ``tree.params["solid"]``.
+    ``tree.params["solid"]``. ``exclude_creases`` (default True) keeps contacts off sharp edges and
+    corners (``build_tree``'s option of that name).
     """
     from patchtree_jax.tree import build_tree
 
@@ -112,7 +114,14 @@ def auto_tree(
     )
 
     def build(dg: float, i: int, sol: str):
-        return build_tree(mesh, delta_g=dg, delta_tau=t_ladder[i], solid=sol, kappa_max=kappa_max)
+        return build_tree(
+            mesh,
+            delta_g=dg,
+            delta_tau=t_ladder[i],
+            solid=sol,
+            kappa_max=kappa_max,
+            exclude_creases=exclude_creases,
+        )
 
     for sol in solids:
         for dg in g_ladder:
@@ -292,6 +301,7 @@ def plan(
     delta_tau: float | None = None,
     solid: str | None = None,
     kappa_max: float | None = None,
+    exclude_creases: bool = True,
     cone: str | int = "exact",
     seed: int = 0,
     progress: bool = False,
@@ -319,6 +329,9 @@ def plan(
             variation); defaults searched by :func:`auto_tree`. solid: the Platonic solid of the
             Gauss-map stage (default None: the icosahedron, or a coarser one where the icosahedron's
             trees exceed the leaf budget, see :func:`auto_tree`). kappa_max: passed to ``build_tree``.
+        exclude_creases: no contact on the mesh's sharp edges and corners (``mesh.crease_vertex``), where
+            the vertex normal is an average of faces far apart (default True; ignored with ``tree``,
+            which has its own, in ``tree.params``).
         leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
         evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
             JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
@@ -376,7 +389,7 @@ def plan(
     if tree is None:
         tree, delta_g, delta_tau = auto_tree(
             mesh, fingers, delta_g=delta_g, delta_tau=delta_tau, solid=solid, kappa_max=kappa_max,
-            leaf_budget=leaf_budget,
+            leaf_budget=leaf_budget, exclude_creases=exclude_creases,
         )  # fmt: skip
     else:
         n_tree = len(np.asarray(tree.leaf_of_vertex))
@@ -399,88 +412,120 @@ def plan(
             mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size), backend=kernel
         )
     evaluator = _Counted(evaluator)
-    keep = TopK(1 if hand == "none" else int(hand_candidates), fingers)
-
-    rej = QuickRejection(tree, mode=rejection, mu=float(mu))
-    search = FrontierSearch(tree, fingers, rej.rejects)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(desc="tuples evaluated", unit="tuple", leave=False, dynamic_ncols=True)
-    tested = n_fc = 0
-    truncated = False
-    t0 = time.perf_counter()
-    outer_s0, inner_s0 = evaluator.seconds, float(getattr(evaluator.inner, "seconds", 0.0))
-    buffer: list[np.ndarray] = []
-    buffered = 0
-
     bounded = (
         bool(bound)
         and hasattr(evaluator.inner, "force_closure_only")
         and hasattr(evaluator.inner, "quality_only")
     )
-    offered_rows: list[np.ndarray] = []
     counted = count_force_closure or not bounded
 
-    def flush() -> None:
-        nonlocal tested, n_fc, buffered
-        if not buffer:
-            return
-        rows = np.concatenate(buffer)
-        buffer.clear()
-        buffered = 0
-        vid = innermost[rows]
-        if bounded and count_force_closure:  # force closure now, the quality later in bound order
-            fc = evaluator.inner.force_closure_only(vertices[vid], normals[vid])
-            offered_rows.append(vid[fc])
-            n_fc += int(fc.sum())
-        elif bounded:  # everything later, in bound order
-            offered_rows.append(vid)
-        else:
-            fc, q = evaluator(vertices[vid], normals[vid])
-            keep.update(vid, q, fc)
-            n_fc += int(fc.sum())
-        tested += rows.shape[0]
-        if bar is not None:
-            bar.update(rows.shape[0])
+    def search_pass(mode: str) -> dict:
+        """One stack search with the quick test ``mode`` and the kernels on the tuples that survive."""
+        keep = TopK(1 if hand == "none" else int(hand_candidates), fingers)
 
-    for chunk in search.leaf_tuples():
-        if max_evaluations is not None and tested + buffered + chunk.shape[0] > max_evaluations:
-            chunk = chunk[: max(0, max_evaluations - tested - buffered)]
-            truncated = True
-        buffer.append(chunk)
-        buffered += chunk.shape[0]
-        if buffered >= evaluator.batch:
-            flush()
-        if truncated:
-            break
-    flush()
-    if bar is not None:
-        bar.close()
-    skipped_by_bound = 0
-    kernel_rows = tested if (bounded and count_force_closure) else 0  # rows of the force-closure pass
-    if bounded and offered_rows:
-        # Ferrari–Canny only where it can matter (same best k as evaluating every force-closure grasp)
-        offered = np.concatenate(offered_rows)
-        skipped_by_bound = bounded_best(
-            offered,
-            vertices,
-            normals,
-            evaluator.inner,
-            keep,
-            mu=float(mu),
-            rho=float(mesh.rho),
-            progress=progress,
+        rej = QuickRejection(tree, mode=mode, mu=float(mu))
+        search = FrontierSearch(tree, fingers, rej.rejects)
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(desc="tuples evaluated", unit="tuple", leave=False, dynamic_ncols=True)
+        tested = n_fc = 0
+        truncated = False
+        t0 = time.perf_counter()
+        outer_s0, inner_s0 = evaluator.seconds, float(getattr(evaluator.inner, "seconds", 0.0))
+        buffer: list[np.ndarray] = []
+        buffered = 0
+        offered_rows: list[np.ndarray] = []
+
+        def flush() -> None:
+            nonlocal tested, n_fc, buffered
+            if not buffer:
+                return
+            rows = np.concatenate(buffer)
+            buffer.clear()
+            buffered = 0
+            vid = innermost[rows]
+            if bounded and count_force_closure:  # force closure now, the quality later in bound order
+                fc = evaluator.inner.force_closure_only(vertices[vid], normals[vid])
+                offered_rows.append(vid[fc])
+                n_fc += int(fc.sum())
+            elif bounded:  # everything later, in bound order
+                offered_rows.append(vid)
+            else:
+                fc, q = evaluator(vertices[vid], normals[vid])
+                keep.update(vid, q, fc)
+                n_fc += int(fc.sum())
+            tested += rows.shape[0]
+            if bar is not None:
+                bar.update(rows.shape[0])
+
+        for chunk in search.leaf_tuples():
+            if max_evaluations is not None and tested + buffered + chunk.shape[0] > max_evaluations:
+                chunk = chunk[: max(0, max_evaluations - tested - buffered)]
+                truncated = True
+            buffer.append(chunk)
+            buffered += chunk.shape[0]
+            if buffered >= evaluator.batch:
+                flush()
+            if truncated:
+                break
+        flush()
+        if bar is not None:
+            bar.close()
+        skipped_by_bound = 0
+        kernel_rows = tested if (bounded and count_force_closure) else 0  # rows of the force-closure pass
+        if bounded and offered_rows:
+            # Ferrari–Canny only where it can matter (same best k as evaluating every force-closure grasp)
+            offered = np.concatenate(offered_rows)
+            skipped_by_bound = bounded_best(
+                offered,
+                vertices,
+                normals,
+                evaluator.inner,
+                keep,
+                mu=float(mu),
+                rho=float(mesh.rho),
+                progress=progress,
+            )
+            kernel_rows += offered.shape[0] - skipped_by_bound
+        elapsed = time.perf_counter() - t0
+        timings["kernels"] = (
+            (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
+            if bounded
+            else (evaluator.seconds - outer_s0)
         )
-        kernel_rows += offered.shape[0] - skipped_by_bound
-    elapsed = time.perf_counter() - t0
-    timings["kernels"] = (
-        (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
-        if bounded
-        else (evaluator.seconds - outer_s0)
-    )
-    timings["search"] = elapsed - timings["kernels"]
+        timings["search"] = elapsed - timings["kernels"]
+        return {
+            "keep": keep,
+            "tested": tested,
+            "n_fc": n_fc,
+            "truncated": truncated,
+            "skipped_by_bound": skipped_by_bound,
+            "kernel_rows": kernel_rows,
+            "search": search,
+        }
+
+    # The paper's quick test ignores friction, so it can prune every force-closure tuple (a box, whose
+    # flat faces each have one normal, when its edges are excluded): then the friction-aware test, which
+    # never prunes one, is run instead.
+    modes = [rejection] + (["friction"] if rejection == "paper" else [])
+    search_s = kernel_s = 0.0
+    for rejection_used in modes:
+        passed = search_pass(rejection_used)
+        search_s += timings["search"]
+        kernel_s += timings["kernels"]
+        if passed["keep"].best_first()[0].shape[0] or passed["truncated"]:
+            break
+        if rejection_used != modes[-1]:
+            log.warning(
+                "%s: the paper's quick test (which ignores friction) left no force-closure grasp; "
+                "searching again with the friction-aware test (--rejection friction)",
+                _mesh_label(mesh),
+            )
+    timings["search"], timings["kernels"] = search_s, kernel_s
+    keep, tested, n_fc, truncated = (passed[k] for k in ("keep", "tested", "n_fc", "truncated"))
+    skipped_by_bound, kernel_rows, search = (passed[k] for k in ("skipped_by_bound", "kernel_rows", "search"))
     _hint_fused_kernel(kernel_used, timings["kernels"])
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
@@ -597,9 +642,13 @@ def plan(
             "delta_tau": delta_tau,
             "solid": tree.params.get("solid", solid) if hasattr(tree, "params") else solid,
             "kappa_max": kappa_max,
+            "exclude_creases": bool(tree.params.get("exclude_creases", False))
+            if hasattr(tree, "params")
+            else bool(exclude_creases),
             "cone": cone,
             "seed": int(seed),
-            "rejection": rejection,
+            "rejection": rejection_used,
+            "rejection_requested": rejection,
             "hand": hand,
             "kernel": kernel_used,
             "truncated": truncated,

@@ -157,9 +157,11 @@ def plan_and_simulate(
     mesh=None,
     hand_candidates: int = 256,
     kernel: str = "jax",
+    exclude_creases: bool = True,
 ):
     """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
-    pick an ordinary grasp, and simulate both. ``hand_candidates``, ``kernel``: passed to ``plan``.
+    pick an ordinary grasp, and simulate both. ``hand_candidates``, ``kernel``, ``exclude_creases``:
+    passed to ``plan``.
     Returns ``(SimulationRun, PlanResult or None)``."""
     plan_result = None
     if optimal is None:
@@ -174,6 +176,7 @@ def plan_and_simulate(
             progress=progress,
             hand_candidates=hand_candidates,
             kernel=kernel,
+            exclude_creases=exclude_creases,
         )
         if plan_result.hand is None or not plan_result.hand.feasible:
             raise SimulationError(

@@ -287,6 +287,7 @@ def build_tree(
     delta_tau: float,
     solid: str = "icosahedron",
     kappa_max: float | None = None,
+    exclude_creases: bool = False,
     zero_band: float = 0.05,
     min_patch_area: float = 0.002,
     min_region_vertices: int = 3,
@@ -302,6 +303,10 @@ def build_tree(
         delta_tau: threshold δ_τ on the torque variation sqrt(Σδ_i²) (m, torque per unit force), > 0.
         solid: ``"tetrahedron"``, ``"octahedron"`` or ``"icosahedron"``.
         kappa_max: fingertip's largest principal curvature (1/m, < 0, footnote 3) or None.
+        exclude_creases: also exclude the mesh's ``crease_vertex`` (sharp edges and corners, where the
+            vertex normal is an average of faces far apart; :mod:`patchtree_jax.mesh.creases`) like the
+            points kappa_max excludes: they belong to no patch, so no contact is placed there. The
+            paper's tree (default False) keeps them; ``plan`` excludes them by default.
         zero_band: K is zero where |K| ≤ zero_band·(H² + 1/ρ²) (footnote 4, scale-invariant).
         min_patch_area: monotone patches below this fraction of the area merge into a neighbour.
         min_region_vertices: split pieces with fewer vertices merge into a sibling.
@@ -340,12 +345,22 @@ def build_tree(
     ) = _validate(mesh, delta_g, delta_tau, solid, kappa_max, options)
     n = vertices.shape[0]
     edges = mesh_edges(faces)
+    if not isinstance(exclude_creases, bool | np.bool_):
+        raise ParameterError(f"exclude_creases must be True or False, got {exclude_creases!r}")
     excluded = ~used | excluded_vertices(principal, kappa_max)
     if np.all(excluded):
         raise ParameterError(
             f"kappa_max={kappa_max} excludes every vertex: no point of the surface is flat enough for the "
             "fingertip (make kappa_max more negative, i.e. a smaller tip)"
         )
+    creases = getattr(mesh, "crease_vertex", None)
+    if exclude_creases and creases is not None:
+        excluded = excluded | np.asarray(creases, dtype=bool)
+        if np.all(excluded):
+            raise ParameterError(
+                "every vertex lies on a sharp crease (a mesh this coarse has no face interiors: load it with "
+                "load_mesh, which refines it, or keep the creases as contacts with exclude_creases=False)"
+            )
 
     # --- monotone decomposition (depth 1)
     cls = curvature_class(gauss, mean, rho, zero_band)
@@ -522,6 +537,7 @@ def build_tree(
             "delta_tau": delta_tau,
             "solid": solid,
             "kappa_max": kappa_max,
+            "exclude_creases": bool(exclude_creases),
             **options,
         },
     )
