@@ -8,7 +8,10 @@ resisted force over the 26 directions, the six-direction verdict, and which shak
 
     python experiments/creases.py [--objects cube cylinder ...] [--shake]
 
-Objects are bundled names, paths, or "box" (a 6 x 10 x 15 cm box written by trimesh).
+Objects are bundled names, paths (``PATH@SCALE`` to scale a file), or generated: "box" (a 6 x 10 x 15 cm
+box), "finebox" (a 6 x 4 x 3 cm box remeshed to 0.5 mm edges, finer than the feature scale),
+"finebox-noisy" (the same with 0.05 mm of vertex noise), "noisy-sphere" (r = 35 mm, 10,242 vertices,
+0.3 mm of radial noise).
 """
 
 from __future__ import annotations
@@ -30,12 +33,26 @@ SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "meshes"
 DEFAULT_OBJECTS = ["box", "cube", "cylinder", "mug", str(SHARED / "milk.stl"), str(SHARED / "can.stl")]
 
 
-def _resolve(name: str, folder: Path) -> str:
+def _resolve(name: str, folder: Path) -> tuple[str, float | None]:
+    """``(path, scale)`` of an object argument, writing the generated ones into ``folder``."""
+    rng = np.random.default_rng(0)
     if name == "box":
-        path = folder / "box.stl"
-        trimesh.creation.box(extents=[0.06, 0.10, 0.15]).export(path)
-        return str(path)
-    return resolve_mesh_argument(name)
+        mesh = trimesh.creation.box(extents=[0.06, 0.10, 0.15])
+    elif name in ("finebox", "finebox-noisy"):
+        box = trimesh.creation.box(extents=[0.06, 0.04, 0.03])
+        v, f = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=5e-4)
+        if name == "finebox-noisy":
+            v = v + rng.normal(0.0, 5e-5, v.shape)
+        mesh = trimesh.Trimesh(v, f)
+    elif name == "noisy-sphere":
+        mesh = trimesh.creation.icosphere(subdivisions=5, radius=0.035)
+        mesh.vertices *= 1.0 + rng.normal(0.0, 3e-4 / 0.035, (len(mesh.vertices), 1))
+    else:
+        path, _, scale = name.partition("@")
+        return resolve_mesh_argument(path), (float(scale) if scale else None)
+    path = folder / f"{name}.ply"
+    mesh.export(path)
+    return str(path), None
 
 
 def _shake(mesh, result) -> dict:
@@ -62,6 +79,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--objects", nargs="+", default=DEFAULT_OBJECTS)
     parser.add_argument("--shake", action="store_true", help="also plan with the Shadow Hand and shake")
+    parser.add_argument("--kernel", default="jax", help="quality kernel of the planner (jax, c, cuda)")
     args = parser.parse_args()
     columns = ["object", "crease vertices", "contacts", "leaves", "G0", "G*", "quick test"]
     columns += ["largest normal spread at a contact", "plan s"]
@@ -71,13 +89,13 @@ def main() -> None:
     print("|" + "---|" * len(columns))
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.objects:
-            path = _resolve(name, Path(tmp))
-            mesh = load_mesh(path)
+            path, scale = _resolve(name, Path(tmp))
+            mesh = load_mesh(path, scale=scale)
             cos = face_normal_deviation_cos(mesh.vertices, mesh.faces, mesh.vertex_normals)
             spread = np.degrees(np.arccos(cos))
             for exclude in (True, False):
                 t0 = time.perf_counter()
-                res = plan(mesh, fingers=3, hand="none", exclude_creases=exclude, seed=0)
+                res = plan(mesh, fingers=3, hand="none", exclude_creases=exclude, seed=0, kernel=args.kernel)
                 seconds = time.perf_counter() - t0
                 out = res.to_json()
                 row = (

@@ -55,7 +55,7 @@ def add_crease_flag(parser: argparse.ArgumentParser, *, planner: bool) -> None:
             dest="exclude_creases",
             action="store_false",
             help="allow contacts on sharp edges and corners, whose vertex normal is an average of faces "
-            "more than 30 deg apart (default: excluded)",
+            "more than 50 deg apart (default: excluded)",
         )
     else:
         parser.add_argument(

@@ -1,7 +1,7 @@
 """Crease vertices (sharp edges, corners) against analytic shapes, and the planner keeping contacts off them.
 
 References are geometric: a box's edges are where two coordinates sit at the half-extents; a regular
-n-gon prism's side edges have a normal jump of 360°/n (crease when half of it exceeds 30°) and its cap
+n-gon prism's side edges have a normal jump of 360°/n (crease when half of it exceeds 25°) and its cap
 rims one of 90°; smooth analytic surfaces have none. The planner's contacts on a box are checked against
 the box's face planes and normals, and its quality against the float64 Qhull bracket of the exact cone.
 """
@@ -42,9 +42,10 @@ def test_box_creases_are_its_edges_and_corners(box_mesh):
     np.testing.assert_array_equal(box_mesh.crease_vertex, on_edge)
 
 
-@pytest.mark.parametrize("sides", [5, 8])
-def test_prism_side_edges_are_creases_only_above_30_degrees_each_side(sides):
-    # regular n-gon prism: side faces meet at 360/n degrees (72: 36 > 30 each side; 45: 22.5 < 30)
+@pytest.mark.parametrize("sides", [5, 6, 8])
+def test_prism_side_edges_are_creases_only_above_25_degrees_each_side(sides):
+    # regular n-gon prism: side faces meet at 360/n degrees (72 and 60: 36 and 30 > 25 each side;
+    # 45: 22.5 < 25)
     prism = trimesh.creation.cylinder(radius=0.03, height=0.08, sections=sides)
     v, f = np.asarray(prism.vertices), np.asarray(prism.faces)
     mesh = ObjectMesh.from_arrays(v, f)
@@ -52,7 +53,7 @@ def test_prism_side_edges_are_creases_only_above_30_degrees_each_side(sides):
     cap_rim = (np.abs(np.abs(x[:, 2]) - 0.04) < 1e-9) & (np.hypot(x[:, 0], x[:, 1]) > 0.03 - 1e-9)
     side_edge = np.abs(np.abs(x[:, 2]) - 0.04) > 1e-9  # the side's vertices lie on its n edges
     assert cap_rim.sum() == 2 * sides
-    expected = cap_rim | (side_edge if sides == 5 else np.zeros_like(side_edge))
+    expected = cap_rim | (side_edge if sides < 8 else np.zeros_like(side_edge))
     np.testing.assert_array_equal(mesh.crease_vertex, expected)
 
 
@@ -66,7 +67,7 @@ def test_smooth_surfaces_have_no_creases(shape):
 
 def test_crease_threshold_is_the_face_normal_deviation():
     # two faces folded along the x axis by a dihedral of 2a: the two edge vertices' normals bisect them
-    for half_angle, expected in ((np.radians(29.0), False), (np.radians(31.0), True)):
+    for half_angle, expected in ((np.radians(24.0), False), (np.radians(26.0), True)):
         c, s = np.cos(half_angle), np.sin(half_angle)
         v = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0, c, -s], [0, -c, -s]])
         f = np.array([[0, 1, 2], [1, 0, 3]])
@@ -87,6 +88,25 @@ def test_a_small_coarse_box_keeps_its_creases_and_a_fine_scan_is_averaged(tmp_pa
     trimesh.creation.icosphere(subdivisions=6, radius=0.035).export(fine)
     mesh = load_mesh(fine)
     assert any("averaged" in note for note in mesh.repairs) and not mesh.crease_vertex.any()
+
+
+def test_a_finely_meshed_box_marks_the_band_along_its_edges(tmp_path):
+    # 0.5 mm edges: normals are averaged over 1 mm, so the faces' normals turn across a band at each
+    # edge; the band within 0.3 mm of an edge is marked, and nothing farther than 1.5 mm from one
+    v, f = trimesh.remesh.subdivide_to_size(*_box_arrays(0.03), max_edge=5e-4)
+    path = tmp_path / "fine_box.ply"
+    trimesh.Trimesh(v, f).export(path)
+    mesh = load_mesh(path)
+    assert any("averaged" in note for note in mesh.repairs)
+    gap = np.abs(np.abs(mesh.vertices) - 0.015)  # [n, 3] distance to each pair of face planes
+    near = np.sort(gap, axis=1)[:, 1]  # distance to the nearest edge (second-smallest face distance)
+    assert mesh.crease_vertex[near < 3e-4].all()
+    assert not mesh.crease_vertex[near > 1.5e-3].any()
+
+
+def _box_arrays(side: float) -> tuple[np.ndarray, np.ndarray]:
+    box = trimesh.creation.box(extents=[side] * 3)
+    return np.asarray(box.vertices), np.asarray(box.faces)
 
 
 def test_build_tree_excludes_creases_only_when_asked(box_mesh, tmp_path):

@@ -227,6 +227,9 @@ def test_stack_and_frontier_agree(seed, m, mode):
     tree = synthetic_tree(seed, n_mono=2, facets_per_mono=3, max_depth=4)
     ref = stack_search(tree, m, QuickRejection(tree, mode=mode).rejects)
     fast = frontier_search(tree, m, QuickRejection(tree, mode=mode).rejects, chunk=97)
+    # steps split so that none makes more than 5 new tuples (nor tests more at once): the same set
+    split = frontier_search(tree, m, QuickRejection(tree, mode=mode).rejects, chunk=97, max_new=5)
+    assert {tuple(r) for r in split.tolist()} == {tuple(r) for r in fast.tolist()}
     assert ref.shape[0] > 0
     assert ref.shape[0] == len({tuple(r) for r in ref.tolist()})
     assert {tuple(r) for r in ref.tolist()} == {tuple(r) for r in fast.tolist()}

@@ -67,7 +67,7 @@ def curvature_summary(mesh: Any) -> dict[str, Any]:
         "zero_tolerance_1_per_m2": 1e-2 * k_scale,
         "total_angle_defect_over_2pi": defect / (2.0 * np.pi),
         "boundary_vertices": int(np.count_nonzero(~interior)),
-        # sharp edges and corners (a face normal over 30 deg from the vertex normal): no contacts there
+        # sharp edges and corners (normals spread over 25 deg around the vertex): no contacts there
         "crease_vertices": int(np.count_nonzero(mesh.crease_vertex)) if mesh.crease_vertex is not None else 0,
     }
 

@@ -7,20 +7,31 @@ somewhere in that spread, set by where exactly it touches; the mean is one guess
 with it rewards normals the surface does not have: on boxes the planner's best grasps put fingers on
 edges and corners, with normals at 45° and 55° to every face.
 
-A vertex is a crease vertex when some incident face's normal is more than ``deviation_deg`` (default
-30°, above the friction cone's half-angle atan 0.5 = 26.6°) from the vertex normal. At that spread the
-normal a finger meets can differ from the one assumed by more than the cone allows. Faces of a smooth
-surface meshed at a few millimetres deviate by a few degrees (the bundled smooth objects: at most 16°);
-a crease of dihedral angle θ gives θ/2 on both of its vertices' sides.
+A vertex is a crease vertex when the normals around it spread by more than ``deviation_deg`` (default
+25°, just under the friction cone's half-angle atan 0.5 = 26.6°) from its normal: a finger meeting the
+surface there may find a normal further from the one assumed than the friction cone allows. "Around"
+is the scale at which the mesh is trusted:
+
+* on a mesh as given (or Loop-refined from a coarse file), the faces at the vertex: some face's normal
+  is more than ``deviation_deg`` from the vertex normal (:func:`crease_vertices`). A crease of normal
+  jump θ gives θ/2 on both sides, so a box's 90° edges (45°), a hexagonal prism's edges (30°) and a
+  pentagonal one's (36°) are creases and an octagonal prism's (22.5°) are not. Faces of a smooth surface
+  meshed at a few millimetres deviate by a few degrees (the bundled smooth objects: at most 16°);
+* on a mesh whose normals ``load_mesh`` averaged over its feature scale (a file finer than it, where
+  single faces carry scanner noise), the raw normals averaged over that scale: their resultant is
+  shorter than ``cos(deviation_deg)`` (:func:`spread_crease_vertices`). Both faces of an edge then fall
+  inside the average, which has length cos 45° on a 90° edge, while noise of 10° shortens it by about 1 %.
+  The band of vertices within about the feature scale of an edge, whose averaged normals turn from one
+  face to the other, is marked with it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-CREASE_DEVIATION_DEG = 30.0
-"""Default largest angle (degrees) between a vertex normal and the normal of a face at the vertex, above
-which the vertex is a crease vertex."""
+CREASE_DEVIATION_DEG = 25.0
+"""Default largest spread (degrees) of the normals around a vertex from its own, above which the vertex is
+a crease vertex."""
 
 
 def face_normal_deviation_cos(
@@ -64,3 +75,18 @@ def crease_vertices(
     """
     cos = face_normal_deviation_cos(vertices, faces, vertex_normals)
     return cos < np.cos(np.radians(float(deviation_deg)))
+
+
+def spread_crease_vertices(
+    averaged_normals: np.ndarray, *, deviation_deg: float = CREASE_DEVIATION_DEG
+) -> np.ndarray:
+    """``[n]`` bool: vertices whose unit normals, averaged over a neighbourhood, spread by more than
+    ``deviation_deg``: the average (not normalised) is shorter than ``cos(deviation_deg)``.
+
+    Args:
+        averaged_normals: ``[n, 3]`` weighted means of unit normals (weights summing to 1), e.g. from
+            :func:`patchtree_jax.mesh.smoothing.smooth_vertex_fields`.
+        deviation_deg: degrees, in (0, 90).
+    """
+    length = np.linalg.norm(np.asarray(averaged_normals, dtype=np.float64), axis=1)
+    return length < np.cos(np.radians(float(deviation_deg)))

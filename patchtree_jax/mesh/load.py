@@ -39,6 +39,7 @@ import trimesh
 from patchtree_jax.errors import MeshError
 from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
+from patchtree_jax.mesh.creases import spread_crease_vertices
 from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
 from patchtree_jax.mesh.refine import refine_mesh
 from patchtree_jax.mesh.smoothing import mean_edge_length, smooth_vertex_fields, smoothing_steps
@@ -265,6 +266,7 @@ def at_feature_scale(
         [mesh.vertex_normals, mesh.gaussian_curvature, mesh.mean_curvature],
         steps,
     )
+    averaged = normals  # unit normals averaged, not normalised: their spread marks sharp edges
     length = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.where(length > 0, normals / np.where(length > 0, length, 1.0), mesh.vertex_normals)
     disc = np.sqrt(np.maximum(mean * mean - gauss, 0.0))
@@ -278,7 +280,7 @@ def at_feature_scale(
         gaussian_curvature=gauss,
         mean_curvature=mean,
         principal_curvatures=np.stack([mean - disc, mean + disc], axis=1),
-        crease_vertex=np.zeros(mesh.n_vertices, dtype=bool),
+        crease_vertex=spread_crease_vertices(averaged),
         repairs=[*mesh.repairs, note],
     )
 

@@ -40,9 +40,9 @@ class ObjectMesh:
         is_watertight: whether the (repaired) surface is closed.
         boundary_vertex: ``[n]`` bool, vertex lies on an open boundary.
         crease_vertex: ``[n]`` bool, vertex on a sharp edge or corner: a face there has its normal more
-            than 30° from the vertex normal (:mod:`patchtree_jax.mesh.creases`). All False where
-            ``load_mesh`` averaged the normals over its feature scale (a finer crease is averaged like
-            noise). ``plan`` places no contact on these by default.
+            than 25° from the vertex normal; where ``load_mesh`` averaged the normals over its feature
+            scale, the raw normals within that scale spread by more than 25°
+            (:mod:`patchtree_jax.mesh.creases`). ``plan`` places no contact on these by default.
 
     Curvature at boundary vertices is filled from interior neighbours (see
     :mod:`patchtree_jax.mesh.curvature`).

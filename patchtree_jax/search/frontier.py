@@ -39,10 +39,19 @@ class FrontierSearch:
         fingers: m.
         rejects: quick test ``[B, m]`` -> ``[B]`` bool (True: reject).
         chunk: largest number of elements expanded in one vectorised step.
+        max_new: largest number of new tuples one step makes (and hands to the quick test at once); a
+            chunk whose elements have more children between them is split, so that memory stays bounded
+            where nodes have hundreds of children.
     """
 
     def __init__(
-        self, tree, fingers: int, rejects: Callable[[np.ndarray], np.ndarray], *, chunk: int = 65536
+        self,
+        tree,
+        fingers: int,
+        rejects: Callable[[np.ndarray], np.ndarray],
+        *,
+        chunk: int = 65536,
+        max_new: int = 1 << 20,
     ):
         self.m = int(fingers)
         self.child_ptr = np.asarray(tree.child_ptr, dtype=np.int64)
@@ -51,6 +60,7 @@ class FrontierSearch:
         self.is_leaf = np.asarray(tree.is_leaf, dtype=bool)
         self.rejects = rejects
         self.chunk = int(chunk)
+        self.max_new = int(max_new)
         self.n_elements = 0  # tuples that were subjected to the quick test
         self.n_expanded = 0
 
@@ -63,18 +73,31 @@ class FrontierSearch:
         tuples = tuples[keep]
         return np.zeros(tuples.shape[0], dtype=np.int64), tuples
 
+    def _expanded_position(self, pointer: np.ndarray, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows [r], k [r])``: the elements with an internal node, and the position of the node each
+        expands (the first internal one in cyclic order from its pointer)."""
+        m = self.m
+        order = (pointer[:, None] + np.arange(m)[None, :]) % m  # positions in cyclic order from i
+        internal = ~self.is_leaf[np.take_along_axis(tuples, order, axis=1)]
+        rows = np.flatnonzero(internal.any(axis=1))
+        return rows, order[rows, np.argmax(internal[rows], axis=1)]
+
+    def new_tuple_count(self, pointer: np.ndarray, tuples: np.ndarray) -> int:
+        """How many new tuples (before the ordering rule) :meth:`expand` would make from these elements."""
+        rows, k = self._expanded_position(pointer, tuples)
+        node = tuples[rows, k]
+        return int((self.child_ptr[node + 1] - self.child_ptr[node]).sum())
+
     def expand(self, pointer: np.ndarray, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One step for every element: returns (emitted leaf tuples, new pointers, new tuples)."""
         m = self.m
         f = tuples.shape[0]
-        order = (pointer[:, None] + np.arange(m)[None, :]) % m  # positions in cyclic order from i
-        internal = ~self.is_leaf[np.take_along_axis(tuples, order, axis=1)]
-        has = internal.any(axis=1)
+        rows, k = self._expanded_position(pointer, tuples)
+        has = np.zeros(f, dtype=bool)
+        has[rows] = True
         emitted = tuples[~has]
-        if not has.any():
+        if rows.size == 0:
             return emitted, np.zeros(0, np.int64), np.zeros((0, m), np.int64)
-        rows = np.flatnonzero(has)
-        k = order[rows, np.argmax(internal[rows], axis=1)]
         tup = tuples[rows]
         node = tup[np.arange(rows.size), k]
         start = self.child_ptr[node]
@@ -91,7 +114,9 @@ class FrontierSearch:
         new[np.arange(rep.size), krep] = kid
         self.n_expanded += f
         self.n_elements += new.shape[0]
-        keep = ~np.asarray(self.rejects(new), dtype=bool) if new.size else np.zeros(0, bool)
+        keep = np.zeros(new.shape[0], dtype=bool)
+        for lo in range(0, new.shape[0], self.max_new):  # the quick test's arrays stay bounded too
+            keep[lo : lo + self.max_new] = ~np.asarray(self.rejects(new[lo : lo + self.max_new]), dtype=bool)
         return emitted, (krep[keep] + 1) % m, new[keep]
 
     def leaf_tuples(self) -> Iterator[np.ndarray]:
@@ -104,6 +129,11 @@ class FrontierSearch:
                     lo = max(s, 0)
                     pending.append((pointer[lo : s + self.chunk], tuples[lo : s + self.chunk]))
                 continue
+            if tuples.shape[0] > 1 and self.new_tuple_count(pointer, tuples) > self.max_new:
+                half = tuples.shape[0] // 2  # the first half is expanded first, as with the chunks above
+                pending.append((pointer[half:], tuples[half:]))
+                pending.append((pointer[:half], tuples[:half]))
+                continue
             emitted, pointer, tuples = self.expand(pointer, tuples)
             if emitted.shape[0]:
                 yield emitted
@@ -112,10 +142,15 @@ class FrontierSearch:
 
 
 def frontier_search(
-    tree, fingers: int, rejects: Callable[[np.ndarray], np.ndarray], *, chunk: int = 65536
+    tree,
+    fingers: int,
+    rejects: Callable[[np.ndarray], np.ndarray],
+    *,
+    chunk: int = 65536,
+    max_new: int = 1 << 20,
 ) -> np.ndarray:
     """All surviving leaf m-tuples ``[S, m]`` (order unspecified; the set equals :func:`stack_search`'s)."""
-    parts = list(FrontierSearch(tree, fingers, rejects, chunk=chunk).leaf_tuples())
+    parts = list(FrontierSearch(tree, fingers, rejects, chunk=chunk, max_new=max_new).leaf_tuples())
     if not parts:
         return np.zeros((0, int(fingers)), dtype=np.int64)
     return np.concatenate(parts, axis=0)
