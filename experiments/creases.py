@@ -80,6 +80,9 @@ def main() -> None:
     parser.add_argument("--objects", nargs="+", default=DEFAULT_OBJECTS)
     parser.add_argument("--shake", action="store_true", help="also plan with the Shadow Hand and shake")
     parser.add_argument("--kernel", default="jax", help="quality kernel of the planner (jax, c, cuda)")
+    parser.add_argument(
+        "--settings", default="excluded,kept", help="which of 'excluded' and 'kept' (creases) to plan with"
+    )
     args = parser.parse_args()
     columns = ["object", "crease vertices", "contacts", "leaves", "G0", "G*", "quick test"]
     columns += ["largest normal spread at a contact", "plan s"]
@@ -93,7 +96,7 @@ def main() -> None:
             mesh = load_mesh(path, scale=scale)
             cos = face_normal_deviation_cos(mesh.vertices, mesh.faces, mesh.vertex_normals)
             spread = np.degrees(np.arccos(cos))
-            for exclude in (True, False):
+            for exclude in [name == "excluded" for name in args.settings.split(",")]:
                 t0 = time.perf_counter()
                 res = plan(mesh, fingers=3, hand="none", exclude_creases=exclude, seed=0, kernel=args.kernel)
                 seconds = time.perf_counter() - t0
