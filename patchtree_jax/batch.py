@@ -69,6 +69,10 @@ class BatchOptions:
     hand_candidates: int = 256
 
 
+#: Options that lines of older versions do not record, with the behaviour those versions had.
+OPTIONS_BEFORE_RECORDED = {"exclude_creases": False}
+
+
 def result_options(options: BatchOptions) -> dict[str, Any]:
     """The options that change an object's result, as recorded in its line (not the kernel or devices,
     which compute the same certified brackets)."""
@@ -537,6 +541,8 @@ def run_batch(
     settings = result_options(options)
     for key, record in done.items():
         recorded = record.get("options")
+        if isinstance(recorded, dict):
+            recorded = {**OPTIONS_BEFORE_RECORDED, **recorded}
         if isinstance(recorded, dict) and recorded != settings:
             changed = ", ".join(
                 f"{name} {recorded.get(name)!r} -> {value!r}"

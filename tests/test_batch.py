@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from patchtree_jax.batch import BatchOptions, read_done, run_batch
+from patchtree_jax.batch import BatchOptions, read_done, result_options, run_batch
 from patchtree_jax.errors import ParameterError
 from patchtree_jax.mesh import asset_path
 
@@ -273,3 +273,14 @@ def test_resuming_with_other_options_is_refused(slow_folder: Path, tmp_path: Pat
         slow_folder, out, BatchOptions(mu=0.7, kernel="c"), workers=1, time_limit=1.0, process_fn=hang_if_slow
     )
     assert again.skipped == 3
+
+
+def test_lines_from_before_crease_exclusion_resume_only_with_crease_contacts(slow_folder, tmp_path) -> None:
+    out = tmp_path / "old.jsonl"
+    old = {k: v for k, v in result_options(BatchOptions()).items() if k != "exclude_creases"}
+    out.write_text(json.dumps({"object": "b_fast.ply", "status": "ok", "options": old}) + "\n")
+    with pytest.raises(ParameterError, match=r"exclude_creases False -> True"):
+        run_batch(slow_folder, out, BatchOptions(), workers=1, time_limit=1.0, process_fn=hang_if_slow)
+    kept = BatchOptions(exclude_creases=False)
+    resumed = run_batch(slow_folder, out, kept, workers=1, time_limit=1.0, process_fn=hang_if_slow)
+    assert resumed.skipped == 1
