@@ -13,7 +13,7 @@ import logging
 import numpy as np
 import pytest
 import trimesh
-from scipy.spatial import ConvexHull
+from test_grasp_quality import reference_quality
 from tree_shapes import ellipsoid, icosphere, torus
 
 from patchtree_jax.errors import ParameterError
@@ -130,25 +130,6 @@ def test_build_tree_refuses_a_mesh_of_creases_only():
         build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True)
 
 
-def _exact_cone_bracket(points, normals, mu, rho, edges=32):
-    """Float64 Qhull qualities of the inscribed and circumscribed ``edges``-gon cones (Q_k(mu) <= Q <=
-    Q_k(mu / cos(pi / k)))."""
-    out = []
-    for m_k in (mu, mu / np.cos(np.pi / edges)):
-        th = 2 * np.pi * np.arange(edges) / edges
-        w = []
-        for p, n in zip(points, normals, strict=True):
-            a = np.array([0.0, 1, 0]) if abs(n[0]) >= 0.9 else np.array([1.0, 0, 0])
-            s = np.cross(n, a)
-            s /= np.linalg.norm(s)
-            t = np.cross(n, s)
-            f = n + m_k * (np.cos(th)[:, None] * s + np.sin(th)[:, None] * t)
-            w.append(np.concatenate([f, np.cross(p, f) / rho], axis=1))
-        hull = ConvexHull(np.concatenate(w))
-        out.append(max(0.0, float((-hull.equations[:, -1]).min())))
-    return out
-
-
 def test_plan_on_a_box_puts_every_contact_on_a_face(box_mesh, caplog):
     with caplog.at_level(logging.WARNING):
         res = plan(box_mesh, fingers=3, hand="none", leaf_budget=40)
@@ -168,7 +149,9 @@ def test_plan_on_a_box_puts_every_contact_on_a_face(box_mesh, caplog):
         assert abs(p[axis] - face_normal[axis] * half[axis]) < 1e-7  # on that face's plane (float32 STL)
         others = np.delete(np.arange(3), axis)
         assert np.all(np.abs(p[others]) < half[others] - 1e-6)  # off its edges
-    lower, upper = _exact_cone_bracket(points, normals, 0.5, box_mesh.rho)
+    # inscribed and circumscribed 32-gon cones: Q_32(mu) <= Q <= Q_32(mu / cos(pi / 32)), float64 Qhull
+    lower = reference_quality(points, normals, 0.5, box_mesh.rho, 32)
+    upper = reference_quality(points, normals, 0.5 / np.cos(np.pi / 32), box_mesh.rho, 32)
     assert 0 < lower - 1e-4 <= out["quality_gstar"] <= upper + 1e-4
 
 

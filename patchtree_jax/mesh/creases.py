@@ -20,7 +20,8 @@ is the scale at which the mesh is trusted:
 * on a mesh whose normals ``load_mesh`` averaged over its feature scale (a file finer than it, where
   single faces carry scanner noise), the raw normals averaged over that scale: their resultant is
   shorter than ``cos(deviation_deg)`` (:func:`spread_crease_vertices`). Both faces of an edge then fall
-  inside the average, which has length cos 45° on a 90° edge, while noise of 10° shortens it by about 1 %.
+  inside the average, which has length cos 45° on a 90° edge, while normals scattered by 10° (rms)
+  shorten it by about 1 - cos 10° = 1.5 %.
   The band of vertices within about the feature scale of an edge, whose averaged normals turn from one
   face to the other, is marked with it.
 """

@@ -254,9 +254,9 @@ def at_feature_scale(
     (Loop subdivision adds smooth points), so it is left as it is, sharp edges included.
     """
     radius = min(radius_m, 0.1 * mesh.rho)
-    edge = mean_edge_length(mesh.vertices, mesh.faces)
     if sampling_edge_m is not None and smoothing_steps(sampling_edge_m, radius) == 0:
         return mesh
+    edge = mean_edge_length(mesh.vertices, mesh.faces)
     steps = smoothing_steps(edge, radius)
     if steps == 0:
         return mesh

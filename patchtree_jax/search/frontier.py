@@ -82,17 +82,17 @@ class FrontierSearch:
         rows = np.flatnonzero(internal.any(axis=1))
         return rows, order[rows, np.argmax(internal[rows], axis=1)]
 
-    def new_tuple_count(self, pointer: np.ndarray, tuples: np.ndarray) -> int:
-        """How many new tuples (before the ordering rule) :meth:`expand` would make from these elements."""
-        rows, k = self._expanded_position(pointer, tuples)
-        node = tuples[rows, k]
-        return int((self.child_ptr[node + 1] - self.child_ptr[node]).sum())
-
-    def expand(self, pointer: np.ndarray, tuples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One step for every element: returns (emitted leaf tuples, new pointers, new tuples)."""
+    def expand(
+        self,
+        pointer: np.ndarray,
+        tuples: np.ndarray,
+        position: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step for every element: returns (emitted leaf tuples, new pointers, new tuples).
+        ``position``: :meth:`_expanded_position` of these elements, where the caller has it already."""
         m = self.m
         f = tuples.shape[0]
-        rows, k = self._expanded_position(pointer, tuples)
+        rows, k = self._expanded_position(pointer, tuples) if position is None else position
         has = np.zeros(f, dtype=bool)
         has[rows] = True
         emitted = tuples[~has]
@@ -129,12 +129,15 @@ class FrontierSearch:
                     lo = max(s, 0)
                     pending.append((pointer[lo : s + self.chunk], tuples[lo : s + self.chunk]))
                 continue
-            if tuples.shape[0] > 1 and self.new_tuple_count(pointer, tuples) > self.max_new:
+            rows, k = position = self._expanded_position(pointer, tuples)
+            node = tuples[rows, k]
+            new_count = int((self.child_ptr[node + 1] - self.child_ptr[node]).sum())  # before the order rule
+            if tuples.shape[0] > 1 and new_count > self.max_new:
                 half = tuples.shape[0] // 2  # the first half is expanded first, as with the chunks above
                 pending.append((pointer[half:], tuples[half:]))
                 pending.append((pointer[:half], tuples[:half]))
                 continue
-            emitted, pointer, tuples = self.expand(pointer, tuples)
+            emitted, pointer, tuples = self.expand(pointer, tuples, position)
             if emitted.shape[0]:
                 yield emitted
             if tuples.shape[0]:

@@ -490,13 +490,14 @@ def plan(
             )
             kernel_rows += offered.shape[0] - skipped_by_bound
         elapsed = time.perf_counter() - t0
-        timings["kernels"] = (
+        kernel_s = (
             (float(getattr(evaluator.inner, "seconds", 0.0)) - inner_s0)
             if bounded
             else (evaluator.seconds - outer_s0)
         )
-        timings["search"] = elapsed - timings["kernels"]
         return {
+            "kernel_s": kernel_s,
+            "search_s": elapsed - kernel_s,
             "keep": keep,
             "tested": tested,
             "n_fc": n_fc,
@@ -510,11 +511,11 @@ def plan(
     # flat faces each have one normal, when its edges are excluded): then the friction-aware test, which
     # never prunes one, is run instead.
     modes = [rejection] + (["friction"] if rejection == "paper" else [])
-    search_s = kernel_s = 0.0
+    timings["search"] = timings["kernels"] = 0.0
     for rejection_used in modes:
         passed = search_pass(rejection_used)
-        search_s += timings["search"]
-        kernel_s += timings["kernels"]
+        timings["search"] += passed["search_s"]
+        timings["kernels"] += passed["kernel_s"]
         if passed["keep"].best_first()[0].shape[0] or passed["truncated"]:
             break
         if rejection_used != modes[-1]:
@@ -523,7 +524,6 @@ def plan(
                 "searching again with the friction-aware test (--rejection friction)",
                 _mesh_label(mesh),
             )
-    timings["search"], timings["kernels"] = search_s, kernel_s
     keep, tested, n_fc, truncated = (passed[k] for k in ("keep", "tested", "n_fc", "truncated"))
     skipped_by_bound, kernel_rows, search = (passed[k] for k in ("skipped_by_bound", "kernel_rows", "search"))
     _hint_fused_kernel(kernel_used, timings["kernels"])
