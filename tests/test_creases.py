@@ -8,6 +8,7 @@ the box's face planes and normals, and its quality against the float64 Qhull bra
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -120,6 +121,13 @@ def test_build_tree_excludes_creases_only_when_asked(box_mesh, tmp_path):
     assert PatchTree.load(tmp_path / "tree.npz").params["exclude_creases"] is True
     with pytest.raises(ParameterError, match="exclude_creases"):
         build_tree(box_mesh, delta_g=np.pi / 5, delta_tau=box_mesh.rho, exclude_creases="yes")
+
+
+def test_build_tree_finds_the_creases_of_a_mesh_assembled_without_them(box_mesh):
+    # an ObjectMesh made field by field has crease_vertex None: the tree still leaves the box's edges out
+    bare = dataclasses.replace(box_mesh, crease_vertex=None)
+    tree = build_tree(bare, delta_g=np.pi / 5, delta_tau=bare.rho, exclude_creases=True)
+    np.testing.assert_array_equal(tree.leaf_of_vertex < 0, _on_box_edge(bare.vertices, BOX_EXTENTS))
 
 
 def test_build_tree_refuses_a_mesh_of_creases_only():

@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
+from patchtree_jax.mesh.creases import crease_vertices
 from patchtree_jax.sphere import (
     N_FACETS,
     SOLIDS,
@@ -306,7 +307,8 @@ def build_tree(
         exclude_creases: also exclude the mesh's ``crease_vertex`` (sharp edges and corners, where the
             vertex normal is an average of faces far apart; :mod:`patchtree_jax.mesh.creases`) like the
             points kappa_max excludes: they belong to no patch, so no contact is placed there. The
-            paper's tree (default False) keeps them; ``plan`` excludes them by default.
+            paper's tree (default False) keeps them; ``plan`` excludes them by default. A mesh without
+            ``crease_vertex`` (assembled by hand) gets them from its faces' normals (the one-ring rule).
         zero_band: K is zero where |K| ≤ zero_band·(H² + 1/ρ²) (footnote 4, scale-invariant).
         min_patch_area: monotone patches below this fraction of the area merge into a neighbour.
         min_region_vertices: split pieces with fewer vertices merge into a sibling.
@@ -353,8 +355,10 @@ def build_tree(
             f"kappa_max={kappa_max} excludes every vertex: no point of the surface is flat enough for the "
             "fingertip (make kappa_max more negative, i.e. a smaller tip)"
         )
-    creases = getattr(mesh, "crease_vertex", None)
-    if exclude_creases and creases is not None:
+    if exclude_creases:
+        creases = getattr(mesh, "crease_vertex", None)
+        if creases is None:  # a mesh assembled by hand: the one-ring rule of ObjectMesh.from_arrays
+            creases = crease_vertices(vertices, faces, normals)
         excluded = excluded | np.asarray(creases, dtype=bool)
         if np.all(excluded):
             raise ParameterError(
