@@ -20,6 +20,7 @@ from patchtree_jax.cli import main
 from patchtree_jax.errors import ParameterError
 from patchtree_jax.mesh import ObjectMesh
 from patchtree_jax.search import (
+    QualityEvaluator,
     auto_tree,
     brute_force_best,
     local_optimise,
@@ -102,6 +103,25 @@ def test_no_force_closure_grasp_is_said(caplog):
         result = plan(mesh, fingers=3, mu=0.5, hand="none", evaluator=QhullQuality(0.5, mesh.rho))
     assert result.quality_gstar == 0 and len(result.contact_point) == 0
     assert any("no force-closure grasp among" in r.getMessage() for r in caplog.records)
+
+
+def test_kernel_evaluations_count_both_passes_of_the_quick_test_fallback(small_mesh, small_tree, caplog):
+    # An evaluator whose quality kernel never finds force closure: the paper's pass offers it tuples and
+    # keeps none, so the friction-aware pass runs too; every row either pass sent to a kernel counts.
+    class NeverForceClosure(QualityEvaluator):
+        rows_seen: int = 0
+
+        def quality_only(self, points, normals):
+            self.rows_seen += points.shape[0]
+            return np.zeros(points.shape[0], bool), np.zeros(points.shape[0])
+
+    ev = NeverForceClosure(mu=0.5, rho=small_mesh.rho)
+    with caplog.at_level("WARNING", logger="patchtree_jax.search"):
+        res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, hand="none", rejection="paper")
+    assert any("searching again with the friction-aware test" in r.getMessage() for r in caplog.records)
+    assert res.params["rejection"] == "friction" and res.quality_gstar == 0
+    assert ev.rows_seen > res.tuples_tested  # the first pass's rows are among them
+    assert res.kernel_evaluations == ev.rows_seen
 
 
 def test_plan_finds_within_one_percent_of_brute_force(small_mesh, small_tree, small_plan):

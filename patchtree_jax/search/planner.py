@@ -512,10 +512,12 @@ def plan(
     # never prunes one, is run instead.
     modes = [rejection] + (["friction"] if rejection == "paper" else [])
     timings["search"] = timings["kernels"] = 0.0
+    kernel_rows = 0  # every pass's rows count, as evaluator.evaluations counts every pass's calls
     for rejection_used in modes:
         passed = search_pass(rejection_used)
         timings["search"] += passed["search_s"]
         timings["kernels"] += passed["kernel_s"]
+        kernel_rows += passed["kernel_rows"]
         if passed["keep"].best_first()[0].shape[0] or passed["truncated"]:
             break
         if rejection_used != modes[-1]:
@@ -525,7 +527,7 @@ def plan(
                 _mesh_label(mesh),
             )
     keep, tested, n_fc, truncated = (passed[k] for k in ("keep", "tested", "n_fc", "truncated"))
-    skipped_by_bound, kernel_rows, search = (passed[k] for k in ("skipped_by_bound", "kernel_rows", "search"))
+    skipped_by_bound, search = passed["skipped_by_bound"], passed["search"]
     _hint_fused_kernel(kernel_used, timings["kernels"])
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
