@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import requires_cxx
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
@@ -311,3 +312,35 @@ def test_capacity_promotion_continues_the_same_run(monkeypatch):
 def test_near_the_pair_rotation_boundary():
     """The XLA kernel's quick exit for a free rotation about two contacts (as the fused kernel's)."""
     check_pair_rotation_sweep(3, "jax")
+
+
+@requires_cxx
+def test_overflow_redo_closes_the_brackets_the_capacities_left_open():
+    """Grasps spread around the ellipsoid whose polytope outgrows the largest capacity tier: the float64
+    redo with 4x the capacities closes their bracket, inside the one the first pass certified, and both
+    hold the exact-cone quality between Qhull's inscribed and circumscribed 32-edge pyramids."""
+    rng = np.random.default_rng(21)
+    p, n = ellipsoid_grasps(rng, 2000, 3, spread=True)
+    first = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend="c")
+    stuck = np.flatnonzero(~first.converged)
+    assert stuck.size >= 10  # 15 with this seed, every one of them on the facet capacity
+    p, n = p[stuck], n[stuck]
+    inner = np.array([reference_quality(p[i], n[i], 0.5, RHO, 32) for i in range(stuck.size)])
+    mu_out = 0.5 / np.cos(np.pi / 32)
+    outer = np.array([reference_quality(p[i], n[i], mu_out, RHO, 32) for i in range(stuck.size)])
+    slack = 1e-6 + 1e-5 * outer
+    for backend in ("c", "jax"):
+        before = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend=backend)
+        after = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend=backend, redo_overflow=True)
+        redone = ~before.converged  # all for "c"; the XLA kernel rounds differently and closes a few
+        assert redone.sum() >= 10, backend
+        assert np.array_equal(after.converged[~redone], before.converged[~redone])
+        assert after.converged[redone].mean() >= 0.9, backend
+        assert np.all(after.lower >= before.lower) and np.all(after.upper <= before.upper)
+        for info in (before, after):  # certified: the exact quality lies in [inner, outer]
+            assert np.all(info.lower <= outer + slack) and np.all(info.upper >= inner - slack)
+        ok = after.converged
+        assert np.all(after.quality[ok] >= inner[ok] - slack[ok]), backend  # closed to 1e-4 of d
+        assert np.all(after.force_closure == (after.lower > 0))
+    fc = force_closure(p, n, mu=0.5, rho=RHO, backend="c", redo_overflow=True)
+    assert np.all(fc[inner > 1e-4])

@@ -107,10 +107,18 @@ _CUDA_CHUNK_RANGE = (1 << 16, 1 << 19)
 _CUDA_FIRST_CHUNK = 1 << 15
 
 
-def _defines(m: int, cone: str | int, dtype: np.dtype) -> list[str]:
+# The overflow redo's build (``redo_overflowed``): the largest tier's capacities times this.  Measured on
+# the grasps of 20,000 of bench_quality's that outgrew the largest tier (float64): 4x converges 143 of 145
+# for m = 3, 520 of 528 for m = 4 and 1,454 of 1,475 for m = 5, as many as 8x (144, 520, 1,454); the
+# largest polytopes had 3,984, 7,845 and 5,926 facets.
+OVERFLOW_CAPACITY_SCALE = 4
+
+
+def _defines(m: int, cone: str | int, dtype: np.dtype, capacity_scale: int = 1) -> list[str]:
     from patchtree_jax.grasp.quality import capacity_tiers
 
     caps = capacity_tiers(m, cone)[-1]
+    caps = type(caps)(*(int(c) * int(capacity_scale) for c in caps))
     per_disk = 4 if cone == "exact" else int(cone)
     real = "double" if dtype == np.float64 else "float"
     info = np.finfo(dtype)
@@ -267,6 +275,7 @@ class _Call:
     sign_only: bool
     backend: str
     driver: str = "thread"  # backend "c" only: "warp" runs the CUDA warp driver emulated on one lane
+    capacity_scale: int = 1  # backend "c" only: the largest tier's capacities times this
 
 
 def evaluate_native(
@@ -343,6 +352,58 @@ def evaluate_native(
     return out
 
 
+def redo_overflowed(
+    out: dict,
+    points: np.ndarray,
+    normals: np.ndarray,
+    mu: np.ndarray,
+    rho: np.ndarray,
+    *,
+    cone: str | int,
+    tol: float,
+    max_iter: int,
+    sign_only: bool,
+) -> np.ndarray:
+    """Computes again, in float64 with the largest tier's capacities times ``OVERFLOW_CAPACITY_SCALE``
+    (the host build), the grasps of a kernel pass that stopped on a capacity before their bracket
+    closed, and writes their results into ``out`` (the dict of ``evaluate``, any backend) in place.
+    ``points, normals [B, m, 3]``, ``mu, rho [B]``: the pass's validated inputs (host or CuPy arrays).
+
+    Both brackets are certified, so each grasp keeps their intersection, rounded outward to the dtype
+    of ``out``; force closure holds if either pass certified it.  Returns the mask ``[B]`` of grasps
+    computed again (none, with a warning, where no C++ compiler is found).
+    """
+    redo = np.asarray(out["overflow"]) & ~np.asarray(out["converged"])
+    if not redo.any():
+        return redo
+    if not compiler_available():
+        warnings.warn(
+            f"{int(redo.sum())} grasps outgrew the kernel's capacities and stay unconverged: their "
+            "float64 redo with larger capacities needs a C++ compiler (set CXX, or install g++)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return np.zeros_like(redo)
+    rows = np.flatnonzero(redo)
+    host = lambda a: np.asarray(a.get() if hasattr(a, "get") else a)  # noqa: E731  (CuPy: to the host)
+    grasps = tuple(np.ascontiguousarray(host(a[rows]), np.float64) for a in (points, normals))
+    grasps += tuple(np.ascontiguousarray(np.asarray(a)[rows], np.float64) for a in (mu, rho))
+    call = _Call(cone, tol, max_iter, sign_only, "c", capacity_scale=OVERFLOW_CAPACITY_SCALE)
+    lo64, up64, ints64 = _run(grasps, call, np.dtype(np.float64), None)
+    flags64 = ints64[:, 0]
+    lo_new, up_new = _round_outward(lo64, up64, np.asarray(out["lower"]).dtype)
+    fc = out["force_closure"][rows] | ((flags64 & 1) != 0)
+    out["lower"][rows] = np.maximum(out["lower"][rows], lo_new)
+    out["upper"][rows] = np.minimum(out["upper"][rows], up_new)
+    out["quality"][rows] = np.where(fc, out["lower"][rows], 0)
+    out["force_closure"][rows] = fc
+    out["converged"][rows] = (flags64 & 2) != 0
+    out["overflow"][rows] = (flags64 & 4) != 0
+    for name, col in (("iterations", 1), ("n_facets", 2), ("max_visible", 3), ("max_horizon", 4)):
+        out[name][rows] = ints64[:, col]
+    return redo
+
+
 def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | None) -> np.ndarray:
     """Computes again in float64 the grasps of a float32 pass flagged inconsistent (bit 3), writing
     their results into ``lower, upper [B]`` (rounded outward to float32) and ``ints [B, 8]`` in place.
@@ -385,7 +446,7 @@ def _run(
     )  # fmt: skip
     batch, m = points.shape[:2]
     dtype = np.dtype(dtype)
-    defines = tuple(_defines(m, cone, dtype))
+    defines = tuple(_defines(m, cone, dtype, call.capacity_scale))
     k_edges = 0 if cone == "exact" else int(cone)
     mu = np.ascontiguousarray(mu, dtype)
     rho = np.ascontiguousarray(rho, dtype)
@@ -657,13 +718,19 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     return lower, upper, ints, redone, bools
 
 
+def _round_outward(lo64: np.ndarray, up64: np.ndarray, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """A float64 bracket ``lo64 <= d <= up64`` in ``dtype``, rounded outward so that it still holds d."""
+    lo, up = lo64.astype(dtype), up64.astype(dtype)
+    lo = np.where(lo > lo64, np.nextafter(lo, dtype.type(-np.inf)), lo)
+    up = np.where(up < up64, np.nextafter(up, dtype.type(np.inf)), up)
+    return lo, up
+
+
 def _merge_redo(idx, lo64, up64, ints64, lower, upper, ints, redone) -> None:
     """Writes the float64 results ``lo64, up64, ints64`` of the grasps ``idx`` into the float32 outputs
     ``lower, upper [B]`` (rounded outward: the bracket still holds d) and ``ints [B, 8]``, and marks
     them in ``redone [B]``."""
-    lo32, up32 = lo64.astype(np.float32), up64.astype(np.float32)
-    lower[idx] = np.where(lo32 > lo64, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-    upper[idx] = np.where(up32 < up64, np.nextafter(up32, np.float32(np.inf)), up32)
+    lower[idx], upper[idx] = _round_outward(lo64, up64, np.dtype(np.float32))
     ints[idx] = ints64
     redone[idx] = True
 

@@ -315,8 +315,25 @@ def evaluate(
     sign_only: bool = False,
     chunk: int | None = None,
     backend: str = "jax",
+    redo_overflow: bool = False,
 ) -> dict:
     """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
+    out = _evaluate(points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter,
+                    devices=devices, sign_only=sign_only, chunk=chunk, backend=backend)  # fmt: skip
+    if redo_overflow:
+        from patchtree_jax.grasp.native import redo_overflowed
+
+        points, normals, mu, rho, cone, tol, max_iter, _ = _validate(
+            points, normals, mu, rho, cone, tol, max_iter, devices, values=False,
+            xp=_cupy() if _on_gpu(points) or _on_gpu(normals) else np,
+        )  # fmt: skip
+        redo_overflowed(out, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
+                        sign_only=sign_only)  # fmt: skip
+    return out
+
+
+def _evaluate(points, normals, *, mu, rho, cone, tol, max_iter, devices, sign_only, chunk, backend) -> dict:
+    """``evaluate`` without the overflow redo."""
     on_gpu = backend == "cuda"  # the elementwise checks then run on the GPU (native.py)
     xp = np
     if on_gpu and (_on_gpu(points) or _on_gpu(normals)):  # GPU arrays stay there: no copy to the host
@@ -365,6 +382,7 @@ def grasp_quality(
     devices: int | None = None,
     return_info: bool = False,
     backend: str = "jax",
+    redo_overflow: bool = False,
 ):
     """Force closure and Ferrari–Canny quality of a batch of grasps, with a certified bracket.
 
@@ -382,6 +400,12 @@ def grasp_quality(
     tolerances and certified bracket (``native.py``).  With ``"cuda"``, points and normals already in
     GPU memory (CuPy, PyTorch, a JAX array on one GPU: anything with the CUDA array interface) are read
     where they are, without a copy to the host; the results come back as host arrays.
+    ``redo_overflow``: grasps whose polytope outgrew the largest capacity tier before the bracket closed
+    (``converged`` False; 1.5 %, 3.6 % and 8.6 % of the force-closure grasps among bench_quality's
+    m = 3, 4, 5 exact-cone grasps, and more among well-balanced ones: the planner's best grasps, whose
+    h(u) is nearly flat around its minimum) are computed again in float64 with 4x the capacities by the
+    fused C++ kernel (``native.redo_overflowed``), which closes the bracket on nearly all of them; off
+    by default, as it costs 7 to 18 % of the exact-cone throughput there.  The planner turns it on.
 
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
     ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
@@ -390,7 +414,7 @@ def grasp_quality(
     """
     out = evaluate(
         points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter, devices=devices,
-        backend=backend,
+        backend=backend, redo_overflow=redo_overflow,
     )  # fmt: skip
     if return_info:
         return QualityInfo(
@@ -413,14 +437,17 @@ def force_closure(
     cone: str | int = "exact",
     devices: int | None = None,
     backend: str = "jax",
+    redo_overflow: bool = False,
 ):
     """Force-closure verdict ``[B] bool`` of a batch of grasps (``[B, m, 3]`` points and normals, as in
     ``grasp_quality``): the origin strictly inside CH(W), which is the paper's rank(G) = 6 and
     -w_c in int C.  The same inner-polytope iteration, stopped as soon as the sign is certified: an inner
-    polytope containing the origin proves force closure, a support value ``h(u) <= 0`` disproves it."""
+    polytope containing the origin proves force closure, a support value ``h(u) <= 0`` disproves it.
+    A grasp whose polytope outgrew the capacities first counts as not force closure, unless
+    ``redo_overflow`` (as in ``grasp_quality``) decides it again."""
     out = evaluate(
         points, normals, mu=mu, rho=rho, cone=cone, tol=DEFAULT_TOL, devices=devices, sign_only=True,
-        backend=backend,
+        backend=backend, redo_overflow=redo_overflow,
     )  # fmt: skip
     return out["force_closure"]
 

@@ -23,6 +23,9 @@ class QualityEvaluator:
     Attributes:
         mu: friction coefficient; rho: torque scale (m); cone: "exact" or edge count.
         backend: quality kernel, "jax" (XLA), "c" (fused C++) or "cuda" (fused CUDA); see grasp_quality.
+        redo_overflow: grasps that outgrew the kernel's capacities are computed again in float64 with
+            larger ones (grasp_quality's option; on by default here: the best grasps are the ones that
+            outgrow them most, and a bracket left open ranks a grasp by its lower bound).
         batch: rows per kernel call (the kernels pad to power-of-two buckets themselves).
         evaluations: grasps evaluated so far; force_closure_evaluations / quality_evaluations: rows
         through each kernel; seconds: time spent in the kernels.
@@ -33,6 +36,7 @@ class QualityEvaluator:
     cone: str | int = "exact"
     batch: int = 4096
     backend: str = "jax"
+    redo_overflow: bool = True
     evaluations: int = 0
     force_closure_evaluations: int = 0
     quality_evaluations: int = 0
@@ -64,7 +68,15 @@ class QualityEvaluator:
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
             out[s : s + p.shape[0]] = np.asarray(
-                force_closure(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend),
+                force_closure(
+                    p,
+                    n,
+                    mu=self.mu,
+                    rho=self.rho,
+                    cone=self.cone,
+                    backend=self.backend,
+                    redo_overflow=self.redo_overflow,
+                ),
                 dtype=bool,
             )
         self.seconds += time.perf_counter() - t0
@@ -84,7 +96,8 @@ class QualityEvaluator:
         t0 = time.perf_counter()
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
-            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend)
+            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
+                                  redo_overflow=self.redo_overflow)  # fmt: skip
             q = np.asarray(q, dtype=np.float64)
             ok = np.asarray(fc, dtype=bool) & np.isfinite(q) & (q > 0)
             fc_out[s : s + p.shape[0]] = ok
