@@ -11,17 +11,27 @@ from pathlib import Path
 from patchtree_jax.errors import ParameterError, PatchTreeError
 
 
-def check_output_path(path: str | os.PathLike[str] | None, suffix: str | None = None) -> None:
-    """Refuse an output path before any work: its folder must exist, and its suffix be ``suffix``
-    (case-insensitive) when one is given. ``None`` (no output asked for) passes."""
+def check_output_path(
+    path: str | os.PathLike[str] | None,
+    suffix: str | None = None,
+    inputs: tuple[str | os.PathLike[str] | None, ...] = (),
+) -> None:
+    """Refuse an output path before any work: its folder must exist, it must not be a folder or one of
+    the command's ``inputs`` (files it reads), and its suffix be ``suffix`` (case-insensitive) when one
+    is given. ``None`` (no output asked for) passes."""
     if path is None:
         return
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():
         raise PatchTreeError(f"{target}: output folder {parent} does not exist")
+    if target.is_dir():
+        raise PatchTreeError(f"{target}: is a folder; give a file name")
     if suffix is not None and target.suffix.lower() != suffix:
         raise ParameterError(f"{target}: expected a {suffix} file name")
+    for source in inputs:
+        if source is not None and target.exists() and Path(source).exists() and target.samefile(source):
+            raise ParameterError(f"{target}: is an input of this command; give another output name")
 
 
 @contextlib.contextmanager

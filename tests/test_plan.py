@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -278,6 +279,7 @@ def test_cli_bad_input_one_line_exit_2(argv, capsys):
     [
         (["--out", "{tmp}/missing/plan.json"], "output folder"),
         (["--png", "{tmp}/plan.jpeg"], "expected a .png"),
+        (["--out", "{tmp}"], "is a folder"),
     ],
 )
 def test_cli_plan_refuses_bad_outputs_before_planning(extra, message, tmp_path, capsys, monkeypatch):
@@ -293,6 +295,22 @@ def test_cli_plan_refuses_bad_outputs_before_planning(extra, message, tmp_path, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert list(tmp_path.iterdir()) == []  # nothing written, not even the picture
+
+
+def test_cli_plan_refuses_to_write_over_its_mesh(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    import patchtree_jax.search as search
+    from patchtree_jax.mesh import asset_path
+
+    monkeypatch.setattr(search, "plan", lambda *a, **k: pytest.fail("planned before checking the outputs"))
+    mesh = tmp_path / Path(asset_path("pebble")).name
+    shutil.copyfile(asset_path("pebble"), mesh)
+    before = mesh.read_bytes()
+    assert main(["plan", str(mesh), "--hand", "none", "--out", str(mesh)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is an input of this command" in err[0]
+    assert mesh.read_bytes() == before
 
 
 @pytest.mark.parametrize("argv", [["plan", "pebble", "--fingers", "2"], ["plan", "pebble", "--cone", "2"]])

@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from patchtree_jax.search import plan
 
     check_output_path(args.png, ".png")  # before the planning, and before any file is written
-    check_output_path(args.out)
+    check_output_path(args.out, inputs=(args.mesh,))
 
     result = plan(
         args.mesh,
