@@ -129,6 +129,34 @@ def test_large_files_are_read_as_millimetres_or_centimetres(tmp_path: Path) -> N
     assert load_mesh(tmp_path / "cm.stl").scale == 1e-2
 
 
+def test_units_come_from_the_object_not_from_debris_far_away(tmp_path: Path) -> None:
+    sphere = trimesh.creation.icosphere(3, radius=0.04)  # 8 cm across, in metres
+    stray_triangle = trimesh.Trimesh([[5.0, 0, 0], [5.01, 0, 0], [5.0, 0.01, 0]], [[0, 1, 2]])
+    stray_body = trimesh.creation.icosphere(1, radius=0.001)
+    stray_body.apply_translation([3.0, 0, 0])
+    for name, extra in (("triangle", stray_triangle), ("body", stray_body)):
+        path = tmp_path / f"{name}.obj"
+        trimesh.util.concatenate([sphere, extra]).export(path)
+        mesh = load_mesh(path, refine=None)
+        assert mesh.scale == 1.0, name
+        assert np.ptp(mesh.vertices, axis=0).max() == pytest.approx(0.08, rel=1e-3), name
+
+
+@pytest.mark.parametrize("radius", [1e30, 1e-9])
+def test_sizes_no_unit_makes_hand_held_are_refused(tmp_path: Path, radius: float) -> None:
+    path = tmp_path / "odd.stl"  # float32: both sizes survive the file
+    trimesh.creation.icosphere(2, radius=radius).export(path)
+    with pytest.raises(MeshError, match="no hand-held object.*--scale"):
+        load_mesh(path)
+    assert load_mesh(path, scale=0.04 / radius, refine=None).scale == pytest.approx(0.04 / radius)
+
+
+def test_an_explicit_scale_to_a_large_size_is_reported(tmp_path: Path) -> None:
+    trimesh.creation.box(extents=[60.0, 40.0, 30.0]).export(tmp_path / "mm.stl")  # millimetres
+    mesh = load_mesh(tmp_path / "mm.stl", scale=1.0, refine=None)
+    assert any("60 m (scale 1) is large for a hand-held object" in r for r in mesh.repairs)
+
+
 def test_bottle_sheet_dropped_and_closed(shared_meshes) -> None:
     bottle = next(p for p in shared_meshes if p.name == "bottle.stl")
     mesh = load_mesh(bottle, refine=None)

@@ -59,6 +59,9 @@ MAX_METRES = 2.0
 LARGE_METRES = 0.5
 """Objects larger than this (m) are reported as unusually large for a hand-held object."""
 
+MIN_METRES = 1e-4
+"""A largest extent below this (in file units) is no hand-held object in any unit inferred."""
+
 
 def _missing_materials(path: Path) -> list[str]:
     if path.suffix.lower() != ".obj":
@@ -118,8 +121,32 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
     return vertices, faces, notes
 
 
-def infer_scale(extent: float) -> tuple[float, str | None]:
-    """Scale factor for a file whose largest extent is ``extent`` file units, and the note."""
+def _object_extent(vertices: np.ndarray, faces: np.ndarray, extent: float, area_tol: float) -> float:
+    """Largest extent (file units) of the bodies that repair keeps (``select_bodies``: no debris, sheets
+    or enclosed parts), for the units: a stray triangle metres away must not rescale the object.
+    ``extent``: of all vertices, returned as it is when it is small enough not to matter."""
+    if extent <= LARGE_METRES:  # the object is no larger: metres whichever bodies stay
+        return extent
+    v, f, _ = rp.merge_duplicate_vertices(vertices, faces, tolerance=1e-6 * extent)
+    v, f, _ = rp.remove_degenerate_faces(v, f, area_tolerance=area_tol)
+    v, f = rp.select_bodies(v, f)[:2]
+    used = np.unique(f)
+    return float(np.ptp(v[used], axis=0).max()) if used.size else extent
+
+
+def infer_scale(extent: float, name: str = "") -> tuple[float, str | None]:
+    """Scale factor for a file whose object's largest extent is ``extent`` file units, and the note.
+
+    Raises:
+        MeshError: where no unit gives a hand-held size (over ``MAX_METRES`` as millimetres, or under
+            ``MIN_METRES`` as metres): only ``scale=`` can say what the file means.
+    """
+    if extent * 1e-3 > MAX_METRES or extent < MIN_METRES:
+        raise MeshError(
+            f"largest extent {extent:.4g} (file units) is no hand-held object in metres, centimetres or "
+            "millimetres: pass --scale/scale= to say what the units are",
+            name,
+        )
     if extent > 20.0:
         return 1e-3, (
             f"largest extent {extent:.4g} is over {MAX_METRES:g} m: assumed millimetres, scaled by 0.001 "
@@ -187,8 +214,12 @@ def load_mesh(
             raise MeshError(f"scale must be a positive number, got {scale}", name)
         if factor != 1.0:
             notes.append(f"scaled by {factor:g} (as requested)")
+        size = _object_extent(vertices, faces, extent, area_tol) * factor
+        if size > LARGE_METRES:
+            unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
+            notes.append(unit_note)
     else:
-        factor, unit_note = infer_scale(extent)
+        factor, unit_note = infer_scale(_object_extent(vertices, faces, extent, area_tol), name)
         if unit_note:
             notes.append(unit_note)
     vertices = vertices * factor
@@ -238,7 +269,7 @@ def load_mesh(
     mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
     if feature_scale:
         mesh = at_feature_scale(mesh, float(feature_scale), sampling_edge_m=file_edge)
-    if scale is None and unit_note:
+    if unit_note:
         log.warning("%s: %s", name, unit_note)
     return mesh
 
