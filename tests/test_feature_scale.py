@@ -54,6 +54,24 @@ def test_noisy_fine_sphere_is_convex_with_radial_normals_at_the_feature_scale(tm
     np.testing.assert_allclose(k1 + k2, 2.0 * smooth.mean_curvature, rtol=1e-12, atol=1e-9)
 
 
+def test_a_coarser_scan_noisy_at_its_own_sampling_is_averaged_over_a_few_edges(tmp_path, caplog):
+    # 10,242 vertices on a 4 cm sphere (mean edge 1.7 mm, coarser than the 1 mm feature scale) with
+    # 0.5 mm of radial noise: as measured, 4 vertices in 5 are creases and the normals 11 deg off.
+    sphere = trimesh.creation.icosphere(5, radius=0.04)
+    rng = np.random.default_rng(0)
+    sphere.vertices *= (1.0 + 5e-4 / 0.04 * rng.standard_normal(len(sphere.vertices)))[:, None]
+    path = tmp_path / "coarse_noisy.ply"
+    sphere.export(path)
+    raw = load_mesh(path, feature_scale=None)
+    assert raw.crease_vertex.mean() > 0.5 and np.median(_normal_error_deg(raw)) > 8.0
+    with caplog.at_level("WARNING", logger="patchtree_jax.mesh"):
+        mesh = load_mesh(path)
+    assert any("noisy at its own sampling" in r.getMessage() for r in caplog.records)
+    assert "averaged over 2.5 mm" in mesh.repairs[-1]  # 3 edges, capped at rho / 10
+    assert mesh.crease_vertex.mean() < 0.05 and np.median(_normal_error_deg(mesh)) < 4.0
+    np.testing.assert_array_equal(raw.vertices, mesh.vertices)
+
+
 def test_noisy_fine_sphere_gives_a_tree_near_the_clean_spheres(tmp_path):
     clean = load_mesh(_sphere_file(tmp_path, 0.0))
     noisy_raw = load_mesh(_sphere_file(tmp_path, NOISE_M), feature_scale=None)

@@ -59,6 +59,12 @@ MAX_METRES = 2.0
 LARGE_METRES = 0.5
 """Objects larger than this (m) are reported as unusually large for a hand-held object."""
 
+NOISY_CREASE_FRACTION = 0.5
+"""A mesh with more of its vertices on creases than this is noisy at its sampling scale (``load_mesh``)."""
+
+NOISY_EDGES = 3.0
+"""Such a mesh has its normals averaged over this many of the file's mean edges (or the feature scale)."""
+
 MIN_METRES = 1e-4
 """A largest extent below this (in file units) is no hand-held object in any unit inferred."""
 
@@ -269,6 +275,18 @@ def load_mesh(
     mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
     if feature_scale:
         mesh = at_feature_scale(mesh, float(feature_scale), sampling_edge_m=file_edge)
+        share = float(np.mean(mesh.crease_vertex)) if mesh.crease_vertex is not None else 0.0
+        if share > NOISY_CREASE_FRACTION:
+            # Noise at the file's own sampling: the one-ring rule flags nearly every vertex, and the
+            # normals are noise. They are averaged over a few of the file's edges instead.
+            averaged = at_feature_scale(mesh, max(float(feature_scale), NOISY_EDGES * file_edge))
+            what = averaged.repairs[-1] if averaged is not mesh else "left as measured (no room to average)"
+            line = (
+                f"{share:.0%} of the vertices lay on creases: the surface is noisy at its own sampling "
+                f"(mean edge {file_edge * 1e3:.2g} mm); {what}"
+            )
+            mesh = dataclasses.replace(averaged, repairs=[*mesh.repairs, line])
+            log.warning("%s: %s", name, line)
     if unit_note:
         log.warning("%s: %s", name, unit_note)
     return mesh
