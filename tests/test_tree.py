@@ -380,16 +380,19 @@ def test_sphere_node_curvature_equals_triangle_area():
     """On a sphere the Gauss map is the radial projection: a node's γ is the area of its triangle T_N.
 
     The sphere is turned by a fixed generic rotation: trimesh's icosphere is the icosahedron subdivided,
-    so unturned every vertex normal on a facet edge is a tie, and ties go to the lower facet id (a
-    flat face must stay in one region), which moves whole edge strips of faces to one side."""
+    so aligned with the solid every vertex normal on a facet edge is a tie, and ties go to the lower facet
+    id (a flat face must stay in one region), which moves whole edge strips of faces to one side. (A
+    sphere's principal axes are undetermined, so the solid lies in the file's axes turned by
+    ``frame.SOLID_TURN_ROTVEC``: the sphere's turn must differ from that one.)"""
     from scipy.spatial.transform import Rotation
 
     from patchtree_jax.sphere import triangle_solid_angle
 
     vertices, faces = icosphere(0.05, 5)
-    turn = Rotation.from_rotvec([0.3141, 0.2718, 0.1618]).as_matrix()
+    turn = Rotation.from_rotvec([-0.52, 0.91, 0.27]).as_matrix()
     mesh = ObjectMesh.from_arrays(vertices @ turn.T, faces)
     tree = build_tree(mesh, delta_g=np.pi / 40, delta_tau=0.01)
+    assert tree.params["gauss_rotation"] != np.eye(3).tolist()
     nodes = np.flatnonzero(tree.stage == STAGE_NORMAL)
     area = triangle_solid_angle(tree.triangle[nodes])
     rel = np.abs(tree.gamma[nodes] - area) / area

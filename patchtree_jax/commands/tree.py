@@ -68,6 +68,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "points with a principal curvature above -kappa_max (footnote 3)",
     )
     add_crease_flag(parser, planner=False)
+    parser.add_argument(
+        "--gauss-frame",
+        default="principal",
+        choices=["principal", "file"],
+        help="lay the solid along the object's principal axes (default: the tree turns with the object) "
+        "or the file's axes",
+    )
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
     parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
     add_feature_scale_flag(parser)
@@ -125,6 +132,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         solid=args.solid,
         kappa_max=args.kappa_max,
         exclude_creases=args.exclude_creases,
+        gauss_frame=args.gauss_frame,
         zero_band=args.zero_band,
         min_patch_area=args.min_patch_area,
         min_region_vertices=args.min_region_vertices,

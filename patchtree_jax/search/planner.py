@@ -89,6 +89,7 @@ def auto_tree(
     kappa_max: float | None = None,
     leaf_budget: int | None = None,
     exclude_creases: bool = True,
+    gauss_frame: str = "principal",
 ):
     """Build the patch tree with the default (or given) thresholds: ``(tree, delta_g, delta_tau)``.
 
@@ -100,7 +101,7 @@ def auto_tree(
     thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces; above
     ``MAX_LEAF_TUPLES`` of them a ``ParameterError`` says so instead. The solid used is in
     ``tree.params["solid"]``. ``exclude_creases`` (default True) keeps contacts off sharp edges and
-    corners (``build_tree``'s option of that name).
+    corners, ``gauss_frame`` lays the solid (``build_tree``'s options of those names).
     """
     from patchtree_jax.tree import build_tree
 
@@ -121,6 +122,7 @@ def auto_tree(
             solid=sol,
             kappa_max=kappa_max,
             exclude_creases=exclude_creases,
+            gauss_frame=gauss_frame,
         )
 
     for sol in solids:

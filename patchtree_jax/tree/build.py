@@ -76,6 +76,7 @@ from patchtree_jax.sphere import (
 )
 from patchtree_jax.sphere.solids import TIE_TOLERANCE, platonic_solid
 from patchtree_jax.sphere.triangles import solid_angle, triangle_solid_angle
+from patchtree_jax.tree.frame import solid_rotation
 from patchtree_jax.tree.graph import boundary_distance, label_components, merge_small_components, mesh_edges
 from patchtree_jax.tree.monotone import (
     DEVELOPABLE,
@@ -294,6 +295,7 @@ def build_tree(
     min_region_vertices: int = 3,
     max_refine: int = 16,
     torque_spread: str = "extent",
+    gauss_frame: str = "principal",
 ) -> PatchTree:
     """Build the patch tree Υ of ``mesh`` (paper Sections II–IV); see the module docstring for every rule.
 
@@ -313,6 +315,11 @@ def build_tree(
         min_patch_area: monotone patches below this fraction of the area merge into a neighbour.
         min_region_vertices: split pieces with fewer vertices merge into a sibling.
         max_refine: limit of path-compression steps of one node (identical normals).
+        gauss_frame: ``"principal"`` lays the solid along the surface's principal axes, turned by a
+            fixed generic rotation (:mod:`patchtree_jax.tree.frame`), so that the tree turns with the
+            object; ``"file"`` in the file's axes (the trees before the fourteenth session). Recorded
+            with the rotation in ``params["gauss_rotation"]`` (columns: the solid's axes in the mesh
+            frame).
         torque_spread: ``"extent"`` (δ_i = max - min along u_i, the project convention) or ``"std"``
             (δ_i = standard deviation along u_i), for comparison with the paper's leaf counts.
 
@@ -347,6 +354,9 @@ def build_tree(
     ) = _validate(mesh, delta_g, delta_tau, solid, kappa_max, options)
     n = vertices.shape[0]
     edges = mesh_edges(faces)
+    if gauss_frame not in ("principal", "file"):
+        raise ParameterError(f'gauss_frame must be "principal" or "file", got {gauss_frame!r}')
+    rotation = solid_rotation(vertices[used], area[used]) if gauss_frame == "principal" else np.eye(3)
     if not isinstance(exclude_creases, bool | np.bool_):
         raise ParameterError(f"exclude_creases must be True or False, got {exclude_creases!r}")
     excluded = ~used | excluded_vertices(principal, kappa_max)
@@ -388,14 +398,15 @@ def build_tree(
 
     # --- facets of each patch's solid (depth 2)
     n_facets = N_FACETS[solid]
-    facets = facet_triangles(solid)
+    facets = facet_triangles(solid) @ rotation.T  # the solid in the mesh frame
     solid_vertices, solid_faces = platonic_solid(solid)
+    solid_vertices = solid_vertices @ rotation.T
     vsel = np.flatnonzero(vertex_node >= 0)
     mono_dirs_ptr = np.zeros(nodes.size, np.int64)
     mono_dirs = np.zeros((0, 3))
     frontier = np.zeros(0, np.int64)
     if vsel.size:
-        facet = locate_in_facets(normals[vsel], solid)
+        facet = locate_in_facets(normals[vsel] @ rotation, solid)  # in the solid's own frame
         hit = np.unique(vertex_node[vsel] * n_facets + facet)
         hit_patch, hit_facet = hit // n_facets, hit % n_facets
         corner = np.unique(
@@ -542,6 +553,8 @@ def build_tree(
             "solid": solid,
             "kappa_max": kappa_max,
             "exclude_creases": bool(exclude_creases),
+            "gauss_frame": gauss_frame,
+            "gauss_rotation": rotation.tolist(),
             **options,
         },
     )
