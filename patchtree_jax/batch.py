@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from patchtree_jax.errors import ParameterError, PatchTreeError
+from patchtree_jax.mesh.creases import CREASE_MARGIN_M
 from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
@@ -62,6 +63,8 @@ class BatchOptions:
     scale: float | None = None
     feature_scale: float | None = FEATURE_SCALE_M
     exclude_creases: bool = True
+    crease_margin: float = CREASE_MARGIN_M
+    gauss_frame: str = "principal"
     seed: int = 0
     devices: int | None = None
     leaf_budget: int | None = None
@@ -70,7 +73,7 @@ class BatchOptions:
 
 
 #: Options that lines of older versions do not record, with the behaviour those versions had.
-OPTIONS_BEFORE_RECORDED = {"exclude_creases": False}
+OPTIONS_BEFORE_RECORDED = {"exclude_creases": False, "crease_margin": 0.0, "gauss_frame": "file"}
 
 
 def result_options(options: BatchOptions) -> dict[str, Any]:
@@ -140,6 +143,8 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
             cone=options.cone,
             seed=options.seed,
             exclude_creases=options.exclude_creases,
+            crease_margin=options.crease_margin,
+            gauss_frame=options.gauss_frame,
             kernel=options.kernel,
             hand_candidates=options.hand_candidates,
             **extra,

@@ -275,12 +275,15 @@ def test_resuming_with_other_options_is_refused(slow_folder: Path, tmp_path: Pat
     assert again.skipped == 3
 
 
-def test_lines_from_before_crease_exclusion_resume_only_with_crease_contacts(slow_folder, tmp_path) -> None:
+def test_lines_from_before_recorded_options_resume_only_with_the_old_behaviour(slow_folder, tmp_path) -> None:
+    # lines of the twelfth session record none of exclude_creases, crease_margin, gauss_frame
     out = tmp_path / "old.jsonl"
-    old = {k: v for k, v in result_options(BatchOptions()).items() if k != "exclude_creases"}
+    new_keys = ("exclude_creases", "crease_margin", "gauss_frame")
+    old = {k: v for k, v in result_options(BatchOptions()).items() if k not in new_keys}
     out.write_text(json.dumps({"object": "b_fast.ply", "status": "ok", "options": old}) + "\n")
-    with pytest.raises(ParameterError, match=r"exclude_creases False -> True"):
+    changed = r"exclude_creases False -> True, crease_margin 0.0 -> 0.002, gauss_frame 'file' -> 'principal'"
+    with pytest.raises(ParameterError, match=changed):
         run_batch(slow_folder, out, BatchOptions(), workers=1, time_limit=1.0, process_fn=hang_if_slow)
-    kept = BatchOptions(exclude_creases=False)
+    kept = BatchOptions(exclude_creases=False, crease_margin=0.0, gauss_frame="file")
     resumed = run_batch(slow_folder, out, kept, workers=1, time_limit=1.0, process_fn=hang_if_slow)
     assert resumed.skipped == 1

@@ -113,7 +113,9 @@ def _box_arrays(side: float) -> tuple[np.ndarray, np.ndarray]:
 def test_build_tree_excludes_creases_only_when_asked(box_mesh, tmp_path):
     kept = build_tree(box_mesh, delta_g=np.pi / 5, delta_tau=box_mesh.rho)
     assert np.all(kept.leaf_of_vertex >= 0) and kept.params["exclude_creases"] is False
-    tree = build_tree(box_mesh, delta_g=np.pi / 5, delta_tau=box_mesh.rho, exclude_creases=True)
+    tree = build_tree(
+        box_mesh, delta_g=np.pi / 5, delta_tau=box_mesh.rho, exclude_creases=True, crease_margin=0.0
+    )
     np.testing.assert_array_equal(tree.leaf_of_vertex < 0, box_mesh.crease_vertex)
     # the six flat faces are six developable patches once the edges no longer join them
     assert tree.monotone_counts() == {"convex": 0, "concave": 0, "developable": 6, "saddle": 0}
@@ -126,8 +128,41 @@ def test_build_tree_excludes_creases_only_when_asked(box_mesh, tmp_path):
 def test_build_tree_finds_the_creases_of_a_mesh_assembled_without_them(box_mesh):
     # an ObjectMesh made field by field has crease_vertex None: the tree still leaves the box's edges out
     bare = dataclasses.replace(box_mesh, crease_vertex=None)
-    tree = build_tree(bare, delta_g=np.pi / 5, delta_tau=bare.rho, exclude_creases=True)
+    tree = build_tree(bare, delta_g=np.pi / 5, delta_tau=bare.rho, exclude_creases=True, crease_margin=0)
     np.testing.assert_array_equal(tree.leaf_of_vertex < 0, _on_box_edge(bare.vertices, BOX_EXTENTS))
+
+
+def test_a_thin_plate_keeps_contacts_a_margin_away_from_its_rim(tmp_path):
+    # 10 x 10 cm, 1 mm thick: its 1 mm side walls are one vertex row between two creases, which no
+    # fingertip can press; the planner's margin (2 mm) leaves the two faces, less a 2 mm band
+    extents = np.array([0.1, 0.1, 0.001])
+    path = tmp_path / "plate.stl"
+    trimesh.creation.box(extents=extents).export(path)
+    mesh = load_mesh(path)
+    tree = build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True)
+    assert tree.params["crease_margin"] == 0.002
+    kept = tree.leaf_of_vertex >= 0
+    x = mesh.vertices
+    on_face = np.abs(np.abs(x[:, 2]) - 0.0005) < 1e-7
+    assert kept.sum() > 1000 and np.all(on_face[kept])  # nothing on the rim
+    crease = x[_on_box_edge(x, extents)]
+    nearest = np.array([np.min(np.linalg.norm(crease - v, axis=1)) for v in x])  # brute force
+    np.testing.assert_array_equal(kept, nearest >= 0.002)
+    plain = build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True, crease_margin=0.0)
+    np.testing.assert_array_equal(plain.leaf_of_vertex < 0, mesh.crease_vertex)
+
+
+def test_a_margin_that_leaves_nothing_falls_back_to_the_creases(tmp_path, caplog):
+    path = tmp_path / "cube3mm.stl"
+    trimesh.creation.box(extents=[0.003] * 3).export(path)  # every face point is within 1.5 mm of an edge
+    mesh = load_mesh(path)
+    with caplog.at_level(logging.WARNING, logger="patchtree_jax.tree"):
+        tree = build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True)
+    assert any("from every sharp edge" in r.getMessage() for r in caplog.records)
+    assert tree.params["crease_margin"] == 0.0
+    np.testing.assert_array_equal(tree.leaf_of_vertex < 0, mesh.crease_vertex)
+    with pytest.raises(ParameterError, match="crease_margin"):
+        build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True, crease_margin=-1.0)
 
 
 def test_build_tree_refuses_a_mesh_of_creases_only():

@@ -34,6 +34,11 @@ CREASE_DEVIATION_DEG = 25.0
 """Default largest spread (degrees) of the normals around a vertex from its own, above which the vertex is
 a crease vertex."""
 
+CREASE_MARGIN_M = 0.002
+"""Default distance (m) from a crease vertex within which the planner places no contact: about the radius
+of a fingertip pad's contact patch, which would straddle the edge (one vertex row is 0.6 mm on a refined
+2 cm cube, and a 1 mm plate's rim is one vertex row wide)."""
+
 
 def face_normal_deviation_cos(
     vertices: np.ndarray, faces: np.ndarray, vertex_normals: np.ndarray
@@ -91,3 +96,18 @@ def spread_crease_vertices(
     """
     length = np.linalg.norm(np.asarray(averaged_normals, dtype=np.float64), axis=1)
     return length < np.cos(np.radians(float(deviation_deg)))
+
+
+def near_creases(vertices: np.ndarray, crease_vertex: np.ndarray, margin_m: float) -> np.ndarray:
+    """``[n]`` bool: the crease vertices and every vertex closer than ``margin_m`` (Euclidean) to one.
+
+    Args:
+        vertices: ``[n, 3]`` m. crease_vertex: ``[n]`` bool. margin_m: m, >= 0 (0: the creases alone).
+    """
+    from scipy.spatial import cKDTree
+
+    creases = np.asarray(crease_vertex, dtype=bool)
+    if margin_m <= 0 or not creases.any():
+        return creases.copy()
+    distance, _ = cKDTree(vertices[creases]).query(vertices, distance_upper_bound=float(margin_m))
+    return creases | (distance < margin_m)

@@ -35,6 +35,7 @@ import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
+from patchtree_jax.mesh.creases import CREASE_MARGIN_M
 from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
@@ -89,6 +90,7 @@ def auto_tree(
     kappa_max: float | None = None,
     leaf_budget: int | None = None,
     exclude_creases: bool = True,
+    crease_margin: float = CREASE_MARGIN_M,
     gauss_frame: str = "principal",
 ):
     """Build the patch tree with the default (or given) thresholds: ``(tree, delta_g, delta_tau)``.
@@ -101,7 +103,8 @@ def auto_tree(
     thresholds) and a warning names its leaf count and the C(t, m) leaf tuples the search faces; above
     ``MAX_LEAF_TUPLES`` of them a ``ParameterError`` says so instead. The solid used is in
     ``tree.params["solid"]``. ``exclude_creases`` (default True) keeps contacts off sharp edges and
-    corners, ``gauss_frame`` lays the solid (``build_tree``'s options of those names).
+    corners (and ``crease_margin`` metres around them), ``gauss_frame`` lays the solid (``build_tree``'s
+    options of those names).
     """
     from patchtree_jax.tree import build_tree
 
@@ -122,6 +125,7 @@ def auto_tree(
             solid=sol,
             kappa_max=kappa_max,
             exclude_creases=exclude_creases,
+            crease_margin=crease_margin,
             gauss_frame=gauss_frame,
         )
 
@@ -304,6 +308,8 @@ def plan(
     solid: str | None = None,
     kappa_max: float | None = None,
     exclude_creases: bool = True,
+    crease_margin: float = CREASE_MARGIN_M,
+    gauss_frame: str = "principal",
     cone: str | int = "exact",
     seed: int = 0,
     progress: bool = False,
@@ -333,7 +339,8 @@ def plan(
             trees exceed the leaf budget, see :func:`auto_tree`). kappa_max: passed to ``build_tree``.
         exclude_creases: no contact on the mesh's sharp edges and corners (``mesh.crease_vertex``), where
             the vertex normal is an average of faces far apart (default True; ignored with ``tree``,
-            which has its own, in ``tree.params``).
+            which has its own, in ``tree.params``). crease_margin (m) and gauss_frame: ``build_tree``'s
+            options (default: no contact within 2 mm of a crease; the solid in the principal frame).
         leaf_budget: largest number of leaves the default thresholds aim at (see :func:`auto_tree`).
         evaluator: ``(points [B,m,3], normals [B,m,3]) -> (force_closure [B], quality [B])`` replacing the
             JAX kernels (default :class:`QualityEvaluator` with ``mu``, the mesh's ``rho`` and ``cone``).
@@ -391,7 +398,8 @@ def plan(
     if tree is None:
         tree, delta_g, delta_tau = auto_tree(
             mesh, fingers, delta_g=delta_g, delta_tau=delta_tau, solid=solid, kappa_max=kappa_max,
-            leaf_budget=leaf_budget, exclude_creases=exclude_creases,
+            leaf_budget=leaf_budget, exclude_creases=exclude_creases, crease_margin=crease_margin,
+            gauss_frame=gauss_frame,
         )  # fmt: skip
     else:
         n_tree = len(np.asarray(tree.leaf_of_vertex))
@@ -649,6 +657,8 @@ def plan(
             "exclude_creases": bool(tree.params.get("exclude_creases", False))
             if hasattr(tree, "params")
             else bool(exclude_creases),
+            "crease_margin": float(getattr(tree, "params", {}).get("crease_margin", 0.0)),
+            "gauss_frame": str(getattr(tree, "params", {}).get("gauss_frame", "file")),
             "cone": cone,
             "seed": int(seed),
             "rejection": rejection_used,

@@ -58,13 +58,15 @@ batched eigh), and there are b = tree-height levels: O(n·b), as the paper state
 
 from __future__ import annotations
 
+import logging
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
-from patchtree_jax.mesh.creases import crease_vertices
+from patchtree_jax.mesh.creases import CREASE_MARGIN_M, crease_vertices, near_creases
 from patchtree_jax.sphere import (
     N_FACETS,
     SOLIDS,
@@ -95,6 +97,8 @@ from patchtree_jax.tree.patch_tree import (
     PatchTree,
 )
 from patchtree_jax.tree.torque import grouped_pca, vertex_torques
+
+log = logging.getLogger("patchtree_jax.tree")
 
 _SPLIT_SLACK = 1e-9
 
@@ -290,6 +294,7 @@ def build_tree(
     solid: str = "icosahedron",
     kappa_max: float | None = None,
     exclude_creases: bool = False,
+    crease_margin: float = CREASE_MARGIN_M,
     zero_band: float = 0.05,
     min_patch_area: float = 0.002,
     min_region_vertices: int = 3,
@@ -311,6 +316,10 @@ def build_tree(
             points kappa_max excludes: they belong to no patch, so no contact is placed there. The
             paper's tree (default False) keeps them; ``plan`` excludes them by default. A mesh without
             ``crease_vertex`` (assembled by hand) gets them from its faces' normals (the one-ring rule).
+        crease_margin: m, with ``exclude_creases``: also exclude the vertices closer than this to a crease
+            vertex (``CREASE_MARGIN_M``, a fingertip's contact patch; 0: the crease vertices alone). Where
+            that would leave no vertex (an object whose faces are all narrower), the crease vertices
+            alone are excluded, with a warning; ``params["crease_margin"]`` records the margin used.
         zero_band: K is zero where |K| ≤ zero_band·(H² + 1/ρ²) (footnote 4, scale-invariant).
         min_patch_area: monotone patches below this fraction of the area merge into a neighbour.
         min_region_vertices: split pieces with fewer vertices merge into a sibling.
@@ -365,11 +374,23 @@ def build_tree(
             f"kappa_max={kappa_max} excludes every vertex: no point of the surface is flat enough for the "
             "fingertip (make kappa_max more negative, i.e. a smaller tip)"
         )
+    if not (np.isfinite(crease_margin) and crease_margin >= 0):
+        raise ParameterError(f"crease_margin must be a non-negative length in metres, got {crease_margin!r}")
+    margin_used = 0.0
     if exclude_creases:
         creases = getattr(mesh, "crease_vertex", None)
         if creases is None:  # a mesh assembled by hand: the one-ring rule of ObjectMesh.from_arrays
             creases = crease_vertices(vertices, faces, normals)
-        excluded = excluded | np.asarray(creases, dtype=bool)
+        creases = np.asarray(creases, dtype=bool)
+        near = near_creases(vertices, creases, float(crease_margin))
+        margin_used = float(crease_margin)
+        if crease_margin > 0 and np.all(excluded | near) and not np.all(excluded | creases):
+            log.warning(
+                "%s: no vertex is %g mm from every sharp edge; contacts are kept off the crease vertices "
+                "only", Path(getattr(mesh, "source", None) or "mesh").name, 1e3 * crease_margin,
+            )  # fmt: skip
+            near, margin_used = creases, 0.0
+        excluded = excluded | near
         if np.all(excluded):
             raise ParameterError(
                 "every vertex lies on a sharp crease (a mesh this coarse has no face interiors: load it with "
@@ -553,6 +574,7 @@ def build_tree(
             "solid": solid,
             "kappa_max": kappa_max,
             "exclude_creases": bool(exclude_creases),
+            "crease_margin": margin_used,
             "gauss_frame": gauss_frame,
             "gauss_rotation": rotation.tolist(),
             **options,
@@ -687,8 +709,20 @@ def _assemble(
             / np.maximum(leaf_count, 1)[:, None]
         )
         closed = ~np.isfinite(dist)
-        score = np.where(closed, -np.linalg.norm(vertices[valid] - centroid[lv], axis=1), dist)
-        pick = np.lexsort((valid, -score, lv))
+        to_centroid = np.linalg.norm(vertices[valid] - centroid[lv], axis=1)
+        score = np.where(closed, -to_centroid, dist)
+        # Scores within TIE_TOLERANCE of the leaf's best are ties (a symmetric grid has exact ones, and
+        # rounding must not decide them: it moves with the mesh's translation): the vertex nearest the
+        # leaf's centroid wins, within the same tolerance, then the lowest index.
+        scale = max(float(np.abs(score).max(initial=0.0)), float(to_centroid.max(initial=0.0)), 1e-300)
+        best = np.full(n_nodes, -np.inf)
+        np.maximum.at(best, lv, score)
+        near_best = score >= best[lv] - TIE_TOLERANCE * scale
+        centre = np.where(near_best, to_centroid, np.inf)
+        closest = np.full(n_nodes, np.inf)
+        np.minimum.at(closest, lv, centre)
+        chosen = near_best & (to_centroid <= closest[lv] + TIE_TOLERANCE * scale)
+        pick = np.lexsort((valid, ~chosen, lv))
         head = np.ones(pick.size, bool)
         head[1:] = lv[pick][1:] != lv[pick][:-1]
         innermost[lv[pick][head]] = valid[pick][head]

@@ -85,9 +85,10 @@ def principal_frame(vertices: np.ndarray, vertex_area: np.ndarray) -> np.ndarray
     skew = np.einsum("v,vk->k", a, proj**3)
     spread = np.einsum("v,vk->k", a, np.abs(proj) ** 3)
     certainty = np.abs(skew) / np.maximum(spread, np.finfo(float).tiny)
+    certainty = np.where(certainty > SKEW_TOLERANCE, certainty, 0.0)  # rounding: no sign at all
     file_sign = np.sign(axes[np.arange(3), np.argmax(np.abs(axes), axis=1)])
-    sign = np.where(certainty > SKEW_TOLERANCE, np.sign(skew), file_sign)
+    sign = np.where(certainty > 0, np.sign(skew), file_sign)
     axes *= np.where(sign == 0, 1.0, sign)[:, None]
-    if np.linalg.det(axes) < 0:
+    if np.linalg.det(axes) < 0:  # among axes of no sign, the first (not the one rounding makes least)
         axes[np.argmin(certainty)] *= -1.0
     return axes.T
