@@ -79,3 +79,19 @@ def test_gauss_frame_is_checked():
     mesh = load_mesh(asset_path("pebble"))
     with pytest.raises(ParameterError, match="gauss_frame"):
         build_tree(mesh, delta_g=math.pi / 5, delta_tau=mesh.rho, gauss_frame="world")
+
+
+def test_a_translated_box_picks_the_same_innermost_vertices(tmp_path):
+    # the box's grids make exact ties in the boundary distance; rounding moves with the translation
+    trees = []
+    for k, shift in enumerate(([0.0, 0.0, 0.0], [0.3, -0.2, 0.05])):
+        box = trimesh.creation.box(extents=[0.06, 0.10, 0.15])
+        box.apply_translation(shift)
+        box.export(tmp_path / f"box{k}.obj")
+        mesh = load_mesh(tmp_path / f"box{k}.obj")
+        trees.append(build_tree(mesh, delta_g=math.pi / 5, delta_tau=mesh.rho, exclude_creases=True))
+    np.testing.assert_array_equal(_partition(trees[1].leaf_of_vertex), _partition(trees[0].leaf_of_vertex))
+    leaves = [np.flatnonzero(t.is_leaf) for t in trees]
+    np.testing.assert_array_equal(
+        np.sort(trees[1].innermost_vertex[leaves[1]]), np.sort(trees[0].innermost_vertex[leaves[0]])
+    )
