@@ -9,9 +9,9 @@ resisted force over the 26 directions, the six-direction verdict, and which shak
     python experiments/creases.py [--objects cube cylinder ...] [--shake]
 
 Objects are bundled names, paths (``PATH@SCALE`` to scale a file), or generated: "box" (a 6 x 10 x 15 cm
-box), "finebox" (a 6 x 4 x 3 cm box remeshed to 0.5 mm edges, finer than the feature scale),
-"finebox-noisy" (the same with 0.05 mm of vertex noise), "noisy-sphere" (r = 35 mm, 10,242 vertices,
-0.3 mm of radial noise).
+box), "plate" (10 x 10 cm, 1 mm thick), "finebox" (a 6 x 4 x 3 cm box remeshed to 0.5 mm edges, finer
+than the feature scale), "finebox-noisy" (the same with 0.05 mm of vertex noise), "noisy-sphere"
+(r = 35 mm, 10,242 vertices, 0.3 mm of radial noise).
 """
 
 from __future__ import annotations
@@ -38,6 +38,8 @@ def _resolve(name: str, folder: Path) -> tuple[str, float | None]:
     rng = np.random.default_rng(0)
     if name == "box":
         mesh = trimesh.creation.box(extents=[0.06, 0.10, 0.15])
+    elif name == "plate":
+        mesh = trimesh.creation.box(extents=[0.10, 0.10, 0.001])
     elif name in ("finebox", "finebox-noisy"):
         box = trimesh.creation.box(extents=[0.06, 0.04, 0.03])
         v, f = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=5e-4)
@@ -81,6 +83,9 @@ def main() -> None:
     parser.add_argument("--shake", action="store_true", help="also plan with the Shadow Hand and shake")
     parser.add_argument("--kernel", default="jax", help="quality kernel of the planner (jax, c, cuda)")
     parser.add_argument(
+        "--crease-margin", type=float, default=0.002, help="m kept free around creases (0: the creases only)"
+    )
+    parser.add_argument(
         "--settings", default="excluded,kept", help="which of 'excluded' and 'kept' (creases) to plan with"
     )
     args = parser.parse_args()
@@ -98,7 +103,8 @@ def main() -> None:
             spread = np.degrees(np.arccos(cos))
             for exclude in [name == "excluded" for name in args.settings.split(",")]:
                 t0 = time.perf_counter()
-                res = plan(mesh, fingers=3, hand="none", exclude_creases=exclude, seed=0, kernel=args.kernel)
+                res = plan(mesh, fingers=3, hand="none", exclude_creases=exclude, seed=0, kernel=args.kernel,
+                           crease_margin=args.crease_margin)  # fmt: skip
                 seconds = time.perf_counter() - t0
                 out = res.to_json()
                 row = (

@@ -405,7 +405,7 @@ def grasp_quality(
     m = 3, 4, 5 exact-cone grasps, and more among well-balanced ones: the planner's best grasps, whose
     h(u) is nearly flat around its minimum) are computed again in float64 with 4x the capacities by the
     fused C++ kernel (``native.redo_overflowed``), which closes the bracket on nearly all of them; off
-    by default, as it costs 7 to 18 % of the exact-cone throughput there.  The planner turns it on.
+    by default, as it costs 5 to 17 % of the exact-cone throughput there.  The planner turns it on.
 
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
     ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
