@@ -251,11 +251,20 @@ def _bad_files(tmp: Path) -> dict[str, Path]:
     (tmp / "flat.obj").write_text("v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n")
     files["no_volume"] = tmp / "flat.obj"
     files["missing"] = tmp / "does_not_exist.obj"
+    trimesh.creation.icosphere(2, radius=0.04).export(tmp / "whole.stl")
+    whole = (tmp / "whole.stl").read_bytes()
+    (tmp / "truncated.stl").write_bytes(whole[: len(whole) // 2 + 7])
+    files["truncated"] = tmp / "truncated.stl"
+    trimesh.creation.icosphere(2, radius=0.04).export(tmp / "sphere.ply")
+    (tmp / "ply_named.stl").write_bytes((tmp / "sphere.ply").read_bytes())
+    files["other_format"] = tmp / "ply_named.stl"
     return files
 
 
 EXPECTED = {
-    "garbage": "no triangle mesh|cannot read",
+    "garbage": "not a whole binary STL",
+    "truncated": r"announces 320 triangles \(16084 bytes\), the file has 8049 bytes \(truncated",
+    "other_format": "not a whole binary STL",
     "unreadable": "cannot read",
     "empty": "empty",
     "no_faces": "no triangle mesh",

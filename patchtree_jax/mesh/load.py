@@ -81,6 +81,25 @@ def _missing_materials(path: Path) -> list[str]:
     return [name for name in names if not (path.parent / name).is_file()]
 
 
+def _check_stl_size(path: Path, name: str) -> None:
+    """MeshError for a binary STL whose size is not what its header's triangle count says (truncated, or
+    another format named .stl). A file whose start reads as ASCII STL (``solid`` ... ``facet``) passes."""
+    size = path.stat().st_size
+    with open(path, "rb") as handle:
+        head = handle.read(1024)
+    if head.lstrip().lower().startswith(b"solid") and b"facet" in head.lower():
+        return  # ASCII STL (a binary header may also begin with "solid": then the size decides)
+    if size < 84:
+        raise MeshError(f"not an STL file: {size} bytes, shorter than a binary STL's 84-byte header", name)
+    count = int(np.frombuffer(head[80:84], dtype="<u4")[0])
+    if size != 84 + 50 * count:
+        raise MeshError(
+            f"not a whole binary STL: its header announces {count} triangles ({84 + 50 * count} bytes), the "
+            f"file has {size} bytes (truncated, or another format named .stl)",
+            name,
+        )
+
+
 def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read a mesh file into raw arrays (vertices ``[n,3]`` as stored, faces ``[f,3]``).
 
@@ -95,6 +114,8 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
         raise MeshError("not a file", name)
     if p.stat().st_size == 0:
         raise MeshError("the file is empty (0 bytes)", name)
+    if p.suffix.lower() == ".stl":
+        _check_stl_size(p, name)
     notes: list[str] = []
     trimesh_log = logging.getLogger("trimesh")
     level = trimesh_log.level
@@ -112,7 +133,11 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
     if isinstance(loaded, trimesh.Scene):
         geometries = [g for g in loaded.dump() if isinstance(g, trimesh.Trimesh) and len(g.faces)]
         if not geometries:
-            raise MeshError("the file holds no triangle mesh (empty scene or points/lines only)", name)
+            raise MeshError(
+                f"the file holds no triangle mesh readable as {p.suffix or 'a mesh'} (empty, points or lines "
+                "only, or another format under this name)",
+                name,
+            )
         if len(geometries) > 1:
             notes.append(f"scene with {len(geometries)} meshes merged into one")
         mesh = trimesh.util.concatenate(geometries)
