@@ -413,6 +413,17 @@ def test_pair_rotation_bound_is_zero_exactly_where_the_rotation_is_free():
     assert np.all(twist[past] == 0) and np.all(twist[theta < np.arctan(mu) - 1e-6] > 0)
 
 
+def _same_or_tied(mesh, vertices_a, vertices_b) -> None:
+    """The same contact vertices, or (the small ellipsoid is symmetric about its axes) another set whose
+    Qhull quality ties with theirs to 1e-12: the two searches offer tied grasps in other orders."""
+    if np.array_equal(np.sort(vertices_a), np.sort(vertices_b)):
+        return
+    ref = QhullQuality(0.5, mesh.rho)
+    rows = np.stack([np.asarray(vertices_a), np.asarray(vertices_b)])
+    fc, q = ref(mesh.vertices[rows], mesh.vertex_normals[rows])
+    assert fc.all() and q[0] == pytest.approx(q[1], rel=1e-12), (vertices_a, vertices_b, q)
+
+
 def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan):
     full, _ = small_plan
     ev = BoundedQhull(0.5, small_mesh.rho)
@@ -421,7 +432,7 @@ def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan
     assert res.tuples_tested == full.tuples_tested
     # local moves skip the moves whose bound cannot gain, and still end at the same G*
     assert res.quality_gstar == pytest.approx(full.quality_gstar, rel=1e-12)
-    np.testing.assert_array_equal(res.contact_vertex, full.contact_vertex)
+    _same_or_tied(small_mesh, res.contact_vertex, full.contact_vertex)
     assert res.tuples_force_closure is None  # not counted: the bound decides most tuples
     assert ev.quality_rows - res.optimisation["evaluations"] + res.params["quality_skipped_by_bound"] == (
         res.tuples_tested
@@ -442,7 +453,7 @@ def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree)
     assert ev.quality_rows < a.force_closure  # the bound skipped some
     c = brute_force_best(small_tree, small_mesh, 3, BoundedQhull(0.5, small_mesh.rho))
     assert c.quality == pytest.approx(b.quality, rel=1e-12) and c.force_closure is None
-    np.testing.assert_array_equal(np.sort(c.vertices), np.sort(b.vertices))
+    _same_or_tied(small_mesh, c.vertices, b.vertices)
     rb = random_vertex_sampling(small_mesh, 3, 400, QhullQuality(0.5, small_mesh.rho), seed=2)
     for count in (True, False):
         ev = BoundedQhull(0.5, small_mesh.rho)
