@@ -323,7 +323,7 @@ def test_overflow_redo_closes_the_brackets_the_capacities_left_open():
     p, n = ellipsoid_grasps(rng, 2000, 3, spread=True)
     first = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend="c")
     stuck = np.flatnonzero(~first.converged)
-    assert stuck.size >= 10  # 15 with this seed, every one of them on the facet capacity
+    assert stuck.size >= 10  # 15 with this seed, every one of them with the overflow flag
     p, n = p[stuck], n[stuck]
     inner = np.array([reference_quality(p[i], n[i], 0.5, RHO, 32) for i in range(stuck.size)])
     mu_out = 0.5 / np.cos(np.pi / 32)

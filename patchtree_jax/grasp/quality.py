@@ -318,22 +318,6 @@ def evaluate(
     redo_overflow: bool = False,
 ) -> dict:
     """All per-grasp kernel outputs (host arrays ``[B]``, fields of ``HullResult``); see ``grasp_quality``."""
-    out = _evaluate(points, normals, mu=mu, rho=rho, cone=cone, tol=tol, max_iter=max_iter,
-                    devices=devices, sign_only=sign_only, chunk=chunk, backend=backend)  # fmt: skip
-    if redo_overflow:
-        from patchtree_jax.grasp.native import redo_overflowed
-
-        points, normals, mu, rho, cone, tol, max_iter, _ = _validate(
-            points, normals, mu, rho, cone, tol, max_iter, devices, values=False,
-            xp=_cupy() if _on_gpu(points) or _on_gpu(normals) else np,
-        )  # fmt: skip
-        redo_overflowed(out, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
-                        sign_only=sign_only)  # fmt: skip
-    return out
-
-
-def _evaluate(points, normals, *, mu, rho, cone, tol, max_iter, devices, sign_only, chunk, backend) -> dict:
-    """``evaluate`` without the overflow redo."""
     on_gpu = backend == "cuda"  # the elementwise checks then run on the GPU (native.py)
     xp = np
     if on_gpu and (_on_gpu(points) or _on_gpu(normals)):  # GPU arrays stay there: no copy to the host
@@ -341,6 +325,21 @@ def _evaluate(points, normals, *, mu, rho, cone, tol, max_iter, devices, sign_on
     points, normals, mu, rho, cone, tol, max_iter, n_devices = _validate(
         points, normals, mu, rho, cone, tol, max_iter, devices, values=not on_gpu, xp=xp
     )
+    out = _run_kernels(points, normals, mu, rho, cone, tol, max_iter, n_devices, devices=devices,
+                       sign_only=sign_only, chunk=chunk, backend=backend)  # fmt: skip
+    if redo_overflow:
+        from patchtree_jax.grasp.native import redo_overflowed
+
+        redo_overflowed(out, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
+                        sign_only=sign_only)  # fmt: skip
+    return out
+
+
+def _run_kernels(
+    points, normals, mu, rho, cone, tol, max_iter, n_devices, *, devices, sign_only, chunk, backend
+) -> dict:
+    """The kernels of ``backend`` on inputs ``_validate`` returned (``evaluate`` without the redo)."""
+    on_gpu = backend == "cuda"
     if backend != "jax":
         if backend not in BACKENDS:
             raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")

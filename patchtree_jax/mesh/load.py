@@ -245,10 +245,6 @@ def load_mesh(
             raise MeshError(f"scale must be a positive number, got {scale}", name)
         if factor != 1.0:
             notes.append(f"scaled by {factor:g} (as requested)")
-        size = _object_extent(vertices, faces, extent, area_tol) * factor
-        if size > LARGE_METRES:
-            unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
-            notes.append(unit_note)
     else:
         factor, unit_note = infer_scale(_object_extent(vertices, faces, extent, area_tol), name)
         if unit_note:
@@ -291,6 +287,11 @@ def load_mesh(
             notes.extend(step_notes)
     if len(faces) == 0:
         raise MeshError("no faces left after repair", name)
+    if scale is not None:  # the units are the caller's; the size is that of the bodies repair kept
+        size = float(np.ptp(vertices[np.unique(faces)], axis=0).max())
+        if size > LARGE_METRES:
+            unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
+            notes.append(unit_note)
     file_edge = mean_edge_length(vertices, faces)  # the file's own sampling, where any noise is
     vertices, faces, refine_note = _refine(vertices, faces, refine, name)
     if refine_note:

@@ -8,6 +8,7 @@ and fill these fields.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -172,3 +173,9 @@ def validate_arrays(
         which = "1 vertex has" if count == 1 else f"{count} vertices have"
         raise MeshError(f"{which} NaN or infinite coordinates", path)
     return v, f
+
+
+def mesh_label(mesh) -> str:
+    """The mesh's file name for messages (``mesh`` for one made from arrays, or any object without a
+    ``source``)."""
+    return Path(getattr(mesh, "source", None) or "mesh").name

@@ -36,6 +36,7 @@ import numpy as np
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M
+from patchtree_jax.mesh.object_mesh import mesh_label
 from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
@@ -73,11 +74,6 @@ def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
         "same algorithm with the same certified bracket, ran 34 to 64x faster in BENCHMARKS.md",
         kernel_seconds,
     )
-
-
-def _mesh_label(mesh) -> str:
-    """The mesh's file name for messages (``mesh`` for one made from arrays)."""
-    return Path(getattr(mesh, "source", None) or "mesh").name
 
 
 def auto_tree(
@@ -147,7 +143,7 @@ def auto_tree(
                 else:
                     lo = mid + 1
             return best, dg, t_ladder[hi]
-    name = _mesh_label(mesh)
+    name = mesh_label(mesh)
     t, m = tree.n_leaves, int(fingers)
     if math.comb(t, m) > MAX_LEAF_TUPLES:
         raise ParameterError(
@@ -387,7 +383,7 @@ def plan(
     if bodies > 1:
         log.warning(
             "%s: %d separate bodies, planned as one rigid object (contacts may fall on different bodies)",
-            _mesh_label(mesh), bodies,
+            mesh_label(mesh), bodies,
         )  # fmt: skip
 
     for name, value in (("delta_g", delta_g), ("delta_tau", delta_tau)):
@@ -534,7 +530,7 @@ def plan(
             log.warning(
                 "%s: the paper's quick test (which ignores friction) left no force-closure grasp; "
                 "searching again with the friction-aware test (--rejection friction)",
-                _mesh_label(mesh),
+                mesh_label(mesh),
             )
     keep, tested, n_fc, truncated = (passed[k] for k in ("keep", "tested", "n_fc", "truncated"))
     skipped_by_bound, search = passed["skipped_by_bound"], passed["search"]
@@ -545,7 +541,7 @@ def plan(
     if cand_rows.shape[0] == 0:
         log.warning(
             "%s: no force-closure grasp among the %d leaf tuples tested (mu = %g, %d fingers)",
-            _mesh_label(mesh), int(tested), float(mu), fingers,
+            mesh_label(mesh), int(tested), float(mu), fingers,
         )  # fmt: skip
     hand_solution = None
     timings["hand"] = 0.0
@@ -563,7 +559,7 @@ def plan(
             log.warning(
                 "%s: the contacts of all %d candidate grasps are farther apart than the Shadow Hand's "
                 "fingertips can be: no grasp is within its reach",
-                _mesh_label(mesh), cand_rows.shape[0],
+                mesh_label(mesh), cand_rows.shape[0],
             )  # fmt: skip
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         offered = cand_rows.shape[0]
@@ -582,7 +578,7 @@ def plan(
             log.warning(
                 "%s: none of the %d best force-closure grasps is feasible on the Shadow Hand (try more "
                 "--hand-candidates, or --hand none for the grasp alone)",
-                _mesh_label(mesh), offered,
+                mesh_label(mesh), offered,
             )  # fmt: skip
         cand_rows = cand_rows[chosen : chosen + 1] if chosen is not None else cand_rows[:0]
         cand_q = cand_q[chosen : chosen + 1] if chosen is not None else cand_q[:0]
@@ -629,6 +625,9 @@ def plan(
     timings["total"] = time.perf_counter() - t_start
 
     total = math.comb(t, fingers)
+    built = getattr(tree, "params", None)  # what the tree was built with; a custom tree may not say
+    if built is None:
+        built = {"solid": solid, "exclude_creases": exclude_creases}
     return PlanResult(
         n_leaves=t,
         tuples_total=total,
@@ -652,13 +651,11 @@ def plan(
         params={
             "delta_g": delta_g,
             "delta_tau": delta_tau,
-            "solid": tree.params.get("solid", solid) if hasattr(tree, "params") else solid,
+            "solid": built.get("solid", solid),
             "kappa_max": kappa_max,
-            "exclude_creases": bool(tree.params.get("exclude_creases", False))
-            if hasattr(tree, "params")
-            else bool(exclude_creases),
-            "crease_margin": float(getattr(tree, "params", {}).get("crease_margin", 0.0)),
-            "gauss_frame": str(getattr(tree, "params", {}).get("gauss_frame", "file")),
+            "exclude_creases": bool(built.get("exclude_creases", False)),
+            "crease_margin": float(built.get("crease_margin", 0.0)),  # trees of older versions: 0, file
+            "gauss_frame": str(built.get("gauss_frame", "file")),
             "cone": cone,
             "seed": int(seed),
             "rejection": rejection_used,

@@ -60,13 +60,13 @@ from __future__ import annotations
 
 import logging
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M, crease_vertices, near_creases
+from patchtree_jax.mesh.object_mesh import mesh_label
 from patchtree_jax.sphere import (
     N_FACETS,
     SOLIDS,
@@ -387,7 +387,7 @@ def build_tree(
         if crease_margin > 0 and np.all(excluded | near) and not np.all(excluded | creases):
             log.warning(
                 "%s: no vertex is %g mm from every sharp edge; contacts are kept off the crease vertices "
-                "only", Path(getattr(mesh, "source", None) or "mesh").name, 1e3 * crease_margin,
+                "only", mesh_label(mesh), 1e3 * crease_margin,
             )  # fmt: skip
             near, margin_used = creases, 0.0
         excluded = excluded | near

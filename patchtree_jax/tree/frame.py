@@ -27,6 +27,8 @@ coordinate plane of the frame, where a symmetric object's normals would sit on i
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 EIGEN_TOLERANCE = 1e-3
@@ -45,15 +47,14 @@ axis, or of the vertices on a plane of symmetry, would lie on facet boundaries (
 def solid_rotation(vertices: np.ndarray, vertex_area: np.ndarray) -> np.ndarray:
     """``[3, 3]`` rotation taking the solid's canonical coordinates to the mesh frame: the principal
     frame turned by ``SOLID_TURN_ROTVEC``."""
-    return principal_frame(vertices, vertex_area) @ rotvec_matrix(np.asarray(SOLID_TURN_ROTVEC))
+    return principal_frame(vertices, vertex_area) @ _solid_turn()
 
 
-def rotvec_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """``[3, 3]`` rotation by ``|rotvec|`` rad about ``rotvec`` (Rodrigues)."""
-    angle = float(np.linalg.norm(rotvec))
-    k = np.asarray(rotvec, dtype=np.float64) / angle
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(angle) * cross + (1.0 - np.cos(angle)) * cross @ cross
+@functools.cache
+def _solid_turn() -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(SOLID_TURN_ROTVEC).as_matrix()
 
 
 def principal_frame(vertices: np.ndarray, vertex_area: np.ndarray) -> np.ndarray:
