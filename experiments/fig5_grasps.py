@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         paper = PAPER.get(name, (math.nan,) * 3)
         for mode in args.modes.split(","):
             t0 = time.perf_counter()
-            res = plan(mesh, fingers=3, mu=0.5, tree=tree, rejection=mode, seed=0)
+            res = plan(mesh, fingers=3, mu=0.5, hand="none", tree=tree, rejection=mode, seed=0)
             wall = time.perf_counter() - t0
             rnd = random_vertex_sampling(mesh, 3, res.kernel_evaluations, evaluator, seed=1)
             # the same number of candidates as the planner considered (its tested tuples + local moves),

@@ -40,7 +40,7 @@ def run(name: str, with_pair: bool) -> str:
         for _ in range(2):  # the second run is warm
             seen.clear()
             t0 = time.perf_counter()
-            res = plan(asset_path(name), fingers=3, kernel="c")
+            res = plan(asset_path(name), fingers=3, hand="none", kernel="c")
             wall = time.perf_counter() - t0
     finally:
         evaluate.support_upper_bound = inner

@@ -83,7 +83,7 @@ def small_tree(small_mesh):
 @pytest.fixture(scope="module")
 def small_plan(small_mesh, small_tree):
     ev = QhullQuality(0.5, small_mesh.rho)
-    return plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev), ev
+    return plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, hand="none"), ev
 
 
 def test_plan_refuses_a_tree_of_another_mesh(small_tree):
@@ -187,7 +187,14 @@ def test_local_optimisation_monotone_and_inside_eregions(small_mesh, small_tree)
 
 def test_plan_deterministic_by_seed(small_mesh, small_tree, small_plan):
     a, _ = small_plan
-    b = plan(small_mesh, fingers=3, tree=small_tree, evaluator=QhullQuality(0.5, small_mesh.rho), seed=0)
+    b = plan(
+        small_mesh,
+        fingers=3,
+        tree=small_tree,
+        evaluator=QhullQuality(0.5, small_mesh.rho),
+        seed=0,
+        hand="none",
+    )
     ja, jb = a.to_json(), b.to_json()
     ja.pop("timings"), jb.pop("timings")
     assert ja == jb
@@ -221,7 +228,12 @@ def test_plan_json_fields(small_mesh, small_plan):
 def test_plan_more_fingers(small_mesh, m):
     tree, _, _ = auto_tree(small_mesh, m, leaf_budget=12)
     res = plan(
-        small_mesh, fingers=m, tree=tree, evaluator=QhullQuality(0.5, small_mesh.rho), max_evaluations=150
+        small_mesh,
+        fingers=m,
+        tree=tree,
+        evaluator=QhullQuality(0.5, small_mesh.rho),
+        max_evaluations=150,
+        hand="none",
     )
     assert res.tuples_tested <= 150
     assert res.params["truncated"] == (res.tuples_tested == 150)
@@ -353,7 +365,7 @@ def test_plan_with_shadow_hand_keeps_feasibility(small_mesh, small_tree):
 def test_kernel_planner_matches_brute_force_with_kernels(small_mesh, small_tree):
     from patchtree_jax.search import QualityEvaluator
 
-    res = plan(small_mesh, fingers=3, tree=small_tree)
+    res = plan(small_mesh, fingers=3, tree=small_tree, hand="none")
     brute = brute_force_best(small_tree, small_mesh, 3, QualityEvaluator(mu=0.5, rho=small_mesh.rho))
     assert res.quality_gstar >= 0.99 * brute.quality
 
@@ -427,7 +439,7 @@ def _same_or_tied(mesh, vertices_a, vertices_b) -> None:
 def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan):
     full, _ = small_plan
     ev = BoundedQhull(0.5, small_mesh.rho)
-    res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True)
+    res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True, hand="none")
     assert res.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
     assert res.tuples_tested == full.tuples_tested
     # local moves skip the moves whose bound cannot gain, and still end at the same G*
@@ -438,7 +450,15 @@ def test_bounded_evaluation_finds_the_same_g0(small_mesh, small_tree, small_plan
         res.tuples_tested
     )
     ev = BoundedQhull(0.5, small_mesh.rho)
-    counted = plan(small_mesh, fingers=3, tree=small_tree, evaluator=ev, bound=True, count_force_closure=True)
+    counted = plan(
+        small_mesh,
+        fingers=3,
+        tree=small_tree,
+        evaluator=ev,
+        bound=True,
+        count_force_closure=True,
+        hand="none",
+    )
     assert counted.quality_g0 == pytest.approx(full.quality_g0, rel=1e-12)
     assert counted.tuples_force_closure == full.tuples_force_closure
     quality_rows = ev.quality_rows - counted.optimisation["evaluations"]
@@ -466,7 +486,7 @@ def test_bounded_brute_force_and_random_equal_exhaustive(small_mesh, small_tree)
 def test_plan_with_fused_c_kernel_matches_qhull_brute_force(small_mesh, small_tree):
     """``kernel="c"`` (the fused C++ quality kernel) in the planner, with 4-edge cones, against brute
     force over every leaf tuple with the float64 Qhull reference of the same cones."""
-    res = plan(small_mesh, fingers=3, tree=small_tree, cone=4, kernel="c")
+    res = plan(small_mesh, fingers=3, tree=small_tree, cone=4, kernel="c", hand="none")
     brute = brute_force_best(small_tree, small_mesh, 3, QhullQuality(0.5, small_mesh.rho, edges=4))
     assert res.quality_gstar >= 0.99 * brute.quality
     assert res.quality_g0 <= brute.quality * (1 + 1e-4) + 1e-6  # a certified lower bound never beats it

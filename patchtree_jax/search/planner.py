@@ -298,7 +298,7 @@ def plan(
     *,
     fingers: int = 3,
     mu: float = 0.5,
-    hand: str = "none",
+    hand: str = "shadow",
     delta_g: float | None = None,
     delta_tau: float | None = None,
     solid: str | None = None,
@@ -328,7 +328,8 @@ def plan(
     Args:
         mesh_or_path: an ObjectMesh, a mesh file path, or a bundled asset name.
         fingers: m in {3, 4, 5}. mu: friction coefficient (default 0.5).
-        hand: "none" (any force-closure grasp) or "shadow" (kinematically feasible on the Shadow Hand).
+        hand: "shadow" (default, as ``patchtree plan``: the best grasp the Shadow Hand reaches, by batched
+            IK) or "none" (the best force-closure grasp, no hand).
         delta_g, delta_tau: tree thresholds (sr of total Gaussian curvature, metres of torque
             variation); defaults searched by :func:`auto_tree`. solid: the Platonic solid of the
             Gauss-map stage (default None: the icosahedron, or a coarser one where the icosahedron's
