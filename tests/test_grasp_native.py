@@ -371,6 +371,8 @@ def _fake_cupy():
         asarray=array,
         isfinite=np.isfinite,
         einsum=np.einsum,
+        sqrt=np.sqrt,
+        maximum=np.maximum,
         argwhere=np.argwhere,
         empty=lambda shape, dtype: np.empty(shape, dtype).view(_FakeArray),
         zeros=lambda shape, dtype: np.zeros(shape, dtype).view(_FakeArray),

@@ -333,7 +333,7 @@ def test_overflow_redo_closes_the_brackets_the_capacities_left_open():
         before = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend=backend)
         after = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend=backend, redo_overflow=True)
         redone = ~before.converged  # all for "c"; the XLA kernel rounds differently and closes a few
-        assert redone.sum() >= 10, backend
+        assert redone.sum() >= (10 if backend == "c" else 8), backend
         assert np.array_equal(after.converged[~redone], before.converged[~redone])
         assert after.converged[redone].mean() >= 0.9, backend
         assert np.all(after.lower >= before.lower) and np.all(after.upper <= before.upper)
@@ -344,3 +344,47 @@ def test_overflow_redo_closes_the_brackets_the_capacities_left_open():
         assert np.all(after.force_closure == (after.lower > 0))
     fc = force_closure(p, n, mu=0.5, rho=RHO, backend="c", redo_overflow=True)
     assert np.all(fc[inner > 1e-4])
+
+
+@pytest.mark.parametrize("backend", ["jax", pytest.param("c", marks=requires_cxx)])
+def test_torques_that_dwarf_forces_are_not_scored_above_the_reference(backend):
+    """Points in millimetres with rho in metres (|p| / rho about 2000): torques dwarf the unit forces, and
+    float32 cannot resolve the bracket.  Those grasps are computed in float64 (the host build) and
+    agree with Qhull's k = 8 quality; before, the C++ kernel scored such grasps up to 30 % above it and
+    called force-closure grasps not force closure.  At |p| / rho about 20, float32 stays, and its
+    bracket holds the reference up to the floor it reports (256 eps times the largest wrench norm)."""
+    rng = np.random.default_rng(5)
+    p, n = ellipsoid_grasps(rng, 150, 3, spread=True)
+    for factor in (1000.0, 10.0):
+        ps = p * factor
+        ref = np.array([reference_quality(ps[i], n[i], 0.5, RHO, 8) for i in range(len(p))])
+        assert np.sum(ref > 1e-2) > 50
+        info = grasp_quality(ps, n, mu=0.5, rho=RHO, cone=8, return_info=True, backend=backend)
+        assert info.quality.dtype == np.float32
+        pp = np.einsum("bmi,bmi->bm", ps, ps)
+        pn = np.einsum("bmi,bmi->bm", ps, n)
+        scale = (np.sqrt(1 + (pp - pn**2) / RHO**2) + 0.5 * np.sqrt(1 + pp / RHO**2)).max(1)
+        floor = 256 * np.finfo(np.float32).eps * scale
+        if factor == 1000.0:
+            floor = 1e-6 + 1e-6 * ref  # the float64 pass, rounded to float32
+        assert np.all(info.lower <= ref + floor), factor
+        assert np.all(np.maximum(info.upper, 0) >= ref - floor), factor
+        assert np.all(info.force_closure[ref > 2 * floor]), factor
+        assert not np.any(info.force_closure[ref == 0]), factor
+
+
+def test_unresolvable_grasps_score_zero_without_a_float64_pass(monkeypatch):
+    """Without a C++ compiler (and without x64), the float32 XLA kernel's grasps that it cannot resolve
+    score 0, unconverged, with a warning: a precision failure never scores above a real result."""
+    import patchtree_jax.grasp.native as native
+
+    monkeypatch.setattr(native, "compiler_available", lambda: False)
+    rng = np.random.default_rng(6)
+    p, n = ellipsoid_grasps(rng, 40, 3, spread=True)
+    p[:20] *= 1000.0  # these: torques dwarf forces
+    with pytest.warns(RuntimeWarning, match="same units"):
+        info = grasp_quality(p, n, mu=0.5, rho=RHO, cone=8, return_info=True)
+    assert np.all(info.quality[:20] == 0) and not np.any(info.force_closure[:20])
+    assert not np.any(info.converged[:20]) and np.all(np.isinf(info.upper[:20]))
+    ref = np.array([reference_quality(p[i], n[i], 0.5, RHO, 8) for i in range(20, 40)])
+    np.testing.assert_array_less(np.abs(info.quality[20:] - ref), 2e-4 + 1e-3 * ref)

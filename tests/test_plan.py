@@ -29,6 +29,7 @@ from patchtree_jax.search import (
     random_vertex_sampling,
     vertex_neighbours,
 )
+from patchtree_jax.tree import PatchTree, build_tree
 
 
 class QhullQuality:
@@ -269,6 +270,32 @@ def test_plan_bad_parameters(small_mesh):
         plan(small_mesh, delta_tau=0.0)
     with pytest.raises(MeshError):
         plan("/nonexistent/thing.obj")
+    for bad in (dict(rejection="bogus"), dict(batch_size=0), dict(leaf_budget=0), dict(hand_candidates=0),
+                dict(max_evaluations=0)):  # fmt: skip
+        with pytest.raises(ParameterError, match=next(iter(bad))):
+            plan(small_mesh, hand="none", **bad)
+    for not_a_mesh in (trimesh.creation.box(), (small_mesh.vertices, small_mesh.faces)):
+        with pytest.raises(ParameterError, match="from_arrays"):
+            plan(not_a_mesh, hand="none")
+        with pytest.raises(ParameterError, match="ObjectMesh"):
+            build_tree(not_a_mesh, delta_g=1.0, delta_tau=0.01)
+
+
+def test_plan_refuses_a_tree_of_a_mesh_with_the_same_vertex_count(small_mesh, small_tree, tmp_path):
+    """A tree of a mesh with the same vertex count but other positions (a stretched copy) or other faces
+    is refused; the tree itself, saved and loaded again, is accepted."""
+    from patchtree_jax.errors import ParameterError
+
+    stretched = ObjectMesh.from_arrays(small_mesh.vertices * np.array([1.3, 1.0, 1.0]), small_mesh.faces)
+    with pytest.raises(ParameterError, match="other vertex positions"):
+        plan(stretched, fingers=3, tree=small_tree, hand="none")
+    flipped = ObjectMesh.from_arrays(small_mesh.vertices, small_mesh.faces[::-1].copy())
+    with pytest.raises(ParameterError, match="other faces"):
+        plan(flipped, fingers=3, tree=small_tree, hand="none")
+    small_tree.save(tmp_path / "t.npz")
+    loaded = PatchTree.load(tmp_path / "t.npz")
+    res = plan(small_mesh, fingers=3, tree=loaded, hand="none", evaluator=QhullQuality(0.5, small_mesh.rho))
+    assert res.found
 
 
 @pytest.mark.parametrize(

@@ -577,12 +577,17 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     for (int q = lane; q < PT_POOL; q += LANES)
       for (int c = 0; c < DIM; ++c) pool_point(q / per_disk, c, q % per_disk);
   }
+  // The largest wrench norm over the disks, bounded by |centre| + mu times the largest singular value
+  // of the disk's two axes: the tolerances below follow the coordinates the iteration computes with
+  // (where torques dwarf forces, the axes can be far longer than the centres).
   real scale = 0;
   for (int i = 0; i < PT_M; ++i) {
-    real r = sqrt(dot6(cen[i], cen[i]));
+    const real aa = dot6(g.ax0[i], g.ax0[i]), bb = dot6(g.ax1[i], g.ax1[i]), ab = dot6(g.ax0[i], g.ax1[i]);
+    const real half = (real)0.5 * (aa - bb);
+    const real sigma = sqrt((real)0.5 * (aa + bb) + sqrt(half * half + ab * ab));
+    const real r = sqrt(dot6(cen[i], cen[i])) + mu * sigma;
     scale = r > scale ? r : scale;
   }
-  scale = scale * ((real)1 + mu);
   const real atol = (real)256 * eps * scale;
   g.atol = atol;
   const real eps_simplex = (real)1e3 * eps * scale;

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from patchtree_jax.grasp.wrench import contact_wrench_disks, disk_boundary_points, unit_normals
+from patchtree_jax.grasp.wrench import contact_wrench_disks, disk_boundary_points, unit_normals, wrench_scale
 
 DIM = 6
 MAX_VERTICES = 64  # vertex indices take 6 bits in a ridge key (5 x 6 = 30 bits of an int32)
@@ -288,7 +288,7 @@ def hull_init(
     centres, axes = contact_wrench_disks(points, normals, rho)  # [m, 6], [m, 6, 2]
     pool = disk_boundary_points(centres, axes, mu, 4 if cone == "exact" else int(cone))
 
-    scale = jnp.max(jnp.linalg.norm(centres, axis=-1)) * (1.0 + mu)
+    scale = wrench_scale(centres, axes, mu)  # the largest wrench norm (bound)
     atol = 256.0 * eps_dtype * scale  # absolute resolution of offsets and visibility
     simplex, independent = _initial_simplex(pool, 1e3 * eps_dtype * scale)
 

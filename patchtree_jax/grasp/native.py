@@ -352,6 +352,30 @@ def evaluate_native(
     return out
 
 
+def _float64_rows(rows, points, normals, mu, rho, call: _Call, dtype) -> tuple[np.ndarray, ...]:
+    """The host build's float64 pass over the grasps ``rows`` of validated inputs (host or CuPy
+    arrays): their bracket rounded outward to ``dtype``, and the per-grasp integers ``[r, 8]``."""
+    host = lambda a: np.asarray(a.get() if hasattr(a, "get") else a)  # noqa: E731  (CuPy: to the host)
+    grasps = tuple(np.ascontiguousarray(host(a[rows]), np.float64) for a in (points, normals))
+    grasps += tuple(np.ascontiguousarray(np.asarray(a)[rows], np.float64) for a in (mu, rho))
+    lo64, up64, ints64 = _run(grasps, call, np.dtype(np.float64), None)
+    lo, up = _round_outward(lo64, up64, np.dtype(dtype))
+    return lo, up, ints64
+
+
+def _write_rows(out: dict, rows: np.ndarray, lower, upper, force_closure, ints64) -> None:
+    """Results of a float64 pass into ``out`` (the dict of ``evaluate``) at ``rows``, in place."""
+    flags64 = ints64[:, 0]
+    out["lower"][rows] = lower
+    out["upper"][rows] = upper
+    out["quality"][rows] = np.where(force_closure, lower, 0)
+    out["force_closure"][rows] = force_closure
+    out["converged"][rows] = (flags64 & 2) != 0
+    out["overflow"][rows] = (flags64 & 4) != 0
+    for name, col in (("iterations", 1), ("n_facets", 2), ("max_visible", 3), ("max_horizon", 4)):
+        out[name][rows] = ints64[:, col]
+
+
 def redo_overflowed(
     out: dict,
     points: np.ndarray,
@@ -385,23 +409,62 @@ def redo_overflowed(
         )
         return np.zeros_like(redo)
     rows = np.flatnonzero(redo)
-    host = lambda a: np.asarray(a.get() if hasattr(a, "get") else a)  # noqa: E731  (CuPy: to the host)
-    grasps = tuple(np.ascontiguousarray(host(a[rows]), np.float64) for a in (points, normals))
-    grasps += tuple(np.ascontiguousarray(np.asarray(a)[rows], np.float64) for a in (mu, rho))
     call = _Call(cone, tol, max_iter, sign_only, "c", capacity_scale=OVERFLOW_CAPACITY_SCALE)
-    lo64, up64, ints64 = _run(grasps, call, np.dtype(np.float64), None)
-    flags64 = ints64[:, 0]
-    lo_new, up_new = _round_outward(lo64, up64, np.asarray(out["lower"]).dtype)
-    fc = out["force_closure"][rows] | ((flags64 & 1) != 0)
-    out["lower"][rows] = np.maximum(out["lower"][rows], lo_new)
-    out["upper"][rows] = np.minimum(out["upper"][rows], up_new)
-    out["quality"][rows] = np.where(fc, out["lower"][rows], 0)
-    out["force_closure"][rows] = fc
-    out["converged"][rows] = (flags64 & 2) != 0
-    out["overflow"][rows] = (flags64 & 4) != 0
-    for name, col in (("iterations", 1), ("n_facets", 2), ("max_visible", 3), ("max_horizon", 4)):
-        out[name][rows] = ints64[:, col]
+    lo_new, up_new, ints64 = _float64_rows(rows, points, normals, mu, rho, call, out["lower"].dtype)
+    fc = out["force_closure"][rows] | ((ints64[:, 0] & 1) != 0)
+    lower = np.maximum(out["lower"][rows], lo_new)
+    upper = np.minimum(out["upper"][rows], up_new)
+    _write_rows(out, rows, lower, upper, fc, ints64)
     return redo
+
+
+def recompute_precision_limited(
+    out: dict,
+    limited: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    mu: np.ndarray,
+    rho: np.ndarray,
+    *,
+    cone: str | int,
+    tol: float,
+    max_iter: int,
+    sign_only: bool,
+    float64_ok: np.ndarray,
+) -> None:
+    """Replaces in ``out`` (the dict of ``evaluate``, in place) the results of the grasps ``limited
+    [B]`` that the pass's dtype could not resolve (``quality.wrench_floor_fraction``): by the host
+    build's float64 pass where ``float64_ok [B]`` (its own floor is fine) and a C++ compiler is found,
+    else by "nothing known" (lower 0, upper inf, not force closure, not converged), with a warning.
+    Their first results are not kept: at that floor they are not certified."""
+    rows = np.flatnonzero(limited & float64_ok) if out["lower"].dtype != np.float64 else np.zeros(0, int)
+    if rows.size and compiler_available():
+        call = _Call(cone, tol, max_iter, sign_only, "c")
+        lower, upper, ints64 = _float64_rows(rows, points, normals, mu, rho, call, out["lower"].dtype)
+        _write_rows(out, rows, lower, upper, (ints64[:, 0] & 1) != 0, ints64)
+        if "redone_float64" in out:
+            out["redone_float64"][rows] = True
+        done = np.zeros_like(limited)
+        done[rows] = True
+    else:
+        done = np.zeros_like(limited)
+    unknown = np.flatnonzero(limited & ~done)
+    if unknown.size == 0:
+        return
+    warnings.warn(
+        f"{unknown.size} grasps have torques too large against their forces for "
+        f"{out['lower'].dtype} (|p x n| / rho far above 1: are the points and rho in the same units?) "
+        "and score 0, unconverged"
+        + ("" if out["lower"].dtype == np.float64 else
+           "; enable jax_enable_x64 or install a C++ compiler (float64 pass) to evaluate them"),
+        RuntimeWarning,
+        stacklevel=3,
+    )  # fmt: skip
+    out["lower"][unknown] = 0
+    out["upper"][unknown] = np.inf
+    out["quality"][unknown] = 0
+    out["force_closure"][unknown] = False
+    out["converged"][unknown] = False
 
 
 def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | None) -> np.ndarray:

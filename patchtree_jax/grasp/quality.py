@@ -218,6 +218,30 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
 # A normal shorter than this (squared length) counts as zero.
 _ZERO_NORMAL_SQ = 1e-18
 
+#: The kernels resolve wrenches to an absolute floor ``atol = 256 eps`` times the largest wrench norm
+#: (``wrench.wrench_scale``).  Where that floor exceeds this fraction of 1 + mu, which bounds every
+#: grasp's quality, the dtype cannot resolve the bracket: the torques dwarf the unit normal forces
+#: (contacts about a hundred rho or more from the centre in float32, e.g. points in millimetres with rho
+#: in metres).  The planner's grasps stay below |p| / rho = 5.
+MAX_FLOOR_FRACTION = 1e-3
+
+
+def wrench_floor_fraction(points, normals, mu, rho, dtype, xp=np):
+    """``[B]``: a bound on the kernels' absolute floor in ``dtype`` over 1 + mu, ``256 eps scale / (1 +
+    mu)``, where ``scale = max_i |c_i| + mu sqrt(1 + |p_i|^2 / rho^2)`` bounds the largest wrench norm
+    (``|c_i|^2 = 1 + |p_i x n_i|^2 / rho^2``; a unit tangent force's torque is at most |p_i|), for
+    ``points, normals [B, m, 3]`` (metres; normals nonzero), ``mu, rho [B]``, with the array module
+    ``xp`` of points and normals.  Above ``MAX_FLOOR_FRACTION`` the grasp is precision-limited."""
+    pp = xp.einsum("bmi,bmi->bm", points, points)
+    pn = xp.einsum("bmi,bmi->bm", points, normals)
+    nn = xp.einsum("bmi,bmi->bm", normals, normals)
+    inv_rho2 = xp.asarray(1.0 / np.asarray(rho, np.float64) ** 2)[:, None]
+    mu_b = xp.asarray(np.asarray(mu, np.float64))
+    centre = xp.sqrt(1.0 + xp.maximum(pp - pn * pn / nn, 0.0) * inv_rho2)
+    scale = (centre + mu_b[:, None] * xp.sqrt(1.0 + pp * inv_rho2)).max(axis=1)
+    frac = 256.0 * float(np.finfo(dtype).eps) * scale / (1.0 + mu_b)
+    return frac.get() if hasattr(frac, "get") else np.asarray(frac, np.float64)
+
 
 def check_values(points, normals, xp=np) -> None:
     """ParameterError unless ``points, normals [B, m, 3]`` are finite and every normal is nonzero, with the
@@ -327,12 +351,39 @@ def evaluate(
     )
     out = _run_kernels(points, normals, mu, rho, cone, tol, max_iter, n_devices, devices=devices,
                        sign_only=sign_only, chunk=chunk, backend=backend)  # fmt: skip
+    _guard_precision(out, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
+                     sign_only=sign_only, xp=xp)  # fmt: skip
     if redo_overflow:
         from patchtree_jax.grasp.native import redo_overflowed
 
         redo_overflowed(out, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
                         sign_only=sign_only)  # fmt: skip
     return out
+
+
+def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter, sign_only, xp) -> None:
+    """Grasps the kernels' dtype cannot resolve (``wrench_floor_fraction`` above ``MAX_FLOOR_FRACTION``)
+    are computed again in float64, or reported unknown (``native.recompute_precision_limited``); a
+    bracket that came out inverted beyond the floor (``lower > upper + atol``) is not converged."""
+    if len(out["lower"]) == 0:
+        return
+    from patchtree_jax.grasp.native import recompute_precision_limited
+
+    dtype = out["lower"].dtype
+    frac = wrench_floor_fraction(points, normals, mu, rho, dtype, xp)
+    limited = frac > MAX_FLOOR_FRACTION
+    if limited.any():
+        float64_ok = frac * (np.finfo(np.float64).eps / np.finfo(dtype).eps) <= MAX_FLOOR_FRACTION
+        recompute_precision_limited(
+            out, limited, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
+            sign_only=sign_only, float64_ok=float64_ok,
+        )  # fmt: skip
+    atol = frac * (1.0 + np.asarray(mu, np.float64))
+    # lower is clipped at 0 (upper <= 0: certified not force closure), so only a positive one can invert
+    inverted = out["lower"].astype(np.float64) > np.maximum(out["upper"].astype(np.float64), 0) + atol
+    if inverted.any():
+        out["converged"][inverted] = False
+        out["quality"][inverted] = np.minimum(out["quality"][inverted], np.maximum(out["upper"][inverted], 0))
 
 
 def _run_kernels(

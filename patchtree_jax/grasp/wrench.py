@@ -49,6 +49,18 @@ def contact_wrench_disks(
     return c, jnp.stack([a_s, a_t], axis=-1)
 
 
+def wrench_scale(centres: jnp.ndarray, axes: jnp.ndarray, mu: jnp.ndarray | float) -> jnp.ndarray:
+    """``[...]``: a bound on the largest wrench norm over the disks, ``max_i |c_i| + mu sigma_i`` with
+    ``sigma_i`` the largest singular value of disk i's axes, from ``centres [..., m, 6]`` and ``axes
+    [..., m, 6, 2]``.  The kernels' tolerances are multiples of it times eps: where torques dwarf forces,
+    the axes are far longer than the centres."""
+    a_s, a_t = axes[..., 0], axes[..., 1]
+    aa, bb, ab = (jnp.sum(x * y, axis=-1) for x, y in ((a_s, a_s), (a_t, a_t), (a_s, a_t)))
+    sigma = jnp.sqrt(0.5 * (aa + bb) + jnp.sqrt((0.5 * (aa - bb)) ** 2 + ab**2))
+    centre_norm = jnp.sqrt(jnp.sum(centres * centres, axis=-1))
+    return jnp.max(centre_norm + jnp.asarray(mu)[..., None] * sigma, axis=-1)
+
+
 def edge_angles(k: int, dtype=jnp.float32) -> jnp.ndarray:
     """The ``k`` edge angles ``2 pi j / k`` (radians) of the linearised friction cone."""
     return 2.0 * jnp.pi * jnp.arange(k, dtype=dtype) / k

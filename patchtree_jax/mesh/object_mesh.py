@@ -179,3 +179,41 @@ def mesh_label(mesh) -> str:
     """The mesh's file name for messages (``mesh`` for one made from arrays, or any object without a
     ``source``)."""
     return Path(getattr(mesh, "source", None) or "mesh").name
+
+
+def mesh_fingerprint(mesh) -> dict:
+    """What a patch tree records of the mesh it was built on, to recognise it again: the vertex and face
+    counts, the vertices' mean (m) and second central moments (m², upper triangle) and a checksum of
+    the faces (their vertex ids, in order; wrapping uint64 arithmetic)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces, np.int64).astype(np.uint64)
+    mean = v.mean(axis=0) if len(v) else np.zeros(3)
+    c = v - mean
+    moments = (c.T @ c / max(len(v), 1))[np.triu_indices(3)]
+    rows = np.arange(1, len(f) + 1, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        checksum = int(np.sum(rows * (f @ np.array([1, 1 << 20, 1 << 40], np.uint64)), dtype=np.uint64))
+    return {
+        "n_vertices": int(len(v)),
+        "n_faces": int(len(f)),
+        "vertex_mean": mean.tolist(),
+        "vertex_moments": moments.tolist(),
+        "face_checksum": checksum,
+    }
+
+
+def fingerprint_mismatch(recorded: dict, mesh) -> str | None:
+    """Why ``mesh`` is not the mesh of the fingerprint ``recorded`` (``mesh_fingerprint``), or None:
+    counts and face checksum must be equal, the moments agree to 1e-9 of the mesh's size."""
+    now = mesh_fingerprint(mesh)
+    for key, what in (("n_vertices", "vertices"), ("n_faces", "faces")):
+        if recorded[key] != now[key]:
+            return f"{recorded[key]} {what}, this mesh has {now[key]}"
+    if recorded["face_checksum"] != now["face_checksum"]:
+        return "other faces (the same counts, other vertex ids)"
+    size2 = max(sum(now["vertex_moments"][i] for i in (0, 3, 5)), 1e-300)
+    mean_gap = np.linalg.norm(np.subtract(recorded["vertex_mean"], now["vertex_mean"]))
+    moment_gap = np.abs(np.subtract(recorded["vertex_moments"], now["vertex_moments"])).max()
+    if mean_gap > 1e-9 * np.sqrt(size2) or moment_gap > 1e-9 * size2:
+        return "other vertex positions (the same counts and faces)"
+    return None

@@ -36,7 +36,7 @@ import numpy as np
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M
-from patchtree_jax.mesh.object_mesh import mesh_label
+from patchtree_jax.mesh.object_mesh import fingerprint_mismatch, mesh_label
 from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
@@ -366,6 +366,14 @@ def plan(
     check_plan_params(fingers, mu, hand, cone)
     if kernel not in BACKENDS:
         raise ParameterError(f"kernel must be one of {', '.join(BACKENDS)} (got {kernel!r})")
+    if rejection not in ("paper", "friction", "none"):
+        raise ParameterError(f'rejection must be "paper", "friction" or "none" (got {rejection!r})')
+    for name, value, least in (("batch_size", batch_size, 1), ("hand_candidates", hand_candidates, 1),
+                               ("hand_batch", hand_batch, 1), ("leaf_budget", leaf_budget, int(fingers)),
+                               ("max_evaluations", max_evaluations, 1)):  # fmt: skip
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int | np.integer)
+                                  or value < least):  # fmt: skip
+            raise ParameterError(f"{name} must be an integer >= {least} (got {value!r})")
     fingers = int(fingers)
     timings: dict[str, float] = {}
     t_start = time.perf_counter()
@@ -375,6 +383,11 @@ def plan(
 
     if isinstance(mesh_or_path, ObjectMesh):
         mesh = mesh_or_path
+    elif not isinstance(mesh_or_path, str | os.PathLike):
+        raise ParameterError(
+            f"plan takes an ObjectMesh, a mesh file path or a bundled asset name, not a "
+            f"{type(mesh_or_path).__name__} (arrays: ObjectMesh.from_arrays(vertices, faces))"
+        )
     else:
         mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale, feature_scale=feature_scale)
     timings["load"] = time.perf_counter() - t0
@@ -404,6 +417,10 @@ def plan(
             raise ParameterError(
                 f"the tree was built on a mesh of {n_tree} vertices, and this mesh has {mesh.n_vertices}"
             )
+        recorded = getattr(tree, "params", {}).get("mesh_fingerprint")  # trees of older versions: none
+        why = None if recorded is None else fingerprint_mismatch(recorded, mesh)
+        if why is not None:
+            raise ParameterError(f"the tree was built on another mesh than {mesh_label(mesh)}: {why}")
         delta_g = tree.params.get("delta_g", delta_g) if hasattr(tree, "params") else delta_g
         delta_tau = tree.params.get("delta_tau", delta_tau) if hasattr(tree, "params") else delta_tau
     timings["tree"] = time.perf_counter() - t0

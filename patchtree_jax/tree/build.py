@@ -66,7 +66,7 @@ import numpy as np
 
 from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M, crease_vertices, near_creases
-from patchtree_jax.mesh.object_mesh import mesh_label
+from patchtree_jax.mesh.object_mesh import mesh_fingerprint, mesh_label
 from patchtree_jax.sphere import (
     N_FACETS,
     SOLIDS,
@@ -113,6 +113,11 @@ def _positive(name: str, value: Any) -> float:
 
 
 def _validate(mesh: Any, delta_g: Any, delta_tau: Any, solid: Any, kappa_max: Any, options: dict) -> tuple:
+    if not all(hasattr(mesh, name) for name in ("vertices", "faces", "vertex_normals", "rho", "n_vertices")):
+        raise ParameterError(
+            "build_tree takes an ObjectMesh (load_mesh, or ObjectMesh.from_arrays), "
+            f"not a {type(mesh).__name__}"
+        )
     delta_g = _positive("delta_g", delta_g)
     delta_tau = _positive("delta_tau", delta_tau)
     if solid not in SOLIDS:
@@ -577,6 +582,7 @@ def build_tree(
             "crease_margin": margin_used,
             "gauss_frame": gauss_frame,
             "gauss_rotation": rotation.tolist(),
+            "mesh_fingerprint": mesh_fingerprint(mesh),
             **options,
         },
     )

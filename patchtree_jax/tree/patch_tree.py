@@ -186,9 +186,10 @@ class PatchTree:
     def load(cls, path: str | os.PathLike[str]) -> PatchTree:
         """Read a tree written by :meth:`save`."""
         try:
-            with np.load(path, allow_pickle=False) as data:
-                if not hasattr(data, "files"):  # a plain .npy array, not an archive of arrays
-                    raise PatchTreeError(f"{path}: not a patch tree file (one array, not an .npz archive)")
+            data = np.load(path, allow_pickle=False)
+            if not hasattr(data, "files"):  # a plain .npy array, not an archive of arrays
+                raise PatchTreeError(f"{path}: not a patch tree file (one array, not an .npz archive)")
+            with data:
                 missing = [name for name in _ARRAY_FIELDS if name not in data]
                 if missing or "params_json" not in data:
                     raise PatchTreeError(f"{path}: not a patch tree file (missing {', '.join(missing)})")
