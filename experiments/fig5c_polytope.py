@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     print(*lines, sep="\n", flush=True)
     panels, out = [], {}
     for name in args.objects.split(","):
-        run, _ = plan_and_simulate(name, ordinary=False, config=config, backend=args.backend, progress=True)
+        run, _ = plan_and_simulate(
+            name, ordinary=False, config=config, squeeze=2.0, backend=args.backend, progress=True
+        )
         grasp = run.result["grasps"][0]
         dirs = np.array([f["direction"] for f in grasp["max_resisted_force"]])
         forces = np.array([f["force"] for f in grasp["max_resisted_force"]])

@@ -99,8 +99,15 @@ def _print_human(result: dict[str, Any], indent: str = "") -> None:
             print(f"{indent}{key}: {value}")
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """An argument error is one line on stderr (the DESIGN contract), not the usage block; exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="patchtree",
         description="Patch-tree grasp planning on triangle meshes (Jia, Xue, Tang), batched in JAX.",
     )

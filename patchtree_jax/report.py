@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from patchtree_jax.errors import ParameterError, PatchTreeError
+from patchtree_jax.plan_options import FEATURE_SCALE_M
 
 
 def _fmt(value: Any, digits: int = 4) -> str:
@@ -158,10 +159,15 @@ def write_report(
     hand_candidates: int = 256,
     kernel: str = "jax",
     exclude_creases: bool = True,
+    scale: float | None = None,
+    feature_scale: float | None = FEATURE_SCALE_M,
+    squeeze: float | None = None,
+    grip_force: float | None = None,
 ) -> dict[str, Any]:
     """Run plan (with the Shadow Hand) and the shake tests on one object; write the report folder.
     ``hand_candidates``: best force-closure grasps the hand IK checks; ``kernel``: the quality kernel's
-    backend; ``exclude_creases``: no contacts on sharp edges and corners (both as in ``plan``).
+    backend; ``exclude_creases``: no contacts on sharp edges and corners; ``scale``, ``feature_scale``:
+    as in ``plan``; ``squeeze``, ``grip_force``: the grip of the shake tests (``simulate_grasps``).
 
     Returns a dict with the folder, the files written and the headline numbers.
     """
@@ -187,6 +193,10 @@ def write_report(
         hand_candidates=hand_candidates,
         kernel=kernel,
         exclude_creases=exclude_creases,
+        scale=scale,
+        feature_scale=feature_scale,
+        squeeze=squeeze,
+        grip_force=grip_force,
     )
     plan_json = to_jsonable(plan_result.to_json())
     plan_json.setdefault("mesh", str(mesh_or_name))

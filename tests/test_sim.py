@@ -184,6 +184,33 @@ def test_grasp_holds_and_open_hand_drops(scene, grasp):
     assert np.allclose(touch, cmd.normal_forces, rtol=0.35, atol=0.3)
 
 
+def test_grip_force_sets_the_total_normal_force_and_too_little_drops(scene, grasp):
+    """A grip force of twice the least balancing total gives the squeeze-2 forces; half of it cannot
+    balance the weight: the forces are scaled down (squeeze 0.5) and MuJoCo drops the object, where the
+    full grip holds it."""
+    least = command(scene, grasp, squeeze=1.0).normal_forces.sum()
+    by_squeeze = command(scene, grasp, squeeze=2.0)
+    hand = grasp.hand
+    q = np.array([hand.qpos[n] for n in scene.hand_joint_names])
+    args = (scene, q, hand.object_pos, hand.object_quat_wxyz, grasp.points, grasp.normals, hand.fingers)
+    full = grasp_command(*args, grip_force=2.0 * least)
+    np.testing.assert_allclose(full.contact_forces, by_squeeze.contact_forces, rtol=1e-9, atol=1e-12)
+    assert full.squeeze == pytest.approx(2.0) and full.least_normal_force == pytest.approx(least)
+    weak = grasp_command(*args, grip_force=0.5 * least)
+    assert weak.squeeze == pytest.approx(0.5)
+    assert weak.normal_forces.sum() == pytest.approx(0.5 * least)
+    qpos = np.stack([full.qpos, weak.qpos])
+    ctrl = np.stack([full.ctrl, weak.ctrl])
+    trace = rollout(scene, qpos, ctrl, Disturbance.none(2), duration=0.6, backend="mujoco")
+    layout = build_batch(scene, [full], ProtocolConfig.quick())[3]
+    layout = type(layout)(np.zeros(2, int), np.array([1, 1]), np.array([[0, 0, 1.0]] * 2), ["z", "z"])
+    out = analyse(scene, trace, Disturbance.none(2), layout, ProtocolConfig(settle_time=0.0))
+    assert not out["dropped"][0] and out["displacement"][0].max() < 2e-3
+    assert out["dropped"][1]
+    with pytest.raises(SimulationError, match="grip_force"):
+        grasp_command(*args, grip_force=-1.0)
+
+
 def test_protocols_quick_and_stronger_squeeze_never_holds_less(scene, grasp):
     cmds = [command(scene, grasp, squeeze=s) for s in (1.5, 2.5)]
     results, trace, layout, _ = run_protocols(scene, cmds, ProtocolConfig.quick(), backend="mujoco")

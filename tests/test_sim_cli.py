@@ -69,6 +69,11 @@ def test_shake_json_with_given_grasp(sphere_plan, capsys):
     assert max(f["force"] for f in forces) > 0
     assert isinstance(grasp["six_direction_success"], bool)
     assert png.stat().st_size > 10_000
+    # the default grip: 2 weight / mu of total normal force (the sphere of 0.1 kg, mu 0.5)
+    weight = out["object_mass"] * 9.81
+    assert out["grip"]["total_normal_force"] == pytest.approx(2 * weight / 0.5, rel=1e-3)
+    commanded = grasp["contact_forces"]["commanded_normal"]
+    assert sum(commanded) == pytest.approx(out["grip"]["total_normal_force"], rel=1e-6)
 
 
 def test_shake_bad_input(sphere_plan, tmp_path, capsys):
@@ -80,6 +85,19 @@ def test_shake_bad_input(sphere_plan, tmp_path, capsys):
     assert len(err) == 1 and "bad.json" in err[0]
     assert main(["shake", str(mesh_path), "--grasp", str(bad), "--squeeze", "0.5", "--json"]) == 2
     assert main(["shake", str(tmp_path / "missing.obj"), "--json"]) == 2
+    _, plan_path, _ = sphere_plan
+    capsys.readouterr()
+    for extra, says in ((["--mu", "0.3"], "made with mu = 0.5"), (["--mu", "-1"], "--mu must be"),
+                        (["--grip-force", "0"], "--grip-force must be"), (["--scale", "-2"], "--scale must be"),
+                        (["--devices", "2"], "needs --backend mjx")):  # fmt: skip
+        assert main(["shake", str(mesh_path), "--grasp", str(plan_path), "--quick", *extra, "--json"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], (extra, err)
+    with pytest.raises(SystemExit) as stop:  # argument errors are one line too
+        main(["shake", str(mesh_path), "--grip-force", "3", "--squeeze", "2"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "not allowed with" in err[0]
     with pytest.raises(SystemExit) as stop:
         main(["shake", str(mesh_path), "--hand-candidates", "0", "--json"])
     assert stop.value.code == 2

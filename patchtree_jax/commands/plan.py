@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         max_evaluations=args.max_evaluations,
         hand_candidates=args.hand_candidates,
         kernel=args.kernel,
-        progress=not (getattr(args, "quiet", False) or getattr(args, "json", False)),
+        progress=not getattr(args, "quiet", False),
     )
     out = result.to_json()
     if args.png:

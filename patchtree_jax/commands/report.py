@@ -6,7 +6,7 @@ import argparse
 from typing import Any
 
 from patchtree_jax.commands.plan import add_search_options
-from patchtree_jax.errors import ParameterError
+from patchtree_jax.commands.shake import add_sim_options, check_sim_options
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -20,14 +20,20 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("mesh", help="mesh file, or a bundled object name (pebble, potato, mouse, ...)")
-    parser.add_argument("--out", required=True, help="report folder (replaced if it exists)")
+    parser.add_argument(
+        "--out",
+        required=True,
+        help="report folder: a new one, or one an earlier report wrote (replaced); a folder holding other "
+        "files is refused",
+    )
     parser.add_argument("--fingers", "-m", type=int, choices=(3, 4, 5), default=3, help="m (default 3)")
     parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of planning and of the ordinary grasp")
     parser.add_argument(
         "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
     )
     parser.add_argument("--full", action="store_true", help="the full shake protocol (default: quick)")
+    add_sim_options(parser)
     add_search_options(parser)
     return parser
 
@@ -35,8 +41,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from patchtree_jax.report import write_report
 
-    if args.mu < 0:
-        raise ParameterError(f"--mu must be non-negative, not {args.mu}")
+    check_sim_options(args)
     return write_report(
         args.mesh,
         args.out,
@@ -48,5 +53,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         hand_candidates=args.hand_candidates,
         kernel=args.kernel,
         exclude_creases=args.exclude_creases,
-        progress=not (args.quiet or args.json),
+        scale=args.scale,
+        feature_scale=args.feature_scale,
+        squeeze=args.squeeze,
+        grip_force=args.grip_force,
+        progress=not args.quiet,
     )

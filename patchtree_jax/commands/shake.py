@@ -21,28 +21,75 @@ from patchtree_jax.errors import ParameterError, SimulationError
 
 def register(subparsers) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
-        "shake", help="simulate the planned and an ordinary grasp: forces and shakes"
+        "shake",
+        help="simulate the planned and an ordinary grasp: forces and shakes",
+        description=(
+            "Plan the best grasp with the Shadow Hand (or read it from --grasp plan.json), pick an ordinary "
+            "force-closure grasp the hand reaches (seeded), and simulate both in MuJoCo (C or MJX): the "
+            "largest force each resists in 6 directions, shakes along y and z with growing acceleration, "
+            "and the six-direction test. Both grasps get the same total normal force (--grip-force)."
+        ),
     )
     parser.add_argument("mesh", help="mesh file or bundled asset name")
     parser.add_argument("--grasp", help="plan JSON (patchtree plan --hand shadow --json); planned if absent")
     parser.add_argument(
         "--fingers",
         type=int,
+        choices=(3, 4, 5),
         default=None,
         help="fingers m when planning (default 3; with --grasp: the plan's)",
     )
-    parser.add_argument("--mu", type=float, default=0.5, help="friction coefficient (default 0.5)")
+    parser.add_argument(
+        "--mu", type=float, default=None, help="friction coefficient (default 0.5; with --grasp: the plan's)"
+    )
     parser.add_argument(
         "--backend", choices=("auto", "mjx", "mujoco"), default="auto", help="rollout backend"
     )
     parser.add_argument("--devices", type=int, default=None, help="MJX: shard the batch over N devices")
-    parser.add_argument("--squeeze", type=float, default=2.0, help="total normal force / least balancing it")
     parser.add_argument("--seed", type=int, default=0, help="seed of planning and of the ordinary grasp")
     parser.add_argument("--no-ordinary", action="store_true", help="test the optimal grasp only")
     parser.add_argument("--quick", action="store_true", help="small fast configuration (CI)")
     parser.add_argument("--png", help="save polytopes and acceleration-vs-time traces to this PNG")
+    add_sim_options(parser)
     add_search_options(parser)
     return parser
+
+
+def add_sim_options(parser: argparse.ArgumentParser) -> None:
+    """The mesh's ``--scale`` and ``--feature-scale`` and the grip (``--grip-force``, ``--squeeze``) of
+    the simulated grasps (shake and report share them)."""
+    from patchtree_jax.cli import add_feature_scale_flag
+
+    parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
+    add_feature_scale_flag(parser)
+    grip = parser.add_mutually_exclusive_group()
+    grip.add_argument(
+        "--grip-force",
+        type=float,
+        default=None,
+        help="N: every grasp's total normal force, the same for all (default: 2 weight / mu, twice the "
+        "least with which friction alone carries the weight; the paper's hardware tests kept it at 3 N); "
+        "a grasp that needs more to balance the weight drops",
+    )
+    grip.add_argument(
+        "--squeeze",
+        type=float,
+        default=None,
+        help="instead: each grasp's total normal force as this multiple (>= 1) of the least that balances "
+        "the weight (a weak grasp is then squeezed harder than a good one)",
+    )
+
+
+def check_sim_options(args) -> None:
+    """ParameterError for a grip or scale out of range (before any work)."""
+    if args.squeeze is not None and not (np.isfinite(args.squeeze) and args.squeeze >= 1.0):
+        raise ParameterError(f"--squeeze must be >= 1, got {args.squeeze}")
+    if args.grip_force is not None and not (np.isfinite(args.grip_force) and args.grip_force > 0):
+        raise ParameterError(f"--grip-force must be a positive number of newtons, got {args.grip_force}")
+    if args.scale is not None and not (np.isfinite(args.scale) and args.scale > 0):
+        raise ParameterError(f"--scale must be a positive number, got {args.scale}")
+    if args.mu is not None and not (np.isfinite(args.mu) and args.mu > 0):
+        raise ParameterError(f"--mu must be a positive finite friction coefficient, got {args.mu}")
 
 
 def _hand_from_json(hand: dict) -> SimpleNamespace:
@@ -64,7 +111,12 @@ def _optimal_from_json(path: str):
         contacts = data["contacts"]
         hand = data.get("hand")
         if not hand:
-            raise SimulationError(f"{path}: the plan has no hand solution (plan with --hand shadow)")
+            planned_with = (data.get("params") or {}).get("hand")
+            raise SimulationError(
+                f"{path}: the plan has no hand solution "
+                + ("(none of its candidates is reachable by the Shadow Hand: plan with more "
+                   "--hand-candidates)" if planned_with == "shadow" else "(plan with --hand shadow)")
+            )  # fmt: skip
         grasp = GraspToTest(
             label="optimal",
             quality=float(data["quality_gstar"]),
@@ -125,21 +177,27 @@ def run(args) -> dict:
     from patchtree_jax.sim.protocols import ProtocolConfig
     from patchtree_jax.sim.simulate import picture_data, plan_and_simulate
 
-    if args.squeeze < 1.0:
-        raise ParameterError(f"--squeeze must be >= 1, got {args.squeeze}")
-    progress = not (getattr(args, "quiet", False) or getattr(args, "json", False))
-    mu, optimal, mesh = args.mu, None, None
+    check_sim_options(args)
+    if args.devices is not None and args.backend != "mjx":
+        raise ParameterError("--devices shards MJX rollouts: it needs --backend mjx")
+    progress = not getattr(args, "quiet", False)
+    mu, optimal, mesh = 0.5 if args.mu is None else args.mu, None, None
     if args.grasp:
         from patchtree_jax.mesh import load_mesh
         from patchtree_jax.search.planner import resolve_mesh_path
 
-        mesh = load_mesh(resolve_mesh_path(args.mesh))
+        mesh = load_mesh(resolve_mesh_path(args.mesh), scale=args.scale, feature_scale=args.feature_scale)
         optimal, mu = _optimal_from_json(args.grasp)
         _check_contacts_on_mesh(args.grasp, args.mesh, optimal.points, mesh)
         if args.fingers is not None and args.fingers != len(optimal.points):
             raise ParameterError(
                 f"{args.grasp}: the plan has {len(optimal.points)} fingers, and --fingers asks for "
                 f"{args.fingers}"
+            )
+        if args.mu is not None and not np.isclose(args.mu, mu, rtol=1e-9, atol=0.0):
+            raise ParameterError(
+                f"{args.grasp}: the plan was made with mu = {mu:g}, and --mu asks for {args.mu:g} "
+                "(plan again with that mu, or leave --mu out)"
             )
     config = ProtocolConfig.quick() if args.quick else ProtocolConfig()
     sim, _ = plan_and_simulate(
@@ -150,6 +208,7 @@ def run(args) -> dict:
         ordinary=not args.no_ordinary,
         config=config,
         squeeze=args.squeeze,
+        grip_force=args.grip_force,
         backend=args.backend,
         devices=args.devices,
         progress=progress,
@@ -158,6 +217,8 @@ def run(args) -> dict:
         hand_candidates=args.hand_candidates,
         kernel=args.kernel,
         exclude_creases=args.exclude_creases,
+        scale=args.scale,
+        feature_scale=args.feature_scale,
     )
     out = dict(sim.result)
     out["mesh"] = str(args.mesh)

@@ -217,7 +217,8 @@ class PlanResult:
     params: dict[str, Any] = field(default_factory=dict)
     optimisation: dict[str, Any] = field(default_factory=dict)
     kernel_evaluations: int = 0
-    found: bool = True
+    found: bool = True  # a grasp is returned (with hand="shadow": one the hand reaches)
+    force_closure_found: bool | None = None  # force-closure grasps were found (before the hand); None: found
 
     def to_json(self) -> dict[str, Any]:
         """The DESIGN.md fields of ``patchtree plan --json``."""
@@ -240,7 +241,10 @@ class PlanResult:
             "tuples_force_closure": None
             if self.tuples_force_closure is None
             else int(self.tuples_force_closure),
-            "force_closure_found": bool(self.found),
+            "force_closure_found": bool(
+                self.found if self.force_closure_found is None else self.force_closure_found
+            ),
+            "grasp_found": bool(self.found),
             "quality_g0": float(self.quality_g0),
             "quality_gstar": float(self.quality_gstar),
             "rho": float(self.rho),
@@ -556,6 +560,7 @@ def plan(
 
     region = np.asarray(tree.leaf_of_vertex, dtype=np.int64)
     cand_rows, cand_q = keep.best_first()
+    force_closure_found = cand_rows.shape[0] > 0
     if cand_rows.shape[0] == 0:
         log.warning(
             "%s: no force-closure grasp among the %d leaf tuples tested (mu = %g, %d fingers)",
@@ -582,15 +587,19 @@ def plan(
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         offered = cand_rows.shape[0]
         chosen = None
-        for s in range(0, cand_rows.shape[0], int(hand_batch)):
-            sols = check(cand_rows[s : s + int(hand_batch)], progress)
-            for r, sol in enumerate(sols):
-                if sol.feasible:
-                    chosen = s + r
-                    hand_solution = sol
+        from tqdm import tqdm
+
+        with tqdm(total=offered, desc="hand IK, best first", unit="grasp", disable=not progress) as bar:
+            for s in range(0, offered, int(hand_batch)):
+                sols = check(cand_rows[s : s + int(hand_batch)])
+                bar.update(len(sols))
+                for r, sol in enumerate(sols):
+                    if sol.feasible:
+                        chosen = s + r
+                        hand_solution = sol
+                        break
+                if chosen is not None:
                     break
-            if chosen is not None:
-                break
         timings["hand"] = time.perf_counter() - t0
         if chosen is None and offered:
             log.warning(
@@ -690,4 +699,5 @@ def plan(
         optimisation=optimisation,
         kernel_evaluations=int(evaluator.evaluations + kernel_rows),
         found=found,
+        force_closure_found=bool(force_closure_found),
     )

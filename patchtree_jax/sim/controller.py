@@ -13,7 +13,11 @@ finger forces accordingly."
    (zero net wrench, inside the cones; it exists for force-closure grasps) is added so that the
    total normal force is ``s`` times that least one: equilibrium unchanged, more friction margin.
    Passive joint impedance cannot hold at ``s = 1`` (the weight sits on the cone boundaries, and
-   any settling motion slips), so the protocols default to ``s = 2``.
+   any settling motion slips). A grip force ``F`` (N) instead sets the total normal force itself, the
+   same for every grasp compared, as the paper's hardware tests did ("the sums of normal contact
+   forces were kept at 3 N for all tested grasps"): ``s = F / least``. A grasp whose least balancing
+   force exceeds ``F`` gets its balancing forces scaled down to ``F`` (``s < 1``): it cannot hold the
+   object at that grip, and the simulation shows it. The protocols default to ``F = 2 m g / mu``.
 2. Joint torques. ``tau = sum_i J_i(p_i)^T f_i + g(q)``: each fingertip's translational Jacobian at
    its contact point, plus the hand's own gravity (``qfrc_bias`` at rest), so the posture is an
    equilibrium of hand and object.
@@ -52,7 +56,10 @@ class GraspCommand:
         saturated: whether some required torque exceeded its actuator's force range, or its
             set-point fell outside the actuator's ``ctrlrange`` (the torque is then not exerted; with
             the scene's ``servo_overtravel`` off this happens at joint limits).
-        squeeze: total normal force over the least that balances the weight.
+        squeeze: total normal force over the least that balances the weight (below 1: a grip force
+            too small to balance it).
+        least_normal_force: N, the least total normal force that balances the weight.
+        fingers: the distal body of each contact.
     """
 
     ctrl: np.ndarray
@@ -62,6 +69,8 @@ class GraspCommand:
     torques: np.ndarray
     saturated: bool
     squeeze: float
+    least_normal_force: float = 0.0
+    fingers: tuple[str, ...] = ()
 
 
 _PYRAMID_EDGES = (8, 16, 32, 64)  # edges of the inscribed friction pyramids tried, coarse first
@@ -168,6 +177,7 @@ def grasp_command(
     finger_bodies: list[str] | tuple[str, ...],
     *,
     squeeze: float = 2.0,
+    grip_force: float | None = None,
     gravity: np.ndarray | None = None,
 ) -> GraspCommand:
     """Set-points that hold the object at its pose with balancing contact forces (see module docstring).
@@ -181,10 +191,14 @@ def grasp_command(
         finger_bodies: ``m`` distal body names, the finger touching each contact.
         squeeze: ≥ 1, total normal force as a multiple of the least that balances the weight
             (1: the paper's "gravity only"); the excess is an internal (zero-wrench) force.
+        grip_force: N, the total normal force instead (``squeeze`` is then ignored): see the module
+            docstring; below the least balancing force the forces are scaled down to it.
         gravity: ``[3]`` m/s², the model's by default.
     """
     if squeeze < 1.0:
         raise SimulationError(f"squeeze must be >= 1, got {squeeze}")
+    if grip_force is not None and not (np.isfinite(grip_force) and grip_force > 0):
+        raise SimulationError(f"grip_force must be a positive number of newtons, got {grip_force}")
     model = scene.model
     points = np.asarray(contact_points, dtype=np.float64)
     normals = np.asarray(contact_normals, dtype=np.float64)
@@ -214,6 +228,11 @@ def grasp_command(
             "the contacts cannot balance the object's weight within the friction cones "
             f"(inscribed pyramids of up to {_PYRAMID_EDGES[-1]} edges)"
         )
+    least = float(np.einsum("md,md->", forces, inward))
+    if grip_force is not None:
+        squeeze = float(grip_force) / least
+        if squeeze < 1.0:  # the grip cannot balance the weight: the forces it can give, in proportion
+            forces = forces * squeeze
     if squeeze > 1.0:
         internal = _coarsest_feasible(
             lambda k: internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=k)
@@ -247,4 +266,6 @@ def grasp_command(
         torques=torque,
         saturated=saturated,
         squeeze=float(squeeze),
+        least_normal_force=least,
+        fingers=tuple(finger_bodies),
     )

@@ -40,7 +40,7 @@ from patchtree_jax.errors import SimulationError
 from patchtree_jax.sim.controller import GraspCommand
 from patchtree_jax.sim.disturbance import Disturbance, mount_acceleration
 from patchtree_jax.sim.rollout import Trace, rollout
-from patchtree_jax.sim.scene import SimScene
+from patchtree_jax.sim.scene import FINGER_DISTALS, SimScene
 
 AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 SIX_DIRECTIONS = np.array(
@@ -322,6 +322,11 @@ def run_protocols(
         shake_idx = np.nonzero(sel & (layout.kind == 1))[0]
         six_idx = np.nonzero(sel & (layout.kind == 2))[0]
         settle_mm = 1e3 * settle_displacement(scene, cmd, trace, res_idx[0], ref)
+        touch = out["touch_settled"][res_idx[0]]
+        carried = all(
+            touch[FINGER_DISTALS.index(name)] >= 0.1 * force
+            for name, force in zip(cmd.fingers, cmd.normal_forces, strict=True)
+        )
         axes = [
             {
                 "axis": layout.axis_name[i],
@@ -354,12 +359,14 @@ def run_protocols(
                     "settled_touch_by_finger": [float(v) for v in out["touch_settled"][res_idx[0]]],
                     "saturated": cmd.saturated,
                     "squeeze": cmd.squeeze,
+                    "least_balancing_normal": cmd.least_normal_force,
                 },
                 "settle_displacement_mm": settle_mm,
                 # The object stayed within the slip distance of its planned pose while the grasp was
                 # executed: the disturbance tests then test the planned grasp, not another one the
                 # object slid into (held by other links).
-                "executed_as_planned": bool(settle_mm <= 1e3 * config.slip_distance),
+                # and every planned finger still carries a tenth of its commanded normal force.
+                "executed_as_planned": bool(settle_mm <= 1e3 * config.slip_distance and carried),
             }
         )
     return results, trace, layout, disturbance

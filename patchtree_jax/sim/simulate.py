@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from patchtree_jax.errors import SimulationError
+from patchtree_jax.plan_options import FEATURE_SCALE_M
 from patchtree_jax.sim.controller import GraspCommand, grasp_command
 from patchtree_jax.sim.disturbance import Disturbance
 from patchtree_jax.sim.protocols import BatchLayout, ProtocolConfig, run_protocols
@@ -53,7 +54,31 @@ def hand_qpos_vector(scene: SimScene, hand) -> np.ndarray:
     return np.array([float(qpos[n]) for n in scene.hand_joint_names])
 
 
-def command_for(scene: SimScene, grasp: GraspToTest, *, squeeze: float) -> GraspCommand:
+#: The default grip: every grasp's total normal force is this many times weight / mu, the least total
+#: with which friction alone carries the weight (contacts on the object's sides), the same for every
+#: grasp compared, as the paper's hardware tests kept the sums at 3 N for all grasps.
+GRIP_FRICTION_MULTIPLE = 2.0
+
+
+def grip_settings(
+    scene: SimScene, squeeze: float | None, grip_force: float | None
+) -> tuple[float, float | None]:
+    """``(squeeze, grip_force)`` for ``grasp_command``: an explicit ``squeeze`` (each grasp at that
+    multiple of its own least balancing force), else ``grip_force`` N, by default
+    ``GRIP_FRICTION_MULTIPLE`` times weight / mu (the same total normal force for every grasp)."""
+    if squeeze is not None and grip_force is not None:
+        raise SimulationError("give a squeeze or a grip force, not both")
+    if squeeze is not None:
+        return float(squeeze), None
+    if grip_force is None:
+        weight = scene.object_mass * float(np.linalg.norm(scene.model.opt.gravity))
+        grip_force = GRIP_FRICTION_MULTIPLE * weight / scene.mu
+    return 2.0, float(grip_force)
+
+
+def command_for(
+    scene: SimScene, grasp: GraspToTest, *, squeeze: float, grip_force: float | None = None
+) -> GraspCommand:
     if grasp.hand is None or not grasp.hand.feasible:
         raise SimulationError(f"{grasp.label} grasp has no feasible hand solution to simulate")
     return grasp_command(
@@ -65,6 +90,7 @@ def command_for(scene: SimScene, grasp: GraspToTest, *, squeeze: float) -> Grasp
         np.asarray(grasp.normals, dtype=np.float64),
         list(grasp.hand.fingers),
         squeeze=squeeze,
+        grip_force=grip_force,
     )
 
 
@@ -74,7 +100,8 @@ def simulate_grasps(
     *,
     mu: float = 0.5,
     config: ProtocolConfig | None = None,
-    squeeze: float = 2.0,
+    squeeze: float | None = None,
+    grip_force: float | None = None,
     backend: str = "auto",
     devices: int | None = None,
     progress: bool = False,
@@ -82,13 +109,19 @@ def simulate_grasps(
 ) -> SimulationRun:
     """Simulate every grasp (resisted force, shake along y and z, six directions) in one batch.
 
+    The grip: by default every grasp gets the same total normal force, ``grip_force`` N (default
+    ``GRIP_FRICTION_MULTIPLE`` times weight / mu), as in the paper's hardware tests; a grasp that needs
+    more to balance the weight cannot hold at it. ``squeeze`` instead gives each grasp that multiple of its own
+    least balancing force (a weak grasp is then squeezed far harder than a good one).
+
     Returns a ``SimulationRun`` whose ``result`` is the JSON-ready dict (``backend``, ``axes``,
     ``grasps``: label, quality, axes, max_resisted_force, six_direction_success, contact_forces).
     """
     config = config or ProtocolConfig()
     backend = resolve_backend(backend)
     scene = scene or build_scene_for_mesh(mesh, mu=mu)
-    commands = [command_for(scene, g, squeeze=squeeze) for g in grasps]
+    squeeze, grip_force = grip_settings(scene, squeeze, grip_force)
+    commands = [command_for(scene, g, squeeze=squeeze, grip_force=grip_force) for g in grasps]
     results, trace, layout, disturbance = run_protocols(
         scene, commands, config, backend=backend, devices=devices, progress=progress
     )
@@ -102,6 +135,7 @@ def simulate_grasps(
         "collision_pieces": scene.n_pieces,
         "mu": scene.mu,
         "timestep": scene.timestep,
+        "grip": {"total_normal_force": grip_force, "squeeze": None if grip_force is not None else squeeze},
         "grasps": out_grasps,
     }
     return SimulationRun(result, trace, layout, disturbance, scene, config)
@@ -149,7 +183,8 @@ def plan_and_simulate(
     seed: int = 0,
     ordinary: bool = True,
     config: ProtocolConfig | None = None,
-    squeeze: float = 2.0,
+    squeeze: float | None = None,
+    grip_force: float | None = None,
     backend: str = "auto",
     devices: int | None = None,
     progress: bool = False,
@@ -158,10 +193,13 @@ def plan_and_simulate(
     hand_candidates: int = 256,
     kernel: str = "jax",
     exclude_creases: bool = True,
+    scale: float | None = None,
+    feature_scale: float | None = FEATURE_SCALE_M,
 ):
     """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
-    pick an ordinary grasp, and simulate both. ``hand_candidates``, ``kernel``, ``exclude_creases``:
-    passed to ``plan``.
+    pick an ordinary grasp, and simulate both (``simulate_grasps``: ``squeeze``, ``grip_force``).
+    ``hand_candidates``, ``kernel``, ``exclude_creases``, ``scale``, ``feature_scale``: passed to
+    ``plan``.
     Returns ``(SimulationRun, PlanResult or None)``."""
     plan_result = None
     if optimal is None:
@@ -177,6 +215,8 @@ def plan_and_simulate(
             hand_candidates=hand_candidates,
             kernel=kernel,
             exclude_creases=exclude_creases,
+            scale=scale,
+            feature_scale=feature_scale,
         )
         if plan_result.hand is None or not plan_result.hand.feasible:
             raise SimulationError(
@@ -211,6 +251,7 @@ def plan_and_simulate(
         mu=mu,
         config=config,
         squeeze=squeeze,
+        grip_force=grip_force,
         backend=backend,
         devices=devices,
         progress=progress,
