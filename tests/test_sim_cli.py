@@ -87,9 +87,14 @@ def test_shake_bad_input(sphere_plan, tmp_path, capsys):
     assert main(["shake", str(tmp_path / "missing.obj"), "--json"]) == 2
     _, plan_path, _ = sphere_plan
     capsys.readouterr()
-    for extra, says in ((["--mu", "0.3"], "made with mu = 0.5"), (["--mu", "-1"], "--mu must be"),
-                        (["--grip-force", "0"], "--grip-force must be"), (["--scale", "-2"], "--scale must be"),
-                        (["--devices", "2"], "needs --backend mjx")):  # fmt: skip
+    refusals = [
+        (["--mu", "0.3"], "made with mu = 0.5"),
+        (["--mu", "-1"], "--mu must be"),
+        (["--grip-force", "0"], "--grip-force must be"),
+        (["--scale", "-2"], "--scale must be"),
+        (["--devices", "2"], "needs --backend mjx"),
+    ]
+    for extra, says in refusals:
         assert main(["shake", str(mesh_path), "--grasp", str(plan_path), "--quick", *extra, "--json"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and says in err[0], (extra, err)

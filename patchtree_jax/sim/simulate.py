@@ -111,8 +111,8 @@ def simulate_grasps(
 
     The grip: by default every grasp gets the same total normal force, ``grip_force`` N (default
     ``GRIP_FRICTION_MULTIPLE`` times weight / mu), as in the paper's hardware tests; a grasp that needs
-    more to balance the weight cannot hold at it. ``squeeze`` instead gives each grasp that multiple of its own
-    least balancing force (a weak grasp is then squeezed far harder than a good one).
+    more to balance the weight cannot hold at it. ``squeeze`` instead gives each grasp that multiple of
+    its own least balancing force (a weak grasp is then squeezed far harder than a good one).
 
     Returns a ``SimulationRun`` whose ``result`` is the JSON-ready dict (``backend``, ``axes``,
     ``grasps``: label, quality, axes, max_resisted_force, six_direction_success, contact_forces).
