@@ -370,7 +370,14 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
     from patchtree_jax.grasp.native import recompute_precision_limited
 
     dtype = out["lower"].dtype
-    frac = wrench_floor_fraction(points, normals, mu, rho, dtype, xp)
+    # The batch's worst case first (sqrt(1 + |p|^2 / rho^2) bounds both terms of the scale): on the usual
+    # batches nothing is limited, and one pass over the points decides it.
+    pp = xp.einsum("bmi,bmi->b", points, points) if xp is np else None
+    reach = None if pp is None else float(np.max(pp / np.asarray(rho, np.float64) ** 2))
+    if reach is not None and 256.0 * float(np.finfo(dtype).eps) * np.sqrt(1.0 + reach) <= MAX_FLOOR_FRACTION:
+        frac = np.full(len(out["lower"]), 256.0 * float(np.finfo(dtype).eps) * np.sqrt(1.0 + reach))
+    else:
+        frac = wrench_floor_fraction(points, normals, mu, rho, dtype, xp)
     limited = frac > MAX_FLOOR_FRACTION
     if limited.any():
         float64_ok = frac * (np.finfo(np.float64).eps / np.finfo(dtype).eps) <= MAX_FLOOR_FRACTION
