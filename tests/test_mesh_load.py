@@ -367,3 +367,31 @@ def test_cap_boundary_loops_closes_an_open_cup() -> None:
     keep = c.face_normals[:, 2] < 0.5  # drop the top cap
     v, f, k = cap_boundary_loops(np.asarray(c.vertices), np.asarray(c.faces)[keep])
     assert k == 1 and is_closed(f, len(v))
+
+
+def test_faces_that_do_not_share_their_vertices(tmp_path):
+    """A torus stored with its corners per triangle: ``from_arrays`` refuses it (its surface would be cut
+    into separate triangles: no volume, every vertex on a boundary), and ``load_mesh(repair=False)``
+    reads the STL with exactly coincident corners shared, giving the torus's volume (analytic, 2 pi^2
+    R r^2, to the tessellation's 2 %) and its curvature."""
+    import trimesh
+
+    from patchtree_jax.errors import MeshError
+    from patchtree_jax.mesh import ObjectMesh, load_mesh
+
+    big, small = 0.05, 0.02
+    torus = trimesh.creation.torus(big, small, major_sections=48, minor_sections=24)
+    soup = torus.vertices[torus.faces].reshape(-1, 3)
+    with pytest.raises(MeshError, match="without sharing their vertices"):
+        ObjectMesh.from_arrays(soup, np.arange(len(soup)).reshape(-1, 3))
+    path = tmp_path / "torus.stl"
+    torus.export(path)
+    mesh = load_mesh(path, repair=False, refine=None)
+    assert mesh.n_vertices == len(torus.vertices)
+    assert mesh.mass == pytest.approx(1000.0 * 2 * np.pi**2 * big * small**2, rel=0.02)
+    outer = np.linalg.norm(mesh.vertices[:, :2], axis=1) > big + 0.9 * small  # the outer equator
+    np.testing.assert_allclose(mesh.mean_curvature[outer], -0.5 * (1 / small + 1 / (big + small)), rtol=0.1)
+    with pytest.raises(MeshError, match="density"):
+        ObjectMesh.from_arrays(torus.vertices, torus.faces, density=float("inf"))
+    with pytest.raises(MeshError, match="refine"):
+        load_mesh(path, refine=-5)

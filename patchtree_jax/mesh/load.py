@@ -285,6 +285,9 @@ def load_mesh(
         for step in steps:
             vertices, faces, step_notes = step(vertices, faces)
             notes.extend(step_notes)
+    else:  # no repair; but a format that stores corners per triangle (STL) is read with them shared
+        vertices, faces, step_notes = rp.merge_duplicate_vertices(vertices, faces, tolerance=0.0)
+        notes.extend(step_notes)
     if len(faces) == 0:
         raise MeshError("no faces left after repair", name)
     if scale is not None:  # the units are the caller's; the size is that of the bodies repair kept
@@ -376,6 +379,8 @@ def _refine(
             f"refine must be 'auto', a vertex count, an edge length or None, got {refine!r}", name
         )
     elif isinstance(refine, int | np.integer):
+        if refine < 0:
+            raise MeshError(f"refine vertex count must be non-negative, got {refine}", name)
         min_vertices = int(refine)
     elif isinstance(refine, float):
         if not refine > 0:

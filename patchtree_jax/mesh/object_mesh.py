@@ -113,6 +113,17 @@ class ObjectMesh:
         from patchtree_jax.mesh.mass import is_closed, mass_properties
 
         v, f = validate_arrays(vertices, faces, source)
+        seams = unshared_seam_edges(v, f)
+        if seams:
+            raise MeshError(
+                f"{seams} edges lie on other faces' edges without sharing their vertices (vertices stored "
+                "twice at one position, e.g. corners per triangle): merge them first (load_mesh does; "
+                "trimesh: merge_vertices()); the surface is otherwise cut into pieces along them",
+                source,
+            )
+        if not (isinstance(density, int | float | np.integer | np.floating) and np.isfinite(density)
+                and density > 0):  # fmt: skip
+            raise MeshError(f"density must be a positive number of kg/m³, got {density!r}", source)
         props = mass_properties(v, f, density=density, path=source)
         notes = list(repairs or [])
         if props.note:
@@ -138,6 +149,21 @@ class ObjectMesh:
             boundary_vertex=curv.boundary_vertex,
             crease_vertex=crease_vertices(centred, f, curv.vertex_normals),
         )
+
+
+def unshared_seam_edges(vertices: np.ndarray, faces: np.ndarray) -> int:
+    """The number of boundary edges (used by one face) of ``faces [f, 3]`` that another face also has
+    once vertices at exactly the same position of ``vertices [n, 3]`` count as one: seams the file's
+    duplicate vertices cut into the surface.  0 for a mesh whose faces share their vertices."""
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, index, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    boundary = counts[index.ravel()] == 1
+    if not boundary.any():
+        return 0
+    _, position = np.unique(vertices, axis=0, return_inverse=True)
+    placed = np.sort(position.ravel()[edges], axis=1)
+    _, index, counts = np.unique(placed, axis=0, return_inverse=True, return_counts=True)
+    return int(np.sum(boundary & (counts[index.ravel()] > 1)))
 
 
 def validate_arrays(

@@ -163,7 +163,7 @@ def picture_data(run: SimulationRun):
         for row, axis in zip(shake_rows, grasp["axes"], strict=True):
             along = accel[row] @ run.layout.direction[row]
             lo, hi = axis["max_held_accel"]
-            state = "dropped" if axis["dropped"] else "held"
+            state = "dropped" if axis["dropped"] else ("slipped" if axis["slipped"] else "held")
             title = f"{grasp['label']}: shake along {axis['axis']} ({state}; held {lo:.2f} / {hi:.2f} m/s²)"
             slip_at = None
             if axis["slipped"]:
