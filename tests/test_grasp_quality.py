@@ -263,6 +263,10 @@ def test_degenerate_inputs():
         grasp_quality(p, zero)
     with pytest.raises(ParameterError):
         grasp_quality(p[..., :2], n[..., :2])
+    with pytest.raises(ParameterError, match="real numbers"):
+        grasp_quality(p.astype(complex), n)
+    with pytest.raises(ParameterError, match="positive number of JAX devices"):
+        grasp_quality(p, n, devices=0)
     with pytest.raises(ParameterError):
         grasp_quality(p, n, mu=-1.0)
     with pytest.raises(ParameterError):

@@ -287,6 +287,10 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
         raise ParameterError(
             f'points and normals in GPU memory need backend="cuda" (or a copy to the host): {err}'
         ) from err
+    if points.dtype.kind not in "fiub" or normals.dtype.kind not in "fiub":
+        raise ParameterError(
+            f"points and normals must be real numbers, got {points.dtype} and {normals.dtype}"
+        )
     points = points if points.dtype.kind == "f" else points.astype(np.float64)
     normals = normals if normals.dtype.kind == "f" else normals.astype(np.float64)
     if points.ndim != 3 or points.shape[-1] != 3 or normals.shape != points.shape:
@@ -321,7 +325,9 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     if not 1 <= int(max_iter) <= MAX_VERTICES - 7:
         raise ParameterError(f"max_iter must be between 1 and {MAX_VERTICES - 7}, got {max_iter}")
     n_devices = 1 if devices is None else int(devices)
-    if not 1 <= n_devices <= jax.device_count():
+    if n_devices < 1:
+        raise ParameterError(f"devices must be a positive number of JAX devices, got {devices}")
+    if n_devices > jax.device_count():
         raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
     return points, normals, mu, rho, cone, float(tol), int(max_iter), n_devices
 
