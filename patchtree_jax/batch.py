@@ -3,7 +3,8 @@
 The run is resumable: results are appended to a JSON-lines file, one object per line,
 flushed and fsynced as each object finishes, so a crash loses at most the objects in
 flight. On restart, objects that already have a line are skipped (failed and timed-out
-ones too, unless ``retry_failed``); a torn last line left by a crash is dropped. Every line
+ones too, unless ``retry_failed``; an object's last line decides); a torn last line left by a crash
+is dropped, while a damaged line before it is refused, leaving the file as it is. Every line
 records the options that shape its result; resuming with other options is refused, so that one
 file never mixes results of different settings.
 
@@ -22,6 +23,7 @@ how the limit is measured in each case.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import multiprocessing as mp
@@ -97,27 +99,43 @@ def object_key(path: Path, root: Path) -> str:
 
 
 def read_done(out_path: Path) -> dict[str, dict[str, Any]]:
-    """Records already in ``out_path`` by object key; repairs a torn last line left by a crash."""
+    """Records already in ``out_path`` by object key, the last line of an object deciding its state.
+
+    Only the final line may be damaged: a crash while appending leaves it torn, so a final line that
+    does not parse is cut off (and a complete final record missing its newline gets one). Any other
+    line that does not parse, or is not a record (a JSON object with ``"object"``), is refused with a
+    ``ParameterError`` naming the file and the line, and the file is left as it is: dropping that line,
+    or what follows it, would lose results. Blank lines are ignored.
+    """
     if not out_path.exists():
         return {}
     raw = out_path.read_bytes()
+    pieces = raw.split(b"\n")  # the last piece is what follows the final newline (b"" if there is none)
+    starts = list(itertools.accumulate((len(piece) + 1 for piece in pieces), initial=0))
+    lines = [(number, piece, starts[number - 1]) for number, piece in enumerate(pieces, 1) if piece.strip()]
     done: dict[str, dict[str, Any]] = {}
-    good_end = 0
-    position = 0
-    for line in raw.splitlines(keepends=True):
-        position += len(line)
-        if not line.endswith(b"\n"):
-            break  # torn tail: the process died while writing it
+    for index, (number, text, start) in enumerate(lines):
         try:
-            record = json.loads(line)
-        except json.JSONDecodeError:
-            break
-        if isinstance(record, dict) and "object" in record:
-            done[str(record["object"])] = record
-        good_end = position
-    if good_end != len(raw):
-        with open(out_path, "r+b") as handle:
-            handle.truncate(good_end)
+            record = json.loads(text)
+        except ValueError as error:  # JSONDecodeError, or UnicodeDecodeError on bytes that are not UTF-8
+            if index == len(lines) - 1:  # torn by a crash while it was written: cut off, run again
+                with open(out_path, "r+b") as handle:
+                    handle.truncate(start)
+                return done
+            reason = error.msg if isinstance(error, json.JSONDecodeError) else "not UTF-8"
+            raise ParameterError(
+                f"{out_path}: line {number} is not valid JSON ({reason}); only a torn last line is "
+                "repaired, so fix or delete that line, or write to another --out"
+            ) from error
+        if not (isinstance(record, dict) and "object" in record):
+            raise ParameterError(
+                f'{out_path}: line {number} is not a batch record (a JSON object with "object"); '
+                "not a results file of patchtree batch? Write to another --out"
+            )
+        done[str(record["object"])] = record
+    if raw and not raw.endswith(b"\n"):
+        with open(out_path, "ab") as handle:  # the final record is whole, but its newline was not written
+            handle.write(b"\n")
     return done
 
 

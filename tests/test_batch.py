@@ -108,6 +108,86 @@ def test_torn_last_line_is_dropped_and_redone(folder: Path, tmp_path: Path) -> N
     assert [r["object"] for r in _lines(out)] == ["broken.obj", "pebble.ply"]
 
 
+def test_torn_last_line_of_stand_ins_is_cut_and_the_object_redone(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "torn.jsonl"
+    kept = '{"object": "a_slow.ply", "status": "timeout"}\n{"object": "b_fast.ply", "status": "ok"}\n'
+    out.write_text(kept + '{"object": "c_fast.ply", "sta')
+    summary = run_batch(slow_folder, out, workers=1, process_fn=hang_if_slow)
+    assert (summary.total, summary.skipped, summary.ok, summary.failed) == (3, 2, 1, 0)
+    assert out.read_text().startswith(kept)  # the two whole lines are kept byte for byte
+    assert [(r["object"], r["status"]) for r in _lines(out)] == [
+        ("a_slow.ply", "timeout"),
+        ("b_fast.ply", "ok"),
+        ("c_fast.ply", "ok"),
+    ]
+
+
+def test_whole_last_line_without_its_newline_is_kept(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "no_newline.jsonl"
+    out.write_text('{"object": "a_slow.ply", "status": "timeout"}\n{"object": "b_fast.ply", "status": "ok"}')
+    summary = run_batch(slow_folder, out, workers=1, process_fn=hang_if_slow)
+    assert (summary.skipped, summary.ok) == (2, 1)  # only c_fast ran; b_fast's line was not dropped
+    assert [r["object"] for r in _lines(out)] == ["a_slow.ply", "b_fast.ply", "c_fast.ply"]
+
+
+@pytest.mark.parametrize(
+    ("damaged", "message"),
+    [
+        ('{"object": "b_fast.ply", "sta', "line 2 is not valid JSON"),
+        ("[1, 2]", "line 2 is not a batch record"),
+    ],
+)
+def test_damaged_line_before_the_last_is_refused_and_the_file_left_alone(
+    slow_folder: Path, tmp_path: Path, damaged: str, message: str
+) -> None:
+    out = tmp_path / "damaged.jsonl"
+    out.write_text(
+        '{"object": "a_slow.ply", "status": "timeout"}\n'
+        + damaged
+        + '\n{"object": "c_fast.ply", "status": "ok"}\n'
+    )
+    before = out.read_bytes()
+    with pytest.raises(ParameterError, match=message):
+        run_batch(slow_folder, out, workers=1, process_fn=hang_if_slow)
+    assert out.read_bytes() == before
+    with pytest.raises(ParameterError, match=message):
+        read_done(out)
+    assert out.read_bytes() == before
+
+
+def test_cli_refuses_a_damaged_middle_line_in_one_line(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "damaged.jsonl"
+    out.write_bytes(
+        b'{"object": "a_slow.ply", "status": "ok"}\n\xff\xfe\n{"object": "b_fast.ply", "status": "ok"}\n'
+    )
+    before = out.read_bytes()
+    cmd = [sys.executable, "-m", "patchtree_jax.cli", "batch", str(slow_folder), "--out", str(out), "--json"]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.strip().splitlines()
+    assert f"{out}: line 2 is not valid JSON" in line
+    assert out.read_bytes() == before
+
+
+def test_last_line_of_an_object_decides_what_retry_failed_reruns(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "retried.jsonl"
+    out.write_text(
+        '{"object": "a_slow.ply", "status": "timeout"}\n'  # failed, then retried and ok: done
+        '{"object": "b_fast.ply", "status": "ok"}\n'
+        '{"object": "a_slow.ply", "status": "ok"}\n'
+        '{"object": "c_fast.ply", "status": "ok"}\n'
+        '{"object": "c_fast.ply", "status": "error", "error": "x"}\n'  # last says failed: rerun
+    )
+    assert {k: r["status"] for k, r in read_done(out).items()} == {
+        "a_slow.ply": "ok",
+        "b_fast.ply": "ok",
+        "c_fast.ply": "error",
+    }
+    summary = run_batch(slow_folder, out, workers=1, retry_failed=True, process_fn=hang_if_slow)
+    assert (summary.skipped, summary.ok, summary.failed) == (2, 1, 0)  # a_slow (would hang) did not run
+    assert [r["object"] for r in _lines(out)][-1] == "c_fast.ply" and _lines(out)[-1]["status"] == "ok"
+
+
 def test_cli_batch_json_and_bad_folder(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "cli.jsonl"
     cmd = [
