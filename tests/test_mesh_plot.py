@@ -43,3 +43,27 @@ def test_symmetric_limit_is_robust_to_outliers() -> None:
     values = np.concatenate([np.linspace(-1, 1, 1000), [1e6]])
     assert symmetric_limit(values) < 1.0
     assert symmetric_limit(np.zeros(5)) == 1.0
+
+
+def test_grasp_picture_holds_the_cones_whole(tmp_path: Path) -> None:
+    """Cones at the ends of a long bar reach past its bounding box: nothing may touch a panel's edge."""
+    import matplotlib.image as mpimg
+
+    from patchtree_jax.mesh.object_mesh import ObjectMesh
+    from patchtree_jax.viz.contacts_plot import plot_grasp
+
+    bar = trimesh.creation.box((0.2, 0.03, 0.03))
+    mesh = ObjectMesh.from_arrays(bar.vertices, bar.faces)
+    points = np.array([[0.1, 0.0, 0.0], [-0.1, 0.0, 0.0], [0.0, 0.015, 0.0]])
+    normals = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    out = tmp_path / "grasp.png"
+    plot_grasp(mesh, None, points, normals, 1.0, out)
+    image = mpimg.imread(out)[..., :3]
+    width = image.shape[1] // 2
+    drawn = image.min(axis=2) < 0.95  # anything not white
+    for left in (0, width):
+        for column in (left, left + 1, left + width - 2, left + width - 1):
+            assert not drawn[:, column].any(), f"something is cut off at column {column}"
+        panel = drawn[:, left : left + width]
+        assert panel.sum() > 2000  # the bar and its cones are there
+    assert not drawn[:2].any() and not drawn[-2:].any()

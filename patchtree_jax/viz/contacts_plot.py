@@ -89,6 +89,10 @@ def plot_grasp(
                 ax.plot(*seg.T, color=c, linewidth=0.6, alpha=0.8)
             ax.plot(*rim.T, color=c, linewidth=0.9, alpha=0.9)
 
+    drawn = [points + 1.3 * length * normals]
+    for p, n in zip(points, normals, strict=True):
+        segs, rim = friction_cone_lines(p, n, mu, length)
+        drawn += [segs[:, 1], rim]
     label = title or f"{points.shape[0]} contacts, friction cones mu={mu:g}"
     render_mesh(
         vertices,
@@ -98,4 +102,5 @@ def plot_grasp(
         path,
         overlay=overlay,
         view=(22.0, -60.0),
+        extra_points=np.concatenate(drawn) if points.size else None,
     )

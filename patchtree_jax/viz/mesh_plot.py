@@ -95,6 +95,7 @@ def render_mesh(
     view: tuple[float, float] = (22.0, -60.0),
     panel_size: float = 4.2,
     dpi: int = 110,
+    extra_points: np.ndarray | None = None,
 ) -> None:
     """Save a PNG with one shaded 3-D view of the mesh per colour array.
 
@@ -107,6 +108,8 @@ def render_mesh(
             axes after the mesh is drawn, to add points, arrows or cones in mesh coordinates.
         colorbars: per panel ``(limit, label)`` for a symmetric coolwarm colour bar, or None.
         view: (elevation, azimuth) in degrees.
+        extra_points: ``[k, 3]`` points (m) the overlay draws that the view must also hold
+            (arrow tips, cone rims), so nothing is cut off at the panel's edge.
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
@@ -117,6 +120,14 @@ def render_mesh(
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     centre, half = 0.5 * (lo + hi), 0.5 * float((hi - lo).max()) or 1.0
+    zoom = 1.35
+    if extra_points is not None and np.size(extra_points):
+        # The zoomed cube shows a ball of radius ``half`` about its centre whole, not its corners.
+        extra = np.reshape(np.asarray(extra_points, dtype=np.float64), (-1, 3))
+        lo, hi = np.minimum(lo, extra.min(axis=0)), np.maximum(hi, extra.max(axis=0))
+        centre = 0.5 * (lo + hi)
+        half = max(0.5 * float((hi - lo).max()), float(np.linalg.norm(extra - centre, axis=1).max()))
+        zoom = 1.6  # the ball's disc stays inside the panel from the views used here
     n_panels = len(titles)
     fig = plt.figure(figsize=(panel_size * n_panels, panel_size + 0.4), dpi=dpi)
     try:
@@ -134,7 +145,7 @@ def render_mesh(
             ax.set_xlim(centre[0] - half, centre[0] + half)
             ax.set_ylim(centre[1] - half, centre[1] + half)
             ax.set_zlim(centre[2] - half, centre[2] + half)
-            ax.set_box_aspect((1, 1, 1), zoom=1.35)
+            ax.set_box_aspect((1, 1, 1), zoom=zoom)
             ax.view_init(elev=view[0], azim=view[1])
             ax.set_axis_off()
             ax.set_title(title, fontsize=10, y=0.97)
