@@ -19,21 +19,28 @@ reaped, and replaced by a fresh one, so nothing keeps computing in the backgroun
 Ray the task is cancelled with ``ray.cancel(force=True)``, which kills the Ray worker
 process running it; Ray starts a new worker for the next task. See ``run_batch`` for
 how the limit is measured in each case.
+
+SIGTERM and SIGINT stop the run (``BatchInterrupted``): the local workers are terminated and
+reaped (Ray tasks cancelled), the object in flight gets no line, and a line being written is
+finished first, so the results file holds whole lines only and the next run resumes from it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
 import multiprocessing as mp
 import multiprocessing.connection as mp_connection
 import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -50,6 +57,70 @@ TERMINATE_GRACE_S = 5.0
 MAX_START_FAILURES = 3
 
 ProcessFn = Callable[[str, str, "BatchOptions"], dict[str, Any]]
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """A batch run stopped by SIGTERM or SIGINT, after its workers were stopped.
+
+    ``signum`` is the signal; ``summary`` (a ``BatchSummary``) counts the objects recorded before it.
+    A ``KeyboardInterrupt``, so that code which turns exceptions into error records lets it through.
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+        self.summary: BatchSummary | None = None
+        super().__init__(self.name)
+
+
+class _Interrupts:
+    """While a run is on, SIGTERM and SIGINT raise ``BatchInterrupted`` in this (the main) thread, once.
+
+    The exception unwinds through the ``finally`` blocks that stop the workers; a signal that comes
+    while a line is appended or a worker started (``deferred``) is raised right after that, so no line
+    is torn and no worker is started without being known. Handlers a caller set are left alone, as is
+    everything outside the main thread (where Python allows no handlers).
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.previous: dict[int, Any] = {}
+        self.pending: int | None = None
+        self.deferring = False
+        self.raised = False
+
+    def __enter__(self) -> _Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            for signum in self.SIGNALS:
+                if signal.getsignal(signum) in (signal.SIG_DFL, signal.default_int_handler):
+                    self.previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        for signum, handler in self.previous.items():
+            signal.signal(signum, handler)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.raised:
+            return  # already stopping: let the workers be stopped
+        if self.deferring:
+            self.pending = signum
+            return
+        self.raised = True
+        raise BatchInterrupted(signum)
+
+    @contextlib.contextmanager
+    def deferred(self) -> Iterator[None]:
+        """Hold a signal back until the block is done (blocks do not nest)."""
+        self.deferring = True
+        try:
+            yield
+        finally:
+            self.deferring = False
+        if self.pending is not None and not self.raised:
+            self.raised = True
+            raise BatchInterrupted(self.pending)
 
 
 @dataclass(frozen=True)
@@ -241,6 +312,9 @@ def _jax_cache_settings() -> dict[str, Any]:
 
 def _worker_main(conn: Any, process_fn: ProcessFn, jax_settings: dict[str, Any]) -> None:
     """A local worker: import the planner, say ready, then run one object per message."""
+    # A terminal's Ctrl-C reaches the whole process group: the parent, not each worker, decides what
+    # happens (it terminates the workers), so a worker does not die with a traceback of its own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         if jax_settings:
             import jax
@@ -308,6 +382,18 @@ class _LocalWorker:
         self.stop()
 
 
+def _stop_all(pool: list[_LocalWorker], grace: float) -> None:
+    """Terminate every worker at once (SIGTERM), kill those still alive after ``grace`` s, reap them."""
+    for worker in pool:
+        if worker.process.is_alive():
+            worker.process.terminate()
+    deadline = time.monotonic() + grace
+    for worker in pool:
+        worker.process.join(max(0.0, deadline - time.monotonic()))
+    for worker in pool:
+        worker.stop(grace=0.0)
+
+
 def _run_local(
     jobs: list[tuple[str, str]],
     options: BatchOptions,
@@ -315,12 +401,15 @@ def _run_local(
     sink: Callable[[dict[str, Any]], None],
     time_limit: float | None = None,
     process_fn: ProcessFn | None = None,
+    deferred: Callable[[], contextlib.AbstractContextManager[None]] = contextlib.nullcontext,
 ) -> None:
     """Run ``jobs`` (path, key) in ``workers`` spawned processes; one record per job goes to ``sink``.
 
     With ``time_limit``, a worker whose object runs longer (timed from when the object is handed to
     an already started worker, so interpreter start and imports are not charged) is terminated and
-    replaced. Without a limit and with one worker, objects run in this process.
+    replaced. Without a limit and with one worker, objects run in this process. However this ends
+    (an exception, ``BatchInterrupted`` included), every worker is terminated and reaped; workers
+    are started inside ``deferred()``, which holds signals back.
     """
     process_fn = process_fn or process_object
     if workers <= 1 and time_limit is None:
@@ -335,14 +424,18 @@ def _run_local(
     pool: list[_LocalWorker] = []
     start_failures = 0
 
+    def start() -> None:
+        with deferred():
+            pool.append(_LocalWorker(context, process_fn, jax_settings))
+
     def replace(worker: _LocalWorker) -> None:
         pool.remove(worker)
         if len(pool) < min(workers, len(pending) + sum(w.job is not None for w in pool)):
-            pool.append(_LocalWorker(context, process_fn, jax_settings))
+            start()
 
     try:
         for _ in range(min(max(workers, 1), len(jobs))):
-            pool.append(_LocalWorker(context, process_fn, jax_settings))
+            start()
         while pool:
             for worker in pool:
                 if worker.ready and worker.job is None and pending:
@@ -412,8 +505,7 @@ def _run_local(
                             )
                     replace(worker)
     finally:
-        for worker in pool:
-            worker.stop(grace=1.0)
+        _stop_all(pool, grace=1.0)
 
 
 def _ray_slots(ray: Any) -> int:
@@ -452,11 +544,11 @@ def _run_ray(
         if address != "local":
             kwargs["address"] = address
         ray.init(**kwargs)
+    pending: dict[Any, tuple[str, str, float]] = {}
     try:
         remote = ray.remote(process_fn or process_object)
         queue = deque(jobs)
         window = _ray_slots(ray) if time_limit is not None else len(jobs)
-        pending: dict[Any, tuple[str, str, float]] = {}
         while queue or pending:
             while queue and len(pending) < window:
                 path, key = queue.popleft()
@@ -484,6 +576,11 @@ def _run_ray(
                         key, path, time_limit, now - submitted, "its Ray task was cancelled (force=True)"
                     )
                 )
+    except BaseException:  # an interrupt, say: tasks of a cluster this run did not start would go on
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        raise
     finally:
         if started_here:
             ray.shutdown()
@@ -540,6 +637,11 @@ def run_batch(
             from a trial run when a dataset may hold pathological meshes.
         process_fn: what runs per object (default ``process_object``): a picklable function
             ``(path, key, options) -> record`` (tests substitute slow ones).
+
+    Raises:
+        BatchInterrupted: on SIGTERM or SIGINT (when called from the main thread, and unless the
+            caller set its own handler for that signal), once every worker is stopped; its
+            ``summary`` counts what was recorded, and the file holds whole lines only.
     """
     options = options or BatchOptions()
     check_plan_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
@@ -586,33 +688,43 @@ def run_batch(
 
         bar = tqdm(total=len(jobs), desc="objects", unit="obj", leave=False)
 
+    interrupts = _Interrupts()
+
     def sink(record: dict[str, Any]) -> None:
         record.setdefault("options", settings)
-        _append(out_path, record)
-        status = record.get("status")
-        counts[status if status in ("ok", "timeout") else "error"] += 1
+        with interrupts.deferred():  # a signal waits until the line is whole
+            _append(out_path, record)
+            status = record.get("status")
+            counts[status if status in ("ok", "timeout") else "error"] += 1
         if bar is not None:
             bar.update(1)
             bar.set_postfix(ok=counts["ok"], failed=counts["error"], timeout=counts["timeout"])
 
+    def summary() -> BatchSummary:
+        return BatchSummary(
+            total=len(meshes),
+            skipped=len(meshes) - len(jobs),
+            ok=counts["ok"],
+            failed=counts["error"] + counts["timeout"],
+            timed_out=counts["timeout"],
+            out=str(out_path),
+            seconds=round(time.perf_counter() - started, 3),
+        )
+
     try:
-        if ray_address:
-            _run_ray(jobs, options, ray_address, sink, ray_init_kwargs, time_limit, process_fn)
-        else:
-            n_workers = workers if workers is not None else min(os.cpu_count() or 1, max(len(jobs), 1))
-            _run_local(jobs, options, n_workers, sink, time_limit, process_fn)
+        with interrupts:
+            if ray_address:
+                _run_ray(jobs, options, ray_address, sink, ray_init_kwargs, time_limit, process_fn)
+            else:
+                n_workers = workers if workers is not None else min(os.cpu_count() or 1, max(len(jobs), 1))
+                _run_local(jobs, options, n_workers, sink, time_limit, process_fn, interrupts.deferred)
+    except BatchInterrupted as interrupted:
+        interrupted.summary = summary()
+        raise
     finally:
         if bar is not None:
             bar.close()
-    return BatchSummary(
-        total=len(meshes),
-        skipped=len(meshes) - len(jobs),
-        ok=counts["ok"],
-        failed=counts["error"] + counts["timeout"],
-        timed_out=counts["timeout"],
-        out=str(out_path),
-        seconds=round(time.perf_counter() - started, 3),
-    )
+    return summary()
 
 
 def summary_dict(summary: BatchSummary) -> dict[str, Any]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -251,6 +252,58 @@ def test_time_limit_records_a_timeout_stops_the_worker_and_goes_on(
     assert _gone(hung)
     if workers == 1:  # the objects after the timeout ran in a fresh worker
         assert records["b_fast.ply"]["pid"] != hung
+
+
+def _pid_in(path: Path, wait_s: float) -> int:
+    """The process id a stand-in wrote to ``path``, waiting up to wait_s for it."""
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        if path.exists() and path.read_text().strip():
+            return int(path.read_text())
+        time.sleep(0.1)
+    raise AssertionError(f"no process id in {path} after {wait_s} s")
+
+
+@pytest.mark.parametrize(
+    ("signum", "workers"), [(signal.SIGTERM, 2), (signal.SIGINT, 2), (signal.SIGTERM, 1)]
+)
+def test_a_signal_stops_the_workers_and_leaves_whole_lines(tmp_path: Path, signum: int, workers: int) -> None:
+    """SIGTERM or SIGINT to the command (only: not to its process group) terminates and reaps its
+    hung workers, exits 128 + the signal with one line, and leaves the finished object's line whole."""
+    data = tmp_path / "objects"
+    data.mkdir()
+    for name in ("a_fast", "b_slow", "c_slow"):
+        (data / f"{name}.ply").write_text("not read: hang_if_slow stands in for the planner\n")
+    out = tmp_path / "signalled.jsonl"
+    script = Path(__file__).with_name("batch_stand_ins.py")
+    command = [
+        sys.executable,
+        str(script),
+        str(data),
+        "--out",
+        str(out),
+        "--workers",
+        str(workers),
+        "--quiet",
+    ]
+    env = {**os.environ, "PATCHTREE_JAX_CACHE": "off"}  # no JAX import in the parent or the workers
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        hung = [_pid_in(data / f"{name}.pid", 60.0) for name in ("b_slow", "c_slow")[:workers]]
+        proc.send_signal(signum)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + signum, stderr
+    (line,) = stderr.strip().splitlines()
+    assert signal.Signals(signum).name in line and str(out) in line and "1 ok" in line
+    assert stdout == ""
+    if workers > 1:
+        assert proc.pid not in hung
+        for pid in hung:
+            assert _gone(pid, wait_s=5.0), f"worker {pid} outlived the batch command"
+    assert out.read_text().endswith("\n")
+    assert [(r["object"], r["status"]) for r in _lines(out)] == [("a_fast.ply", "ok")]
 
 
 def test_resume_treats_a_timeout_as_done_unless_retry_failed(slow_folder: Path, tmp_path: Path) -> None:

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
-from patchtree_jax.batch import BatchOptions, run_batch, summary_dict
+from patchtree_jax.batch import BatchInterrupted, BatchOptions, run_batch, summary_dict
 from patchtree_jax.cli import add_feature_scale_flag
 from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError
@@ -102,15 +103,29 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         kernel=args.kernel,
         hand_candidates=args.hand_candidates,
     )
-    summary = run_batch(
-        args.folder,
-        args.out,
-        options,
-        workers=args.workers,
-        ray_address=args.ray,
-        recursive=args.recursive,
-        retry_failed=args.retry_failed,
-        time_limit=args.time_limit,
-        progress=not (args.quiet or args.json),
-    )
+    try:
+        summary = run_batch(
+            args.folder,
+            args.out,
+            options,
+            workers=args.workers,
+            ray_address=args.ray,
+            recursive=args.recursive,
+            retry_failed=args.retry_failed,
+            time_limit=args.time_limit,
+            progress=not (args.quiet or args.json),
+        )
+    except BatchInterrupted as interrupted:
+        recorded = ""
+        if interrupted.summary is not None:
+            done = interrupted.summary
+            recorded = (
+                f" after recording {done.ok + done.failed} objects ({done.ok} ok, {done.failed} failed)"
+            )
+        print(
+            f"patchtree batch: stopped by {interrupted.name}{recorded}; the workers are stopped and "
+            f"{args.out} holds whole lines only: rerun the same command to resume",
+            file=sys.stderr,
+        )
+        raise SystemExit(128 + interrupted.signum) from None  # the shell's code for death by that signal
     return summary_dict(summary)
