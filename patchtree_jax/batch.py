@@ -310,6 +310,15 @@ def _jax_cache_settings() -> dict[str, Any]:
     }
 
 
+def _run_one(process_fn: ProcessFn, path: str, key: str, options: BatchOptions) -> dict[str, Any]:
+    """``process_fn``'s record of one object; an exception (process_object never raises, a substitute
+    might) becomes an error record, as a failure of one object never stops the run."""
+    try:
+        return process_fn(path, key, options)
+    except Exception as error:
+        return {"object": key, "path": path, "status": "error", "error": f"internal: {error!r}"}
+
+
 def _worker_main(conn: Any, process_fn: ProcessFn, jax_settings: dict[str, Any]) -> None:
     """A local worker: import the planner, say ready, then run one object per message."""
     # A terminal's Ctrl-C reaches the whole process group: the parent, not each worker, decides what
@@ -335,11 +344,7 @@ def _worker_main(conn: Any, process_fn: ProcessFn, jax_settings: dict[str, Any])
         if job is None:
             return
         path, key, options = job
-        try:
-            record = process_fn(path, key, options)
-        except Exception as error:  # process_object never raises; a substitute might
-            record = {"object": key, "path": path, "status": "error", "error": f"internal: {error!r}"}
-        conn.send(("done", record))
+        conn.send(("done", _run_one(process_fn, path, key, options)))
 
 
 class _LocalWorker:
@@ -414,7 +419,7 @@ def _run_local(
     process_fn = process_fn or process_object
     if workers <= 1 and time_limit is None:
         for path, key in jobs:
-            sink(process_fn(path, key, options))
+            sink(_run_one(process_fn, path, key, options))
         return
     if not jobs:
         return
@@ -588,13 +593,16 @@ def _run_ray(
 
 @dataclass(frozen=True)
 class BatchSummary:
-    """What a batch run did: counts of objects by outcome (``failed`` includes ``timed_out``)."""
+    """What a batch run did: counts of objects by outcome (``failed`` includes ``timed_out``), and the
+    keys of the objects that failed or timed out in this run (``failed_objects``, sorted). ``skipped``
+    counts the objects of the folder already recorded (whatever their status), which did not run."""
 
     total: int
     skipped: int
     ok: int
     failed: int
     timed_out: int
+    failed_objects: tuple[str, ...]
     out: str
     seconds: float
 
@@ -680,6 +688,7 @@ def run_batch(
             )
     jobs = [(str(p), object_key(p, root)) for p in meshes if object_key(p, root) not in done]
     counts = {"ok": 0, "error": 0, "timeout": 0}
+    failed_objects: list[str] = []
     started = time.perf_counter()
 
     bar = None
@@ -696,6 +705,8 @@ def run_batch(
             _append(out_path, record)
             status = record.get("status")
             counts[status if status in ("ok", "timeout") else "error"] += 1
+            if status != "ok":
+                failed_objects.append(str(record.get("object")))
         if bar is not None:
             bar.update(1)
             bar.set_postfix(ok=counts["ok"], failed=counts["error"], timeout=counts["timeout"])
@@ -707,6 +718,7 @@ def run_batch(
             ok=counts["ok"],
             failed=counts["error"] + counts["timeout"],
             timed_out=counts["timeout"],
+            failed_objects=tuple(sorted(failed_objects)),
             out=str(out_path),
             seconds=round(time.perf_counter() - started, 3),
         )
@@ -728,4 +740,5 @@ def run_batch(
 
 
 def summary_dict(summary: BatchSummary) -> dict[str, Any]:
-    return asdict(summary)
+    """The summary as JSON types (``failed_objects`` a list)."""
+    return {**asdict(summary), "failed_objects": list(summary.failed_objects)}

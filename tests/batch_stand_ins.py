@@ -19,7 +19,10 @@ from typing import Any
 
 
 def hang_if_slow(path: str, key: str, options: Any) -> dict[str, Any]:
-    """Objects named *slow* write their worker's process id next to the mesh and hang."""
+    """Objects named *slow* write their worker's process id next to the mesh and hang; objects named
+    *bad* raise, as a planner's internal failure would."""
+    if "bad" in key:
+        raise RuntimeError(f"{key} is bad")
     if "slow" in key:
         Path(path).with_suffix(".pid").write_text(str(os.getpid()))
         time.sleep(600)

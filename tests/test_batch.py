@@ -66,6 +66,7 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
     out = tmp_path / "results.jsonl"
     summary = run_batch(folder, out, FAST, workers=1)
     assert (summary.total, summary.skipped, summary.ok, summary.failed) == (2, 0, 1, 1)
+    assert summary.failed_objects == ("broken.obj",)
     records = {r["object"]: r for r in _lines(out)}
     assert set(records) == {"pebble.ply", "broken.obj"}
     assert records["broken.obj"]["status"] == "error"
@@ -77,7 +78,7 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
 
     # A second run skips everything already recorded, and adds nothing.
     again = run_batch(folder, out, FAST, workers=1)
-    assert (again.skipped, again.ok, again.failed) == (2, 0, 0)
+    assert (again.skipped, again.ok, again.failed, again.failed_objects) == (2, 0, 0, ())
     assert len(_lines(out)) == 2
 
 
@@ -207,7 +208,7 @@ def test_cli_batch_json_and_bad_folder(folder: Path, tmp_path: Path) -> None:
     done = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
-    assert (summary["ok"], summary["failed"]) == (1, 1)
+    assert (summary["ok"], summary["failed"], summary["failed_objects"]) == (1, 1, ["broken.obj"])
     missing = subprocess.run(
         [sys.executable, "-m", "patchtree_jax.cli", "batch", str(tmp_path / "nope"), "--out", str(out)],
         capture_output=True,
@@ -241,6 +242,7 @@ def test_time_limit_records_a_timeout_stops_the_worker_and_goes_on(
     out = tmp_path / "limited.jsonl"
     summary = run_batch(slow_folder, out, workers=workers, time_limit=1.0, process_fn=hang_if_slow)
     assert (summary.total, summary.ok, summary.failed, summary.timed_out) == (3, 2, 1, 1)
+    assert summary.failed_objects == ("a_slow.ply",)
     records = {r["object"]: r for r in _lines(out)}
     assert set(records) == {"a_slow.ply", "b_fast.ply", "c_fast.ply"}
     slow = records["a_slow.ply"]
@@ -252,6 +254,43 @@ def test_time_limit_records_a_timeout_stops_the_worker_and_goes_on(
     assert _gone(hung)
     if workers == 1:  # the objects after the timeout ran in a fresh worker
         assert records["b_fast.ply"]["pid"] != hung
+
+
+def _stand_in_batch(*args: str) -> subprocess.CompletedProcess:
+    """``patchtree batch ARGS`` with hang_if_slow standing in for the planner."""
+    script = Path(__file__).with_name("batch_stand_ins.py")
+    env = {**os.environ, "PATCHTREE_JAX_CACHE": "off"}  # no JAX import in the parent or the workers
+    return subprocess.run(
+        [sys.executable, str(script), *args], capture_output=True, text=True, env=env, timeout=120
+    )
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_summary_counts_and_names_the_failed_objects(tmp_path: Path, workers: int) -> None:
+    data = tmp_path / "objects"
+    data.mkdir()
+    for name in ("a_fast", "b_bad", "c_fast", "d_fast", "e_bad"):
+        (data / f"{name}.ply").write_text("not read: hang_if_slow stands in for the planner\n")
+    out = tmp_path / "summary.jsonl"
+    out.write_text('{"object": "d_fast.ply", "status": "ok"}\n{"object": "e_bad.ply", "status": "error"}\n')
+    first = _stand_in_batch(str(data), "--out", str(out), "--workers", str(workers), "--json")
+    assert first.returncode == 0, first.stderr
+    summary = json.loads(first.stdout)  # stdout is the JSON object only
+    assert {k: summary[k] for k in ("total", "skipped", "ok", "failed", "timed_out", "failed_objects")} == {
+        "total": 5,
+        "skipped": 2,  # d_fast and e_bad, recorded before
+        "ok": 2,
+        "failed": 1,
+        "timed_out": 0,
+        "failed_objects": ["b_bad.ply"],  # not e_bad, which did not run
+    }
+    bad = {r["object"]: r for r in _lines(out)}["b_bad.ply"]
+    assert bad["status"] == "error" and "b_bad.ply is bad" in bad["error"]
+    retried = _stand_in_batch(str(data), "--out", str(out), "--workers", str(workers), "--retry-failed")
+    assert retried.returncode == 0, retried.stderr
+    human = dict(line.split(": ", 1) for line in retried.stdout.strip().splitlines())
+    assert (human["skipped"], human["ok"], human["failed"]) == ("3", "0", "2")
+    assert human["failed_objects"] == "['b_bad.ply', 'e_bad.ply']"
 
 
 def _pid_in(path: Path, wait_s: float) -> int:
