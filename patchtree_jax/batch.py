@@ -628,7 +628,7 @@ def run_batch(
         out: JSON-lines results file; existing lines mark objects as done (resume).
         options: per-object planning options.
         workers: local worker processes (default: ``min(cpu_count, objects)``; 1 runs in this
-            process, or in one child process when there is a time limit).
+            process, or in one child process when there is a time limit). Not with ``ray_address``.
         ray_address: a Ray cluster address (``"auto"``, ``"ray://host:10001"``) or ``"local"`` to
             start a local Ray instance; objects then run as Ray tasks instead of local processes.
         retry_failed: rerun objects whose recorded status is not "ok" ("error" or "timeout").
@@ -661,6 +661,11 @@ def run_batch(
         raise ParameterError(f"time limit must be a positive number of seconds, not {time_limit}")
     if workers is not None and not (isinstance(workers, int) and workers >= 1):
         raise ParameterError(f"workers must be a positive number of processes, not {workers!r}")
+    if ray_address and workers is not None:
+        raise ParameterError(
+            "workers and ray_address (--workers and --ray) exclude each other: workers are local "
+            "processes, while on Ray the cluster's CPUs decide how many objects run at once"
+        )
     root = Path(folder)
     meshes = discover_meshes(root, recursive=recursive)
     if not meshes:

@@ -428,6 +428,17 @@ def test_bad_options_are_refused_before_anything_is_written(slow_folder: Path, t
     assert not out.exists()
 
 
+def test_ray_with_explicit_workers_is_refused_in_one_line(slow_folder: Path, tmp_path: Path) -> None:
+    out = tmp_path / "ray_workers.jsonl"
+    with pytest.raises(ParameterError, match="exclude each other"):
+        run_batch(slow_folder, out, workers=2, ray_address="local", process_fn=hang_if_slow)
+    done = _stand_in_batch(str(slow_folder), "--out", str(out), "--ray", "local", "--workers", "2")
+    assert done.returncode == 2
+    (line,) = done.stderr.strip().splitlines()
+    assert "--workers and --ray" in line
+    assert not out.exists()
+
+
 def test_resuming_with_other_options_is_refused(slow_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "mixed.jsonl"
     out.write_text('{"object": "b_fast.ply", "status": "ok"}\n')  # an older line, without options

@@ -48,7 +48,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "--workers",
         type=int,
         default=None,
-        help="local worker processes (1: in-process, or one child process with --time-limit)",
+        help="local worker processes (1: in-process, or one child process with --time-limit; not with --ray)",
     )
     parser.add_argument("--devices", type=int, default=None, help="JAX devices to shard kernel batches over")
     add_search_options(parser)
@@ -74,7 +74,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "--ray",
         metavar="ADDRESS",
         default=None,
-        help="fan objects out over a Ray cluster ('auto', 'ray://host:port', or 'local' to start one)",
+        help="fan objects out over a Ray cluster ('auto', 'ray://host:port', or 'local' to start one); "
+        "not with --workers: the cluster's CPUs decide how many objects run at once",
     )
     return parser
 
