@@ -210,6 +210,16 @@ def read_done(out_path: Path) -> dict[str, dict[str, Any]]:
     return done
 
 
+def _hand_hint(options: BatchOptions) -> str:
+    """What to change when no planned grasp is feasible for the Shadow Hand, given the hand planned with."""
+    if options.hand == "shadow":
+        return (
+            f"(none of the best {options.hand_candidates} force-closure candidates is reachable by the "
+            "Shadow Hand: more with --hand-candidates)"
+        )
+    return "(use --hand shadow)"
+
+
 def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]:
     """Plan (and optionally shake) one object; never raises: failures become an error record."""
     started = time.perf_counter()
@@ -240,12 +250,12 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         )
         record["plan"] = result.to_json()
         if options.shake:
-            from patchtree_jax.sim import GraspToTest, ProtocolConfig, plan_and_simulate
-
             if result.hand is None or not result.hand.feasible:
                 raise PatchTreeError(
-                    f"{path}: no grasp feasible for the Shadow Hand to shake (use --hand shadow)"
+                    f"{path}: no grasp feasible for the Shadow Hand to shake {_hand_hint(options)}"
                 )
+            from patchtree_jax.sim import GraspToTest, ProtocolConfig, plan_and_simulate
+
             optimal = GraspToTest(
                 "optimal",
                 float(result.quality_gstar),

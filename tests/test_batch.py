@@ -413,6 +413,37 @@ def test_ray_time_limit_cancels_the_task(slow_folder: Path, tmp_path: Path) -> N
     assert _gone(hung, wait_s=30.0)
 
 
+@pytest.mark.parametrize(
+    ("hand", "hint", "not_hint"),
+    [("shadow", "--hand-candidates", "--hand shadow"), ("none", "(use --hand shadow)", "--hand-candidates")],
+)
+def test_no_feasible_hand_hint_follows_the_hand_planned_with(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, hand: str, hint: str, not_hint: str
+) -> None:
+    """A plan without a feasible hand grasp cannot be shaken: the error says to use the Shadow Hand
+    only when the plan did not, and otherwise to check more candidates."""
+    import patchtree_jax.mesh
+    import patchtree_jax.search
+    from patchtree_jax.batch import process_object
+
+    solution = None if hand == "none" else type("Hand", (), {"feasible": False})()
+
+    class NoHandPlan:
+        hand = solution
+
+        def to_json(self) -> dict:
+            return {}
+
+    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", lambda path, **kwargs: None)
+    monkeypatch.setattr(patchtree_jax.search, "plan", lambda mesh, **kwargs: NoHandPlan())
+    options = BatchOptions(hand=hand, shake=True, hand_candidates=64)
+    record = process_object(str(tmp_path / "x.ply"), "x.ply", options)
+    assert record["status"] == "error" and "no grasp feasible for the Shadow Hand" in record["error"]
+    assert hint in record["error"] and not_hint not in record["error"]
+    if hand == "shadow":
+        assert "best 64 force-closure candidates" in record["error"]
+
+
 def test_bad_options_are_refused_before_anything_is_written(slow_folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "bad.jsonl"
     for options, message in (
