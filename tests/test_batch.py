@@ -275,7 +275,8 @@ def test_summary_counts_and_names_the_failed_objects(tmp_path: Path, workers: in
     out.write_text('{"object": "d_fast.ply", "status": "ok"}\n{"object": "e_bad.ply", "status": "error"}\n')
     first = _stand_in_batch(str(data), "--out", str(out), "--workers", str(workers), "--json")
     assert first.returncode == 0, first.stderr
-    summary = json.loads(first.stdout)  # stdout is the JSON object only
+    summary = json.loads(first.stdout)  # stdout is the JSON object only, the progress goes to stderr
+    assert "objects:" in first.stderr and "3/3" in first.stderr
     assert {k: summary[k] for k in ("total", "skipped", "ok", "failed", "timed_out", "failed_objects")} == {
         "total": 5,
         "skipped": 2,  # d_fast and e_bad, recorded before
@@ -291,6 +292,9 @@ def test_summary_counts_and_names_the_failed_objects(tmp_path: Path, workers: in
     human = dict(line.split(": ", 1) for line in retried.stdout.strip().splitlines())
     assert (human["skipped"], human["ok"], human["failed"]) == ("3", "0", "2")
     assert human["failed_objects"] == "['b_bad.ply', 'e_bad.ply']"
+    quiet = _stand_in_batch(str(data), "--out", str(out), "--workers", str(workers), "--json", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""
+    assert json.loads(quiet.stdout)["skipped"] == 5
 
 
 def _pid_in(path: Path, wait_s: float) -> int:

@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             recursive=args.recursive,
             retry_failed=args.retry_failed,
             time_limit=args.time_limit,
-            progress=not (args.quiet or args.json),
+            progress=not args.quiet,  # a bar on stderr, as the other commands: stdout holds the result
         )
     except BatchInterrupted as interrupted:
         recorded = ""
