@@ -137,7 +137,7 @@ def render_mesh(
                 raise ValueError(f"panel {k}: colours must be [f, 4] = [{len(faces)}, 4], got {colors.shape}")
             width = 1.0 / n_panels
             has_bar = colorbars is not None and k < len(colorbars) and colorbars[k] is not None
-            ax = fig.add_axes((k * width, 0.0, width * (0.80 if has_bar else 1.0), 0.92), projection="3d")
+            ax = fig.add_axes((k * width, 0.0, width * (0.80 if has_bar else 1.0), 0.86), projection="3d")
             collection = Poly3DCollection(
                 tri, facecolors=shade(colors, normals), edgecolors="none", linewidths=0
             )
@@ -148,7 +148,9 @@ def render_mesh(
             ax.set_box_aspect((1, 1, 1), zoom=zoom)
             ax.view_init(elev=view[0], azim=view[1])
             ax.set_axis_off()
-            ax.set_title(title, fontsize=10, y=0.97)
+            # In figure coordinates, above the axes: the zoomed view may reach past the axes' top.
+            fig.text((k + 0.5 * (0.80 if has_bar else 1.0)) * width, 0.985, title, fontsize=10,
+                     ha="center", va="top")  # fmt: skip
             if has_bar:
                 limit, label = colorbars[k]
                 mappable = plt.cm.ScalarMappable(norm=mcolors.Normalize(-limit, limit), cmap="coolwarm")
