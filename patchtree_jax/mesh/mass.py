@@ -1,8 +1,10 @@
 """Mass properties of a (possibly open) triangle surface: mass, centre of mass, inertia, rho.
 
 The integrals are trimesh's (divergence theorem over the triangles, ``trimesh.triangles.
-mass_properties``). A closed, outward-wound surface is used as it is. An open surface bounds
-no volume, so a closed approximation is used and named in the returned note:
+mass_properties``). A closed, outward-wound surface is used as it is; so is any surface whose oriented
+boundary cancels (every edge used as often in each direction, :func:`boundary_cancels`), e.g. two
+cubes sharing an edge (used by four faces): the divergence theorem is exact for it. An open surface
+bounds no volume, so a closed approximation is used and named in the returned note:
 
 1. every boundary loop capped by a fan of triangles to the loop's centroid (exact for a
    surface whose holes are planar, a good approximation for small holes), if that closes it;
@@ -69,6 +71,22 @@ def is_closed(faces: np.ndarray, n_vertices: int) -> bool:
     return len(unique_sorted(key)) == len(key)
 
 
+def boundary_cancels(faces: np.ndarray, n_vertices: int) -> bool:
+    """Every directed edge ``(a, b)`` is used as often as its reverse ``(b, a)``: the oriented boundary of
+    the surface is zero, so the divergence theorem gives the enclosed solid's integrals exactly, also
+    where edges are used by four or more faces (bodies touching along an edge). :func:`is_closed`
+    surfaces (manifold, oriented) pass."""
+    if len(faces) == 0:
+        return False
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    forward = directed[:, 0] < directed[:, 1]
+    lo = np.minimum(directed[:, 0], directed[:, 1])
+    hi = np.maximum(directed[:, 0], directed[:, 1])
+    _, inverse = np.unique(lo * n_vertices + hi, return_inverse=True)
+    net = np.bincount(inverse.ravel(), weights=np.where(forward, 1.0, -1.0))
+    return bool(np.all(net == 0))
+
+
 def cap_boundary_loops(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """Close every boundary loop with a fan to its centroid, wound consistently with its faces.
 
@@ -129,9 +147,9 @@ def mass_properties(
         raise MeshError(f"density must be positive, got {density}", path)
     note = None
     v, f = vertices, faces
-    if not is_closed(faces, len(vertices)):
+    if not boundary_cancels(faces, len(vertices)):
         v, f, k = cap_boundary_loops(vertices, faces)
-        if k and is_closed(f, len(v)):
+        if k and boundary_cancels(f, len(v)):
             note = (
                 f"open surface: mass properties of the surface with its {k} boundary loop(s) capped by fans"
             )
