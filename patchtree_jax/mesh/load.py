@@ -15,7 +15,9 @@ Order of operations, each change reported as one line in ``ObjectMesh.repairs``:
    overlapping closed bodies (manifold3d);
 4. refinement (``refine="auto"``: meshes under 3000 vertices are Loop-subdivided, with sharp
    creases kept, until they have at least 3000); ``refine`` may also be a vertex count (int),
-   a maximum edge length in metres (float), or ``None``/``False`` for none;
+   a maximum edge length in metres (float), or ``None``/``False`` for none. Cone points (angle
+   defect above :data:`patchtree_jax.mesh.refine.CORNER_DEFECT_RAD`) stay fixed too. A volume
+   change over ``REFINE_VOLUME_WARN_PERCENT`` is reported and logged as a warning;
 5. ``ObjectMesh.from_arrays``: centre-of-mass frame, mass properties, curvature;
 6. feature scale (``feature_scale``, default 1 mm, at most a tenth of rho): on a mesh whose mean edge
    is shorter than it, normals and curvature are averaged over that radius
@@ -58,6 +60,10 @@ MAX_METRES = 2.0
 
 LARGE_METRES = 0.5
 """Objects larger than this (m) are reported as unusually large for a hand-held object."""
+
+REFINE_VOLUME_WARN_PERCENT = 3.0
+"""A refinement that changes the enclosed volume by more than this (percent) is warned about: the mass,
+centre of mass and rho then follow a surface noticeably other than the file's."""
 
 NOISY_CREASE_FRACTION = 0.5
 """A mesh with more of its vertices on creases than this is noisy at its sampling scale (``load_mesh``)."""
@@ -296,9 +302,10 @@ def load_mesh(
             unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
             notes.append(unit_note)
     file_edge = mean_edge_length(vertices, faces)  # the file's own sampling, where any noise is
-    vertices, faces, refine_note = _refine(vertices, faces, refine, name)
-    if refine_note:
-        notes.append(refine_note)
+    vertices, faces, refine_notes, _ = _refine(vertices, faces, refine, name)
+    notes.extend(refine_notes)
+    for line in refine_notes[1:]:
+        log.warning("%s: %s", name, line)
     if feature_scale is not None and not (np.isfinite(feature_scale) and feature_scale >= 0):
         raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
     mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
@@ -311,8 +318,8 @@ def load_mesh(
             averaged = at_feature_scale(mesh, max(float(feature_scale), NOISY_EDGES * file_edge))
             what = averaged.repairs[-1] if averaged is not mesh else "left as measured (no room to average)"
             line = (
-                f"{share:.0%} of the vertices lay on creases: the surface is noisy at its own sampling "
-                f"(mean edge {file_edge * 1e3:.2g} mm); {what}"
+                f"{share:.0%} of the vertices lay on creases: the surface is noisy at its own sampling, or "
+                f"faceted (low-poly: too coarse for curvature; mean edge {file_edge * 1e3:.2g} mm); {what}"
             )
             mesh = dataclasses.replace(averaged, repairs=[*mesh.repairs, line])
             log.warning("%s: %s", name, line)
@@ -365,14 +372,16 @@ def at_feature_scale(
 
 def _refine(
     vertices: np.ndarray, faces: np.ndarray, refine: str | int | float | bool | None, name: str
-) -> tuple[np.ndarray, np.ndarray, str | None]:
+) -> tuple[np.ndarray, np.ndarray, list[str], int]:
+    """Refined vertices and faces, the notes (what was done; then a warning where the volume changed by
+    more than ``REFINE_VOLUME_WARN_PERCENT``) and the number of Loop steps."""
     if refine is None or refine is False:
-        return vertices, faces, None
+        return vertices, faces, [], 0
     min_vertices = None
     max_edge = None
     if refine == "auto" or refine is True:
         if len(vertices) >= AUTO_REFINE_BELOW:
-            return vertices, faces, None
+            return vertices, faces, [], 0
         min_vertices = AUTO_REFINE_BELOW
     elif isinstance(refine, bool | str):
         raise MeshError(
@@ -394,14 +403,20 @@ def _refine(
     volume_before = _volume(vertices, faces)
     v, f, steps = refine_mesh(vertices, faces, min_vertices=min_vertices, max_edge_length=max_edge)
     if steps == 0:
-        return vertices, faces, None
+        return vertices, faces, [], 0
     change = (_volume(v, f) / volume_before - 1.0) * 100.0 if volume_before > 0 else float("nan")
-    return (
-        v,
-        f,
-        f"refined for curvature: {steps} Loop subdivision step(s) with creases above 40 deg kept sharp, "
-        f"{before_v} -> {len(v)} vertices (volume change {change:+.2f}%)",
-    )
+    notes = [
+        f"refined for curvature: {steps} Loop subdivision step(s) with creases above 40 deg and cone points "
+        f"kept sharp, {before_v} -> {len(v)} vertices (volume change {change:+.2f}%)"
+    ]
+    if abs(change) > REFINE_VOLUME_WARN_PERCENT:
+        notes.append(
+            f"refinement changed the volume by {change:+.1f}% (more than {REFINE_VOLUME_WARN_PERCENT:g}%): "
+            "the subdivided surface rounds off the file's facets and its edges under 40 deg (a coarse mesh "
+            "of a curved surface, or a faceted object); mass, centre of mass and rho are the refined "
+            "surface's: load without refinement (--no-refine, refine=None) to keep the file's surface"
+        )
+    return v, f, notes, steps
 
 
 def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:

@@ -6,12 +6,30 @@ angle exceeds ``crease_angle_deg`` and open-boundary edges are creases (cubic B-
 rules along them, corners where three or more creases meet stay fixed), so flat faces and
 sharp edges of, e.g., a carton stay flat and sharp. Every step is one sparse matrix
 ``S [n + e, n]`` applied to the vertices.
+
+A vertex without creases whose angle defect (2π minus the sum of its faces' angles) exceeds
+:data:`CORNER_DEFECT_RAD` is a corner too, e.g. the apex of a cone: its side faces meet at small
+dihedral angles, so no edge there is a crease, but the smooth rules would round the tip off (a
+32-sided 8 cm cone came out 4.9 cm tall). The bound: the angle defect of a vertex is the area of the
+Gauss image of its faces (the spherical polygon of their normals). On a smooth surface sampled finely
+enough that the faces at a vertex lie within ``CREASE_DEVIATION_DEG`` (25°) of its normal (the
+resolution :mod:`patchtree_jax.mesh.creases` assumes; coarser vertices it calls creases), that
+polygon lies in a spherical cap of radius 25°, of area 2π(1 − cos 25°) = 0.589 rad (33.7°). A larger
+defect is a point no smooth surface sampled at that resolution has: a cone point. (A cone of
+half-angle α has defect 2π(1 − sin α): 4.08 rad at the 8 cm cone's 20.6°; the bundled objects' vertices
+off creases have at most 0.2 rad.)
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+
+from patchtree_jax.mesh.creases import CREASE_DEVIATION_DEG
+
+CORNER_DEFECT_RAD = 2.0 * np.pi * (1.0 - np.cos(np.radians(CREASE_DEVIATION_DEG)))
+"""Angle defect (rad, absolute) above which a vertex without creases is kept fixed as a corner: the area
+of a spherical cap of radius ``CREASE_DEVIATION_DEG`` (0.589 rad; see the module docstring)."""
 
 
 def _edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -47,14 +65,57 @@ def crease_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle_deg: floa
     return crease
 
 
+def angle_defects(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``[n]`` rad: 2π minus the sum of the angles of the faces at each vertex (2π for an unused one)."""
+    p = vertices[faces]
+    total = np.zeros(len(vertices))
+    for k in range(3):
+        a = p[:, (k + 1) % 3] - p[:, k]
+        b = p[:, (k + 2) % 3] - p[:, k]
+        angle = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+        np.add.at(total, faces[:, k], angle)
+    return 2.0 * np.pi - total
+
+
+def corner_vertices(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    crease_angle_deg: float = 40.0,
+    corner_defect_rad: float = CORNER_DEFECT_RAD,
+) -> np.ndarray:
+    """``[n]`` bool: the vertices Loop subdivision keeps fixed: three or more crease edges meet there, or
+    fewer than two and the absolute angle defect exceeds ``corner_defect_rad`` (a cone point)."""
+    n = len(vertices)
+    edges, _, _ = _edges(faces, n)
+    crease = crease_edges(vertices, faces, crease_angle_deg)
+    degree = np.bincount(edges[crease].ravel(), minlength=n)
+    return (degree > 2) | _cone_points(vertices, faces, degree, corner_defect_rad)
+
+
+def _cone_points(
+    vertices: np.ndarray, faces: np.ndarray, crease_degree: np.ndarray, corner_defect_rad: float
+) -> np.ndarray:
+    """``[n]`` bool: used vertices on fewer than two creases with absolute angle defect above the bound."""
+    used = np.zeros(len(vertices), dtype=bool)
+    used[faces.ravel()] = True
+    return used & (crease_degree < 2) & (np.abs(angle_defects(vertices, faces)) > corner_defect_rad)
+
+
 def loop_subdivide(
-    vertices: np.ndarray, faces: np.ndarray, *, crease_angle_deg: float = 40.0
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    crease_angle_deg: float = 40.0,
+    corner_defect_rad: float = CORNER_DEFECT_RAD,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One Loop subdivision step with creases.
 
     Args:
         vertices: ``[n, 3]``; faces: ``[f, 3]``.
         crease_angle_deg: edges whose face normals differ by more than this are kept sharp.
+        corner_defect_rad: a vertex on fewer than two creases whose absolute angle defect exceeds this is
+            kept fixed (a cone point; see :data:`CORNER_DEFECT_RAD`).
 
     Returns:
         vertices ``[n + e, 3]`` (old vertices first, then one per edge) and faces ``[4 f, 3]``
@@ -82,9 +143,10 @@ def loop_subdivide(
     valence = np.bincount(edges.ravel(), minlength=n)
     k = np.maximum(valence, 1).astype(np.float64)
     beta = (5.0 / 8.0 - (3.0 / 8.0 + 0.25 * np.cos(2.0 * np.pi / k)) ** 2) / k
-    smooth_vertex = crease_degree < 2
+    point = _cone_points(vertices, faces, crease_degree, corner_defect_rad)
+    smooth_vertex = (crease_degree < 2) & ~point
     crease_vertex = crease_degree == 2
-    corner = crease_degree > 2
+    corner = (crease_degree > 2) | point
     self_w = np.where(smooth_vertex, 1.0 - k * beta, np.where(crease_vertex, 0.75, 1.0))
     rows.append(np.arange(n))
     cols.append(np.arange(n))
@@ -124,6 +186,7 @@ def refine_mesh(
     min_vertices: int | None = None,
     max_edge_length: float | None = None,
     crease_angle_deg: float = 40.0,
+    corner_defect_rad: float = CORNER_DEFECT_RAD,
     max_vertices: int = 400_000,
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Loop-subdivide until at least ``min_vertices`` vertices or all edges <= ``max_edge_length`` m.
@@ -143,5 +206,5 @@ def refine_mesh(
         # a Loop step adds one vertex per edge (about 3 per 2 faces... ~ 3 n)
         if done or len(v) + 1.5 * len(f) > max_vertices:
             return v, f, steps
-        v, f = loop_subdivide(v, f, crease_angle_deg=crease_angle_deg)
+        v, f = loop_subdivide(v, f, crease_angle_deg=crease_angle_deg, corner_defect_rad=corner_defect_rad)
         steps += 1
