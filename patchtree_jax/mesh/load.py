@@ -9,8 +9,9 @@ Order of operations, each change reported as one line in ``ObjectMesh.repairs``:
    (x 0.001); reported in ``repairs`` and logged as a warning on stderr (pass ``scale`` to
    override). Extents between 0.5 and 2 m are kept but reported as unusually large;
 3. repairs (``repair=True``): merge duplicate vertices (texture seams), drop degenerate and
-   duplicate faces, keep the bodies that make the object (report the dropped ones), make the
-   winding consistent and outward, fill small holes (perimeter up to half the largest
+   duplicate faces, keep the bodies that make the object (report the dropped ones; an enclosed
+   body wound against its encloser is a cavity: out of the surface, its volume out of the mass
+   properties), make the winding consistent and outward, fill small holes (perimeter up to half the largest
    extent, e.g. where a handle meets a wall; an open cup's rim stays open), unite
    overlapping closed bodies (manifold3d);
 4. refinement (``refine="auto"``: meshes under 3000 vertices are Loop-subdivided, with sharp
@@ -43,7 +44,7 @@ from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.creases import spread_crease_vertices
 from patchtree_jax.mesh.object_mesh import ObjectMesh, validate_arrays
-from patchtree_jax.mesh.refine import refine_mesh
+from patchtree_jax.mesh.refine import loop_subdivide, refine_mesh
 from patchtree_jax.mesh.smoothing import mean_edge_length, smooth_vertex_fields, smoothing_steps
 from patchtree_jax.plan_options import FEATURE_SCALE_M
 
@@ -258,6 +259,7 @@ def load_mesh(
     vertices = vertices * factor
     extent *= factor
     area_tol *= factor**2
+    cavity: list[tuple[np.ndarray, np.ndarray]] = []  # inward-wound walls of hollows (select_bodies)
     if repair:
         n_file_bodies = 0
         if len(vertices) < 3 * len(faces):  # faces share vertices: bodies in the file mean something
@@ -275,13 +277,20 @@ def load_mesh(
                 return v, f, [f"{max(n, n_file_bodies)} bodies in the file"]
             return v, f, []
 
+        def keep_bodies(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+            v, f, body_notes, _, walls = rp.select_bodies(v, f)
+            if len(walls):
+                used, inverse = np.unique(walls, return_inverse=True)
+                cavity.append((v[used], inverse.reshape(-1, 3)))
+            return v, f, body_notes
+
         steps = [
             lambda v, f: rp.merge_duplicate_vertices(v, f, tolerance=1e-6 * extent),
             lambda v, f: rp.remove_degenerate_faces(v, f, area_tolerance=area_tol),
             rp.remove_duplicate_faces,
             rp.remove_unreferenced_vertices,
             count_bodies,
-            lambda v, f: rp.select_bodies(v, f)[:3],
+            keep_bodies,
             rp.remove_unreferenced_vertices,
             rp.orient_outward,
             lambda v, f: rp.fill_small_holes(v, f, max_perimeter=HOLE_PERIMETER * extent),
@@ -302,13 +311,20 @@ def load_mesh(
             unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
             notes.append(unit_note)
     file_edge = mean_edge_length(vertices, faces)  # the file's own sampling, where any noise is
-    vertices, faces, refine_notes, _ = _refine(vertices, faces, refine, name)
+    vertices, faces, refine_notes, steps = _refine(vertices, faces, refine, name)
     notes.extend(refine_notes)
     for line in refine_notes[1:]:
         log.warning("%s: %s", name, line)
+    hollow = None
+    if cavity:
+        hollow = cavity[0]
+        for _ in range(steps):  # refined as the outer surface was, so that the shell's volume is consistent
+            hollow = loop_subdivide(*hollow)
     if feature_scale is not None and not (np.isfinite(feature_scale) and feature_scale >= 0):
         raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
-    mesh = ObjectMesh.from_arrays(vertices, faces, density=density, repairs=notes, source=name, scale=factor)
+    mesh = ObjectMesh.from_arrays(
+        vertices, faces, density=density, repairs=notes, source=name, scale=factor, cavity=hollow
+    )
     if feature_scale:
         mesh = at_feature_scale(mesh, float(feature_scale), sampling_edge_m=file_edge)
         share = float(np.mean(mesh.crease_vertex)) if mesh.crease_vertex is not None else 0.0

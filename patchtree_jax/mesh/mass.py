@@ -131,7 +131,12 @@ def _trimesh_mass(triangles: np.ndarray, density: float) -> tuple[float, np.ndar
 
 
 def mass_properties(
-    vertices: np.ndarray, faces: np.ndarray, *, density: float = 1000.0, path: str | None = None
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    *,
+    density: float = 1000.0,
+    path: str | None = None,
+    cavity: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> MassProperties:
     """Mass, centre of mass, inertia about it and rho of the solid the surface bounds.
 
@@ -139,6 +144,9 @@ def mass_properties(
         vertices: ``[n, 3]`` m; faces: ``[f, 3]`` counter-clockwise seen from outside.
         density: kg/m³.
         path: named in errors.
+        cavity: ``(vertices [k, 3] m, faces [c, 3])`` of closed surfaces wound inward (negative volume)
+            inside the solid, in the frame of ``vertices``: hollows, whose volume the divergence
+            theorem subtracts (their triangles are added to the integrals).
 
     Raises:
         MeshError: the surface (or its closed approximation) bounds no volume, or is wound inward.
@@ -172,6 +180,17 @@ def mass_properties(
         raise MeshError(
             "faces are wound inward (negative enclosed volume); reverse them or load with repair", path
         )
+    if cavity is not None and len(cavity[1]):
+        cv = np.asarray(cavity[0], dtype=np.float64)
+        cf = np.asarray(cavity[1], dtype=np.int64)
+        hollow = signed_volume(cv, cf)
+        if not (hollow < 0 and -hollow < volume):
+            raise MeshError(
+                f"a cavity must be wound inward with less volume than the solid (cavity {hollow:.3g} m³, "
+                f"solid {volume:.3g} m³)",
+                path,
+            )
+        mass, com, inertia, volume = _trimesh_mass(np.concatenate([v[f], cv[cf]]), density)
     trace = float(np.trace(inertia))
     if not trace > 0:
         raise MeshError("the mesh has a non-positive moment of inertia", path)

@@ -93,6 +93,7 @@ class ObjectMesh:
         repairs: list[str] | None = None,
         source: str | None = None,
         scale: float = 1.0,
+        cavity: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> ObjectMesh:
         """An ObjectMesh from arrays taken as they are: no repair, refinement or reordering.
 
@@ -104,6 +105,10 @@ class ObjectMesh:
             density: kg/m³ for the mass properties (trimesh; an open surface uses the closed
                 approximation named in ``repairs``).
             repairs, source, scale: provenance, stored as given (``load_mesh`` fills them).
+            cavity: ``(vertices [k, 3] m, faces [c, 3])``, closed surfaces wound inward inside the
+                solid, in the frame of ``vertices``: hollows whose volume is taken out of the mass
+                properties; they are not part of the mesh (no contact surface). ``load_mesh`` passes
+                the enclosed bodies of a file wound against their encloser.
 
         Raises:
             MeshError: empty, wrongly shaped, non-finite, out-of-range indices, no volume.
@@ -124,7 +129,7 @@ class ObjectMesh:
         if not (isinstance(density, int | float | np.integer | np.floating) and np.isfinite(density)
                 and density > 0):  # fmt: skip
             raise MeshError(f"density must be a positive number of kg/m³, got {density!r}", source)
-        props = mass_properties(v, f, density=density, path=source)
+        props = mass_properties(v, f, density=density, path=source, cavity=cavity)
         notes = list(repairs or [])
         if props.note:
             notes.append(props.note)

@@ -279,21 +279,29 @@ def winding_number(
 
 def select_bodies(
     vertices: np.ndarray, faces: np.ndarray, *, min_area_fraction: float = 1e-3
-) -> tuple[np.ndarray, np.ndarray, Notes, int]:
-    """Keep the bodies that make the object; drop debris, flat sheets and enclosed parts.
+) -> tuple[np.ndarray, np.ndarray, Notes, int, np.ndarray]:
+    """Keep the bodies that make the object; drop debris, flat sheets and enclosed parts; find cavities.
 
     A body (set of faces joined by manifold edges) is dropped when its area is below
     ``min_area_fraction`` of the total, when it encloses no volume (a flat or doubled-over
     sheet, e.g. a disc lying on a cap), or when it lies inside another closed body (16
-    of its vertices, spread over it, have winding number > 1/2 with respect to that body).
+    of its vertices, spread over it, have winding number of magnitude > 1/2 with respect to that
+    body). An enclosed body wound the other way round than its encloser (both closed and
+    consistently wound: e.g. an inner sphere wound inward in an outer one wound outward) is the
+    wall of a cavity: a hollow body. It is taken out of the faces too (it cannot be touched from
+    outside) but returned, wound inward, for the mass properties; an enclosed body wound like its
+    encloser is a solid inside a solid and is dropped. A cavity of a body that is itself dropped
+    goes with it.
 
     Returns:
-        vertices, faces, notes, and the number of bodies kept.
+        vertices, faces, notes, the number of bodies kept, and the cavities' faces ``[c, 3]`` (into
+        the returned vertices, wound inward: negative signed volume; empty without cavities).
     """
     labels = face_components(faces, len(vertices))
     bodies = unique_sorted(labels)
+    no_cavity = np.zeros((0, 3), dtype=np.int64)
     if len(bodies) == 1:
-        return vertices, faces, [], 1
+        return vertices, faces, [], 1, no_cavity
     p = vertices[faces]
     face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
     total = face_area.sum()
@@ -318,14 +326,16 @@ def select_bodies(
             continue
         bf = faces[idx]
         cv, cf, _ = cap_boundary_loops(vertices, bf)
-        volume = abs(signed_volume(cv, cf))
-        info.append((k, idx, float(body_area[k]), volume, is_closed(bf, len(vertices))))
+        signed = signed_volume(cv, cf)
+        volume = abs(signed)
+        info.append((k, idx, float(body_area[k]), signed, is_closed(bf, len(vertices))))
         if volume <= 1e-9 * extent**3:
             keep[k] = False
             notes.append(
                 f"dropped body {k} ({len(idx)} faces, {body_area[k] * 1e4:.3g} cm²):"
                 " a sheet enclosing no volume"
             )
+    cavity_of: dict[int, int] = {}
     for k, (_, idx, _, _, _) in enumerate(info):
         if not keep[k]:
             continue
@@ -342,16 +352,32 @@ def select_bodies(
             if np.any(lo < outer.min(axis=0)) or np.any(hi > outer.max(axis=0)):
                 continue  # not within the other body's bounding box
             on_surface = np.isin(sample, faces[jdx])  # shared vertices are not inside
-            if not on_surface.all() and np.all(winding_number(vertices, faces[jdx], pts)[~on_surface] > 0.5):
+            winding = np.abs(winding_number(vertices, faces[jdx], pts))  # either orientation
+            if not on_surface.all() and np.all(winding[~on_surface] > 0.5):
                 keep[k] = False
-                notes.append(f"dropped body {k} ({len(idx)} faces): enclosed by body {j}")
+                if info[k][4] and info[k][3] * info[j][3] < 0:  # closed, wound against its encloser
+                    cavity_of[k] = j
+                else:
+                    notes.append(f"dropped body {k} ({len(idx)} faces): enclosed by body {j}")
                 break
+    cavity = np.zeros(len(bodies), dtype=bool)
+    for k, j in sorted(cavity_of.items()):
+        if keep[j]:
+            cavity[k] = True
+            notes.append(
+                f"body {k} ({len(info[k][1])} faces) is a cavity of body {j} (enclosed, wound against it): "
+                "its volume is taken out of the mass properties, its faces out of the grasp surface"
+            )
+        else:
+            notes.append(f"dropped body {k} ({len(info[k][1])} faces): a cavity of body {j}, dropped")
     if keep.all():
-        return vertices, faces, [], len(bodies)
+        return vertices, faces, [], len(bodies), no_cavity
     if not keep.any():
-        return vertices, faces, [], len(bodies)
+        return vertices, faces, [], len(bodies), no_cavity
     kept_faces = np.isin(labels, bodies[keep])
-    return vertices, faces[kept_faces], notes, int(keep.sum())
+    walls = [faces[info[k][1]][:, :: 1 if info[k][3] < 0 else -1] for k in np.nonzero(cavity)[0]]
+    hollow = np.concatenate(walls).astype(np.int64) if walls else no_cavity
+    return vertices, faces[kept_faces], notes, int(keep.sum()), hollow
 
 
 def unite_bodies(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, Notes]:
