@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import requires_cxx
+from conftest import compiler_available, requires_cxx
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
@@ -392,3 +392,21 @@ def test_unresolvable_grasps_score_zero_without_a_float64_pass(monkeypatch):
     assert not np.any(info.converged[:20]) and np.all(np.isinf(info.upper[:20]))
     ref = np.array([reference_quality(p[i], n[i], 0.5, RHO, 8) for i in range(20, 40)])
     np.testing.assert_array_less(np.abs(info.quality[20:] - ref), 2e-4 + 1e-3 * ref)
+
+
+def test_an_open_bracket_is_said_when_no_info_is_asked_for():
+    """Six contacts at a cube's face centres (mu = 0.3): the exact-cone polytope outgrows the capacities,
+    so the default call returns the certified lower bound, below Qhull's inscribed 8-edge pyramid. The
+    caller, who cannot see the flags, is told; the float64 redo closes it, at or above that pyramid."""
+    n = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+    p, rho = 0.5 * n, 1.0  # a unit cube
+    inscribed = reference_quality(p, n, 0.3, rho, 8)
+    with pytest.warns(RuntimeWarning, match="1 of 1 force-closure grasps did not close"):
+        fc, q = grasp_quality(p[None], n[None], mu=0.3, rho=rho)
+    assert fc[0] and 0.0 < q[0] < inscribed
+    info = grasp_quality(p[None], n[None], mu=0.3, rho=rho, return_info=True)  # no warning: flags given
+    assert not info.converged[0] and info.upper[0] >= inscribed
+    if not compiler_available():
+        return  # the redo needs the C++ build
+    closed = grasp_quality(p[None], n[None], mu=0.3, rho=rho, return_info=True, redo_overflow=True)
+    assert closed.converged[0] and closed.quality[0] >= inscribed * (1 - 1e-4)  # d >= Q_8, to the tolerance

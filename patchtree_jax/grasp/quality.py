@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import math
+import warnings
 from dataclasses import dataclass
 
 import jax
@@ -488,7 +489,27 @@ def grasp_quality(
             converged=out["converged"],
             iterations=out["iterations"],
         )
+    _warn_unconverged(out["converged"], out["force_closure"], redo_overflow)
     return out["force_closure"], out["quality"]
+
+
+def _warn_unconverged(converged, force_closure, redo_overflow: bool) -> None:
+    """A caller that asked for no ``QualityInfo`` cannot see convergence: say how many stopped short.
+
+    Their quality is the certified lower bound, below the value (an exact cone can then score below
+    its inscribed k-edge pyramid), never above it.
+    """
+    open_bracket = np.asarray(force_closure, dtype=bool) & ~np.asarray(converged, dtype=bool)
+    count = int(open_bracket.sum())
+    if count:
+        hint = "" if redo_overflow else "; redo_overflow=True computes them again in float64"
+        warnings.warn(
+            f"grasp_quality: {count} of {open_bracket.size} force-closure grasps did not close their "
+            f"bracket (their quality is the certified lower bound, below the true value); "
+            f"return_info=True gives the brackets{hint}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
 
 
 def force_closure(

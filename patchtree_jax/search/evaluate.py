@@ -96,9 +96,9 @@ class QualityEvaluator:
         t0 = time.perf_counter()
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
-            fc, q = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
-                                  redo_overflow=self.redo_overflow)  # fmt: skip
-            q = np.asarray(q, dtype=np.float64)
+            info = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
+                                 redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+            fc, q = info.force_closure, np.asarray(info.quality, dtype=np.float64)
             ok = np.asarray(fc, dtype=bool) & np.isfinite(q) & (q > 0)
             fc_out[s : s + p.shape[0]] = ok
             q_out[s : s + p.shape[0]] = np.where(ok, q, 0.0)

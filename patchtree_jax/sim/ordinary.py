@@ -67,7 +67,8 @@ def ordinary_grasp(
     vertex = vertex[distinct]
     points = mesh.vertices[vertex]
     normals = mesh.vertex_normals[vertex]
-    fc, quality = grasp_quality(points, normals, mu=mu, rho=float(mesh.rho))
+    info = grasp_quality(points, normals, mu=mu, rho=float(mesh.rho), return_info=True)
+    fc, quality = info.force_closure, info.quality  # an open bracket's quality: its lower bound
     fc = np.asarray(fc, dtype=bool)
     quality = np.asarray(quality, dtype=np.float64)
     keep = fc & np.isfinite(quality) & (quality > 0)
