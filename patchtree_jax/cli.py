@@ -125,11 +125,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from patchtree_jax._gl import choose_offscreen_gl
+    from patchtree_jax._gl import choose_offscreen_gl, gl_note
 
     choose_offscreen_gl()  # before any command imports mujoco
     parser = build_parser()
     args = parser.parse_args(argv)
+    if gl_note() and not args.quiet:  # a MUJOCO_GL whose library does not load: said once, on stderr
+        print(f"patchtree {args.command}: note: {gl_note()}", file=sys.stderr)
     from patchtree_jax._jax_config import enable_persistent_cache
 
     enable_persistent_cache()

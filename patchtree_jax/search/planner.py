@@ -161,6 +161,34 @@ def auto_tree(
     return tree, dg, t_ladder[-1]
 
 
+OBJECT_FRAME_NOTE = (
+    "point_in_file = point / scale + com_in_file (file units; the file's axes, no rotation); normals are "
+    "the same in both frames. vertex indexes the repaired, refined mesh, not the file's vertices; where "
+    "load_mesh refined the mesh (Loop subdivision, listed in repairs), its surface, and so the contacts, "
+    "lie slightly off the file's own faces (inside them, for a convex file)"
+)
+
+
+def object_frame_json(mesh) -> dict[str, Any]:
+    """How the object frame of ``mesh`` (an ObjectMesh: metres, origin at the centre of mass, the file's
+    axes) maps back to the file it was loaded from: ``file`` (the path loaded, None for arrays; with
+    ``asset``, the bundled object's name, where it is one), ``scale`` (file units to metres, as applied),
+    ``com_in_file`` (the centre of mass in file units and axes) and ``note``; a point ``p`` (m) of the
+    object frame is ``p / scale + com_in_file`` in the file."""
+    scale = float(getattr(mesh, "scale", 1.0) or 1.0)
+    com = np.asarray(mesh.com, dtype=np.float64)
+    source = getattr(mesh, "source", None)
+    frame: dict[str, Any] = {"file": None if source is None else str(source)}
+    if source is not None:
+        from patchtree_jax.mesh.assets import ASSET_NAMES, ASSETS_DIR
+
+        path = Path(source)
+        if path.suffix.lower() == ".ply" and path.stem in ASSET_NAMES and path.parent.resolve() == ASSETS_DIR:
+            frame["asset"] = path.stem
+    frame.update({"scale": scale, "com_in_file": [float(x) for x in com / scale], "note": OBJECT_FRAME_NOTE})
+    return frame
+
+
 def resolve_mesh_path(name_or_path: str | os.PathLike[str]) -> Path:
     """A bundled asset name (``pebble``) or a path to a mesh file."""
     p = Path(name_or_path)
@@ -221,13 +249,24 @@ class PlanResult:
     force_closure_found: bool | None = None  # force-closure grasps were found (before the hand); None: found
 
     def to_json(self) -> dict[str, Any]:
-        """The DESIGN.md fields of ``patchtree plan --json``."""
+        """The DESIGN.md fields of ``patchtree plan --json``, and ``object_frame``.
+
+        Each contact: ``vertex``, the index of a vertex of the repaired, refined mesh the plan ran on
+        (``ObjectMesh.vertices``; not the file's vertex numbering: repair and refinement renumber and
+        add vertices); ``point`` (m, object frame: origin at the centre of mass, the file's axes),
+        ``normal`` (unit, outward; the same in the file's axes), ``leaf``; and ``point_in_file``, the
+        point in the file's own coordinates and units. ``object_frame`` says how the two frames relate
+        (:func:`object_frame_json`).
+        """
+        frame = object_frame_json(self.mesh)
+        scale, com_in_file = frame["scale"], np.asarray(frame["com_in_file"], dtype=np.float64)
         contacts = [
             {
                 "vertex": int(v),
                 "point": [float(x) for x in p],
                 "normal": [float(x) for x in n],
                 "leaf": int(leaf),
+                "point_in_file": [float(x) for x in np.asarray(p, dtype=np.float64) / scale + com_in_file],
             }
             for v, p, n, leaf in zip(
                 self.contact_vertex, self.contact_point, self.contact_normal, self.contact_leaf, strict=True
@@ -251,6 +290,7 @@ class PlanResult:
             "mu": float(self.mu),
             "fingers": int(self.fingers),
             "contacts": contacts,
+            "object_frame": frame,
             "g0_vertices": [int(v) for v in self.g0_vertex],
             "hand": None if self.hand is None else self.hand.to_json(),
             "kernel_evaluations": int(self.kernel_evaluations),

@@ -4,7 +4,9 @@ The object mesh is added to the hand's MjSpec as a mesh geom of a body at the so
 contacts as small red spheres in that body, the joints set from ``HandSolution.qpos``; two views
 are rendered side by side and saved as a PNG. Headless: MuJoCo picks its GL backend from
 ``MUJOCO_GL`` when it is imported (``egl`` on GPU machines, ``osmesa`` or ``egl`` with Mesa's
-software driver elsewhere); set it before importing mujoco.
+software driver elsewhere); set it before importing mujoco (``patchtree_jax._gl.choose_offscreen_gl``
+does, in the command line, and turns a platform whose library does not load into another or into
+``disable``, so that importing mujoco still works).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import matplotlib.image
 import mujoco
 import numpy as np
 
+from patchtree_jax._gl import offscreen_gl_unavailable
 from patchtree_jax._io import atomic_output
 from patchtree_jax.errors import HandError
 from patchtree_jax.hand.check import HandSolution
@@ -93,6 +96,9 @@ def render_hand_grasp(
         views: (azimuth, elevation) in degrees of each view's camera, looking at the object.
         distance: camera distance (m).
     """
+    unavailable = offscreen_gl_unavailable()
+    if unavailable is not None:  # MUJOCO_GL=disable, set by choose_offscreen_gl for lack of a library
+        raise HandError(f"offscreen rendering unavailable: {unavailable}")
     spec = hand_scene_spec(solution, vertices, faces, contacts)
     spec.visual.global_.offwidth = max(width, 640)
     spec.visual.global_.offheight = max(height, 480)
