@@ -34,22 +34,7 @@ _LIBRARIES: dict[str, tuple[tuple[str, ...], ...]] = {
     "osmesa": (("OSMesa",),),
 }
 #: ``MUJOCO_GL`` values MuJoCo accepts on Linux besides ``egl``/``osmesa`` (left alone here).
-_OTHER_VALID = (
-    "enable",
-    "enabled",
-    "on",
-    "true",
-    "1",
-    "glfw",
-    "",
-    "glx",
-    "disable",
-    "disabled",
-    "off",
-    "false",
-    "0",
-)
-_DISABLED = ("disable", "disabled", "off", "false", "0")
+_OTHER_VALID = frozenset("glfw glx enable enabled on true 1 disable disabled off false 0".split()) | {""}
 
 #: Why pictures of the hand are off (``MUJOCO_GL=disable`` set here), or None.
 _unavailable_reason: str | None = None
@@ -69,10 +54,10 @@ def library_loads(name: str) -> bool:
 
 
 def _missing(platform: str, loads: Callable[[str], bool] | None = None) -> str:
-    """The libraries of ``platform`` that do not load, for notes: ``libOSMesa.so``, ``libEGL.so``, ..."""
+    """The first library of ``platform`` that does not load, for notes (``libOSMesa.so``, ``libEGL.so``)."""
     loads = loads or library_loads
     groups = [g for g in _LIBRARIES[platform] if not any(loads(name) for name in g)] or _LIBRARIES[platform]
-    return " and ".join(" or ".join(f"lib{name}.so" for name in group) for group in groups)
+    return " or ".join(f"lib{name}.so" for name in groups[0])  # the first missing: libEGL before GL
 
 
 def platform_loads(platform: str, loads: Callable[[str], bool] | None = None) -> bool:
