@@ -679,6 +679,13 @@ def run_batch(
     root = Path(folder)
     meshes = discover_meshes(root, recursive=recursive)
     if not meshes:
+        nested = [] if recursive else discover_meshes(root, recursive=True)
+        if nested:  # the meshes are there, one level or more down: say how to reach them
+            folders = len({p.parent for p in nested})
+            raise ParameterError(
+                f"{root}: no mesh files in the folder itself, but {len(nested)} in {folders} subfolder"
+                f"{'s' if folders > 1 else ''}: pass --recursive (recursive=True) to include them"
+            )
         raise ParameterError(f"{root}: no mesh files ({', '.join(MESH_SUFFIXES)})")
     out_path = Path(out)
     if not out_path.parent.is_dir():
