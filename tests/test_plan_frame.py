@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 from test_plan import QhullQuality
+from test_sim_cli import demo_plan_json
 
 from patchtree_jax.commands.shake import _optimal_from_json
 from patchtree_jax.mesh import ObjectMesh, load_mesh
@@ -89,23 +90,7 @@ def test_object_frame_of_arrays_and_of_a_bundled_object():
 @pytest.mark.parametrize("new_keys", [False, True])
 def test_shake_reads_plan_files_with_and_without_the_object_frame(tmp_path, new_keys):
     grasp = closed_hand_sphere_grasp(sphere_scene(0.03, 0.1))
-    data = {
-        "quality_gstar": 0.2,
-        "mu": 0.5,
-        "contacts": [
-            {"vertex": 3, "point": p.tolist(), "normal": n.tolist(), "leaf": 1}
-            for p, n in zip(grasp.points, grasp.normals, strict=True)
-        ],
-        "hand": {
-            "feasible": True,
-            "fingers": list(grasp.hand.fingers),
-            "qpos": grasp.hand.qpos,
-            "object_pose": {
-                "pos": grasp.hand.object_pos.tolist(),
-                "quat": grasp.hand.object_quat_wxyz.tolist(),
-            },
-        },
-    }
+    data = demo_plan_json(grasp)
     if new_keys:
         data["object_frame"] = {"file": "sphere.ply", "scale": 1e-3, "com_in_file": [50.0, 50.0, 50.0]}
         for c in data["contacts"]:

@@ -12,13 +12,9 @@ from patchtree_jax.cli import main
 from patchtree_jax.sim.demo_grasp import closed_hand_sphere_grasp, sphere_scene
 
 
-@pytest.fixture(scope="module")
-def sphere_plan(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("shake")
-    mesh_path = folder / "sphere.ply"
-    trimesh.creation.icosphere(subdivisions=3, radius=0.03).export(mesh_path)
-    grasp = closed_hand_sphere_grasp(sphere_scene(0.03, 0.1))
-    plan = {
+def demo_plan_json(grasp) -> dict:
+    """A plan file's content for a demo grasp (``closed_hand_sphere_grasp``): contacts and hand solution."""
+    return {
         "quality_gstar": 0.2,
         "mu": 0.5,
         "contacts": [
@@ -35,6 +31,15 @@ def sphere_plan(tmp_path_factory):
             },
         },
     }
+
+
+@pytest.fixture(scope="module")
+def sphere_plan(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("shake")
+    mesh_path = folder / "sphere.ply"
+    trimesh.creation.icosphere(subdivisions=3, radius=0.03).export(mesh_path)
+    grasp = closed_hand_sphere_grasp(sphere_scene(0.03, 0.1))
+    plan = demo_plan_json(grasp)
     plan_path = folder / "plan.json"
     plan_path.write_text(json.dumps(plan))
     return mesh_path, plan_path, folder
