@@ -377,25 +377,34 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
     from patchtree_jax.grasp.native import recompute_precision_limited
 
     dtype = out["lower"].dtype
-    # The batch's worst case first (sqrt(1 + |p|^2 / rho^2) bounds both terms of the scale): on the usual
-    # batches nothing is limited, and one pass over the points decides it.
-    pp = xp.einsum("bmi,bmi->b", points, points) if xp is np else None
-    reach = None if pp is None else float(np.max(pp / np.asarray(rho, np.float64) ** 2))
-    if reach is not None and 256.0 * float(np.finfo(dtype).eps) * np.sqrt(1.0 + reach) <= MAX_FLOOR_FRACTION:
-        frac = np.full(len(out["lower"]), 256.0 * float(np.finfo(dtype).eps) * np.sqrt(1.0 + reach))
-    else:
+    eps = float(np.finfo(dtype).eps)
+    # The batch's worst case first, in one pass over the coordinates (|p|^2 <= 3 max|p_i|^2, and
+    # sqrt(1 + |p|^2 / rho^2) bounds both terms of the scale): on the usual batches nothing is limited,
+    # and every grasp gets that bound as its fraction. Otherwise the exact per-grasp fractions decide.
+    frac: np.ndarray | float | None = None
+    if xp is np:
+        coordinate = max(float(points.max()), -float(points.min())) if points.size else 0.0  # no temporary
+        rho_least = float(np.min(np.asarray(rho, np.float64)))
+        bound = 256.0 * eps * math.sqrt(1.0 + 3.0 * coordinate**2 / rho_least**2)
+        if bound <= MAX_FLOOR_FRACTION:
+            frac = bound
+    if frac is None:
         frac = wrench_floor_fraction(points, normals, mu, rho, dtype, xp)
-    limited = frac > MAX_FLOOR_FRACTION
-    if limited.any():
-        float64_ok = frac * (np.finfo(np.float64).eps / np.finfo(dtype).eps) <= MAX_FLOOR_FRACTION
-        recompute_precision_limited(
-            out, limited, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
-            sign_only=sign_only, float64_ok=float64_ok,
-        )  # fmt: skip
-    atol = frac * (1.0 + np.asarray(mu, np.float64))
-    # lower is clipped at 0 (upper <= 0: certified not force closure), so only a positive one can invert
-    inverted = out["lower"].astype(np.float64) > np.maximum(out["upper"].astype(np.float64), 0) + atol
-    if inverted.any():
+        limited = frac > MAX_FLOOR_FRACTION
+        if limited.any():
+            float64_ok = frac * (np.finfo(np.float64).eps / eps) <= MAX_FLOOR_FRACTION
+            recompute_precision_limited(
+                out, limited, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
+                sign_only=sign_only, float64_ok=float64_ok,
+            )  # fmt: skip
+    # lower is clipped at 0 (upper <= 0: certified not force closure), so only a positive one can invert;
+    # an inverted bracket has lower > upper in its own dtype too, so only those are looked at closely.
+    suspect = np.flatnonzero(out["lower"] > out["upper"])
+    if suspect.size:
+        frac_s = frac[suspect] if isinstance(frac, np.ndarray) else frac
+        mu_s = np.broadcast_to(np.asarray(mu, np.float64), out["lower"].shape)[suspect]
+        lower, upper = out["lower"][suspect].astype(np.float64), out["upper"][suspect].astype(np.float64)
+        inverted = suspect[lower > np.maximum(upper, 0) + frac_s * (1.0 + mu_s)]
         out["converged"][inverted] = False
         out["quality"][inverted] = np.minimum(out["quality"][inverted], np.maximum(out["upper"][inverted], 0))
 
