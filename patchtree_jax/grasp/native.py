@@ -438,16 +438,14 @@ def recompute_precision_limited(
     else by "nothing known" (lower 0, upper inf, not force closure, not converged), with a warning.
     Their first results are not kept: at that floor they are not certified."""
     rows = np.flatnonzero(limited & float64_ok) if out["lower"].dtype != np.float64 else np.zeros(0, int)
+    done = np.zeros_like(limited)
     if rows.size and compiler_available():
         call = _Call(cone, tol, max_iter, sign_only, "c")
         lower, upper, ints64 = _float64_rows(rows, points, normals, mu, rho, call, out["lower"].dtype)
         _write_rows(out, rows, lower, upper, (ints64[:, 0] & 1) != 0, ints64)
         if "redone_float64" in out:
             out["redone_float64"][rows] = True
-        done = np.zeros_like(limited)
         done[rows] = True
-    else:
-        done = np.zeros_like(limited)
     unknown = np.flatnonzero(limited & ~done)
     if unknown.size == 0:
         return

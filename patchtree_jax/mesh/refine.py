@@ -89,17 +89,18 @@ def corner_vertices(
     n = len(vertices)
     edges, _, _ = _edges(faces, n)
     crease = crease_edges(vertices, faces, crease_angle_deg)
-    degree = np.bincount(edges[crease].ravel(), minlength=n)
-    return (degree > 2) | _cone_points(vertices, faces, degree, corner_defect_rad)
+    return _corners(vertices, faces, np.bincount(edges[crease].ravel(), minlength=n), corner_defect_rad)
 
 
-def _cone_points(
+def _corners(
     vertices: np.ndarray, faces: np.ndarray, crease_degree: np.ndarray, corner_defect_rad: float
 ) -> np.ndarray:
-    """``[n]`` bool: used vertices on fewer than two creases with absolute angle defect above the bound."""
+    """``[n]`` bool: the fixed vertices, given each vertex's number of crease edges ``crease_degree [n]``:
+    three or more creases, or a used vertex on fewer than two with absolute angle defect above the bound."""
     used = np.zeros(len(vertices), dtype=bool)
     used[faces.ravel()] = True
-    return used & (crease_degree < 2) & (np.abs(angle_defects(vertices, faces)) > corner_defect_rad)
+    point = used & (crease_degree < 2) & (np.abs(angle_defects(vertices, faces)) > corner_defect_rad)
+    return (crease_degree > 2) | point
 
 
 def loop_subdivide(
@@ -143,10 +144,9 @@ def loop_subdivide(
     valence = np.bincount(edges.ravel(), minlength=n)
     k = np.maximum(valence, 1).astype(np.float64)
     beta = (5.0 / 8.0 - (3.0 / 8.0 + 0.25 * np.cos(2.0 * np.pi / k)) ** 2) / k
-    point = _cone_points(vertices, faces, crease_degree, corner_defect_rad)
-    smooth_vertex = (crease_degree < 2) & ~point
+    corner = _corners(vertices, faces, crease_degree, corner_defect_rad)
+    smooth_vertex = (crease_degree < 2) & ~corner
     crease_vertex = crease_degree == 2
-    corner = (crease_degree > 2) | point
     self_w = np.where(smooth_vertex, 1.0 - k * beta, np.where(crease_vertex, 0.75, 1.0))
     rows.append(np.arange(n))
     cols.append(np.arange(n))
