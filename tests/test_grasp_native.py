@@ -372,6 +372,8 @@ def _fake_cupy():
         isfinite=np.isfinite,
         einsum=np.einsum,
         sqrt=np.sqrt,
+        abs=np.abs,
+        stack=np.stack,
         maximum=np.maximum,
         argwhere=np.argwhere,
         empty=lambda shape, dtype: np.empty(shape, dtype).view(_FakeArray),
@@ -451,6 +453,37 @@ def test_cuda_float64_redo_inside_the_stream(monkeypatch):
         native._cuda_function.cache_clear()
     for key in host:
         np.testing.assert_array_equal(cuda[key], host[key], err_msg=key)
+
+
+def test_cuda_precision_guard_from_the_launches(monkeypatch):
+    """backend="cuda" gathers the precision guard's inputs during the launches (the largest coordinate
+    on the GPU, the inverted brackets as each launch comes back), so the guard makes no host pass over
+    the batch: the same guard inputs as that pass would find, and the same results as the host build,
+    with grasps whose torques dwarf their forces (recomputed in float64) among ordinary ones."""
+    import sys
+
+    p, n = _grasps(71, 240, 3)
+    p[::3] *= 1000.0  # points in millimetres with rho in metres: beyond float32
+    host = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, return_info=True, backend="c")
+    monkeypatch.setitem(sys.modules, "cupy", _fake_cupy())
+    monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "50")  # five launches over the two streams
+    native._cuda_function.cache_clear()
+    try:
+        kw = dict(cone=8, tol=1e-4, max_iter=60, sign_only=False, dtype=np.dtype(np.float32))
+        raw = evaluate_native(p, n, np.full(240, 0.5), np.full(240, T.RHO), backend="cuda", **kw)
+        cuda = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, return_info=True, backend="cuda")
+    finally:
+        native._cuda_function.cache_clear()
+    hints = raw["guard_inputs"]
+    assert hints["max_abs_coordinate"] == np.abs(p.astype(np.float32)).max()
+    np.testing.assert_array_equal(hints["suspect"], np.flatnonzero(raw["lower"] > raw["upper"]))
+    from patchtree_jax.grasp.quality import MAX_FLOOR_FRACTION, wrench_floor_fraction
+
+    frac = wrench_floor_fraction(p, n, np.full(240, 0.5), np.full(240, T.RHO), np.float32)
+    assert np.all(frac[::3] > MAX_FLOOR_FRACTION) and np.all(frac[1::3] < MAX_FLOOR_FRACTION)
+    assert host.force_closure[::3].sum() > 20  # the float64 pass resolved them
+    for field in ("force_closure", "quality", "lower", "upper", "converged"):
+        np.testing.assert_array_equal(getattr(cuda, field), getattr(host, field), err_msg=field)
 
 
 def test_cuda_launch_size_follows_the_batch(monkeypatch):

@@ -320,8 +320,8 @@ def evaluate_native(
     grasps = (points, normals, mu, rho)
     t0 = time.perf_counter()
     if backend == "cuda":  # the float64 redo and the flags' unpacking run inside the stream of launches
-        lower, upper, ints, redone, bools = _run_cuda(*grasps, call, np.dtype(dtype), timings,
-                                                      check_values, chunk, redo_float64)  # fmt: skip
+        lower, upper, ints, redone, bools, guard = _run_cuda(*grasps, call, np.dtype(dtype), timings,
+                                                             check_values, chunk, redo_float64)  # fmt: skip
         t1 = t2 = time.perf_counter()
     else:
         lower, upper, ints = _run(grasps, call, np.dtype(dtype), timings, check_values)
@@ -331,6 +331,7 @@ def evaluate_native(
             redone = _redo_in_float64(grasps, call, lower, upper, ints, timings)
         t2 = time.perf_counter()
         bools = {name: (ints[:, 0] & bit) != 0 for name, bit in _FLAG_BITS}
+        guard = None
     out = {
         "force_closure": bools["force_closure"],
         "quality": lower,
@@ -347,6 +348,8 @@ def evaluate_native(
         "work_planes_checked": ints[:, 7],
         "redone_float64": redone,
     }
+    if guard is not None:  # CUDA: what the precision guard needs, gathered during the launches
+        out["guard_inputs"] = guard
     if timings is not None:  # host seconds of each phase (benchmarks)
         timings.update(run_s=t1 - t0, redo_s=t2 - t1, unpack_s=time.perf_counter() - t2)
     return out
@@ -654,8 +657,12 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     (``_chunk_bounds``) that alternate between two CUDA streams, so that one launch's copies (inputs
     in, outputs out), checks and float64 redo overlap the other's kernel, and a launch's last grasps
     share the GPU with the next launch's first.  Returns ``lower, upper [B]``, ``ints [B, 8]``, the
-    mask ``[B]`` of grasps redone in float64 and the flags of ``_FLAG_BITS`` as ``[B]`` bool arrays
-    (unpacked on the host as each launch comes back, while the GPU runs the next).
+    mask ``[B]`` of grasps redone in float64, the flags of ``_FLAG_BITS`` as ``[B]`` bool arrays
+    (unpacked on the host as each launch comes back, while the GPU runs the next) and the precision
+    guard's inputs (``quality._guard_precision``), gathered on the way so that it makes no pass of its
+    own over the batch: ``{"max_abs_coordinate": float`` (the largest |coordinate| of the points, taken
+    on the GPU), ``"suspect": [S] int`` (the grasps whose bracket came back inverted, lower > upper,
+    found as each launch comes back)``}``.
 
     Points and normals go over in their own precision (CuPy arrays, already on the GPU, are read where
     they are) and are checked (``check_values``: finite, normals nonzero) and cast on the GPU.  A grasp
@@ -697,6 +704,8 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             slots.append({"ok": cupy.ones((), bool), "pending": None,
                           "scratch": kern.scratch(cupy, largest)})  # fmt: skip
     marks = []  # (start, stop) events of every launch, for timings
+    coordinate_max = []  # each launch's largest |coordinate|, on the GPU (read once, at the end)
+    suspect = []  # each launch's inverted brackets, found on the host while the GPU runs the next
     redos: list[tuple] = []  # (grasps, device outputs) of the float64 launches
     no_memory = []
 
@@ -726,6 +735,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             slot["pending"] = None
             for name, bit in _FLAG_BITS:  # host work while the other stream's kernel runs
                 np.not_equal(ints[s0:s1, 0] & bit, 0, out=bools[name][s0:s1])
+            suspect.append(s0 + np.flatnonzero(lower[s0:s1] > upper[s0:s1]))
             if redo:
                 start_redo(s0, s1)
 
@@ -740,6 +750,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
                 slot["ok"] &= good.all()
                 p = cupy.where(good[:, None, None], p, 0.0)  # bad grasps: coincident contacts
                 n = cupy.where(good[:, None, None], n, 1.0)
+            coordinate_max.append(cupy.abs(p).max() if s1 > s0 else cupy.zeros((), p.dtype))
             p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
             start, stop = cupy.cuda.Event(), cupy.cuda.Event()
             start.record(stream)
@@ -756,6 +767,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             _merge_redo(idx, lo_d.get(), up_d.get(), ints_d.get(), lower, upper, ints, redone)
             for name, bit in _FLAG_BITS:
                 bools[name][idx] = (ints[idx, 0] & bit) != 0
+            suspect.append(idx[lower[idx] > upper[idx]])
     t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
         quality.check_values(points, normals, cupy if hasattr(points, "__cuda_array_interface__") else np)
@@ -776,7 +788,11 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
         timings["stream_s"] = t_done - t_loop  # host seconds from the first launch's copy to the last fetch
         timings["registers"] = getattr(kern.fn, "num_regs", None)
         timings["local_bytes"] = getattr(kern.fn, "local_size_bytes", None)
-    return lower, upper, ints, redone, bools
+    guard = {
+        "max_abs_coordinate": float(cupy.stack(coordinate_max).max()) if coordinate_max else 0.0,
+        "suspect": np.unique(np.concatenate(suspect)) if suspect else np.zeros(0, np.intp),
+    }
+    return lower, upper, ints, redone, bools, guard
 
 
 def _round_outward(lo64: np.ndarray, up64: np.ndarray, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:

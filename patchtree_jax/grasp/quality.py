@@ -381,10 +381,18 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
     # The batch's worst case first, in one pass over the coordinates (|p|^2 <= 3 max|p_i|^2, and
     # sqrt(1 + |p|^2 / rho^2) bounds both terms of the scale): on the usual batches nothing is limited,
     # and every grasp gets that bound as its fraction. Otherwise the exact per-grasp fractions decide.
+    # backend="cuda" hands over the largest coordinate (taken on the GPU) and the inverted brackets
+    # (found as each launch came back), so that the guard adds no pass over a large batch to the stream.
+    hints = out.pop("guard_inputs", None)
     frac: np.ndarray | float | None = None
-    if xp is np:
-        coordinate = max(float(points.max()), -float(points.min())) if points.size else 0.0  # no temporary
-        rho_least = float(np.min(np.asarray(rho, np.float64)))
+    if xp is np or hints is not None:
+        if hints is not None:
+            coordinate = hints["max_abs_coordinate"]
+        else:  # no temporary
+            coordinate = max(float(points.max()), -float(points.min())) if points.size else 0.0
+        rho = np.asarray(rho, np.float64)
+        # a broadcast scalar (stride 0) is one value, not B to scan
+        rho_least = float(rho.flat[0]) if rho.size and rho.strides == (0,) * rho.ndim else float(rho.min())
         bound = 256.0 * eps * math.sqrt(1.0 + 3.0 * coordinate**2 / rho_least**2)
         if bound <= MAX_FLOOR_FRACTION:
             frac = bound
@@ -392,6 +400,7 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
         frac = wrench_floor_fraction(points, normals, mu, rho, dtype, xp)
         limited = frac > MAX_FLOOR_FRACTION
         if limited.any():
+            hints = None  # recomputed brackets: look at them all again
             float64_ok = frac * (np.finfo(np.float64).eps / eps) <= MAX_FLOOR_FRACTION
             recompute_precision_limited(
                 out, limited, points, normals, mu, rho, cone=cone, tol=tol, max_iter=max_iter,
@@ -399,7 +408,7 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
             )  # fmt: skip
     # lower is clipped at 0 (upper <= 0: certified not force closure), so only a positive one can invert;
     # an inverted bracket has lower > upper in its own dtype too, so only those are looked at closely.
-    suspect = np.flatnonzero(out["lower"] > out["upper"])
+    suspect = np.flatnonzero(out["lower"] > out["upper"]) if hints is None else hints["suspect"]
     if suspect.size:
         frac_s = frac[suspect] if isinstance(frac, np.ndarray) else frac
         mu_s = np.broadcast_to(np.asarray(mu, np.float64), out["lower"].shape)[suspect]
