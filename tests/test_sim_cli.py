@@ -155,3 +155,52 @@ def test_shake_refuses_a_plan_of_another_mesh_and_damaged_poses(sphere_plan, tmp
         assert main(["shake", str(mesh_path), "--grasp", str(path), "--json"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and message in err[0] and path.name in err[0]
+
+
+def test_shake_refuses_hand_solutions_the_hand_cannot_take(sphere_plan, tmp_path, capsys):
+    """A --grasp plan whose hand solution is not one the Shadow Hand model can take is refused in one line
+    naming the file, before any simulation: before, an out-of-range joint or a finger on two contacts was
+    simulated silently, and an unknown finger, a zero normal or a qpos list were internal errors."""
+    import mujoco
+
+    from patchtree_jax.hand.model import load_shadow_hand
+
+    mesh_path, plan_path, _ = sphere_plan
+    plan = json.loads(plan_path.read_text())
+    model = load_shadow_hand()
+    lo, hi = model.jnt_range[model.joint("rh_FFJ3").id]  # MuJoCo's own limits of the joint
+    assert model.jnt_type[model.joint("rh_FFJ3").id] == mujoco.mjtJoint.mjJNT_HINGE
+
+    def damaged(name, edit):
+        data = json.loads(json.dumps(plan))
+        edit(data)
+        path = tmp_path / f"{name}.json"
+        path.write_text(json.dumps(data))
+        return path
+
+    cases = [
+        ("beyond_limit", lambda d: d["hand"]["qpos"].update(rh_FFJ3=float(hi) + 0.05), "outside its range"),
+        ("below_limit", lambda d: d["hand"]["qpos"].update(rh_FFJ3=float(lo) - 0.05), "outside its range"),
+        ("not_feasible", lambda d: d["hand"].update(feasible=False), "not feasible"),
+        ("unknown_finger", lambda d: d["hand"]["fingers"].__setitem__(0, "rh_xxdistal"), "unknown fingers"),
+        (
+            "one_finger_twice",
+            lambda d: d["hand"]["fingers"].__setitem__(1, d["hand"]["fingers"][0]),
+            "more than one",
+        ),
+        ("missing_joint", lambda d: d["hand"]["qpos"].pop("rh_FFJ3"), "missing ['rh_FFJ3']"),
+        (
+            "qpos_list",
+            lambda d: d["hand"].update(qpos=list(d["hand"]["qpos"].values())),
+            "not a readable plan",
+        ),
+        ("zero_normal", lambda d: d["contacts"][0].update(normal=[0.0, 0.0, 0.0]), "normal is zero"),
+        ("no_grasp", lambda d: d.update(grasp_found=False, contacts=[], hand=None), "found no force-closure"),
+    ]
+    for name, edit, says in cases:
+        path = damaged(name, edit)
+        assert main(["shake", str(mesh_path), "--grasp", str(path), "--quick", "--json"]) == 2, name
+        captured = capsys.readouterr()
+        err = captured.err.strip().splitlines()
+        assert len(err) == 1 and says in err[0] and path.name in err[0], (name, err)
+        assert "internal error" not in err[0] and captured.out == ""

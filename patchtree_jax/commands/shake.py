@@ -103,20 +103,67 @@ def _hand_from_json(hand: dict) -> SimpleNamespace:
     )
 
 
+#: rad: how far beyond its limit a joint of a ``--grasp`` plan may be (a simulated or rounded posture
+#: sits a hair past a limit); a joint farther out is a posture the hand cannot take.
+JOINT_RANGE_SLACK_RAD = 0.01
+
+
+def _check_hand_json(path: str, grasp) -> None:
+    """ParameterError naming ``path`` unless the plan's hand solution is one the hand model can take:
+    marked feasible, one distinct Shadow Hand distal body per contact, every hinge of the model given
+    (no other), each within its range (``JOINT_RANGE_SLACK_RAD``), and non-zero contact normals."""
+    from patchtree_jax.hand.model import DISTAL_BODIES, hand_info
+
+    hand = grasp.hand
+    if not hand.feasible:
+        raise ParameterError(
+            f"{path}: the plan's hand solution is not feasible (the Shadow Hand does not reach its "
+            "contacts), so there is no grasp to simulate"
+        )
+    wrong = [f for f in hand.fingers if f not in DISTAL_BODIES]
+    if wrong:
+        raise ParameterError(f"{path}: unknown fingers {wrong} (the Shadow Hand's are {list(DISTAL_BODIES)})")
+    if len(set(hand.fingers)) != len(hand.fingers):
+        raise ParameterError(f"{path}: a finger touches more than one contact ({list(hand.fingers)})")
+    info = hand_info()
+    missing = [n for n in info.joint_names if n not in hand.qpos]
+    unknown = [n for n in hand.qpos if n not in info.joint_names]
+    if missing or unknown:
+        raise ParameterError(
+            f"{path}: hand qpos does not match the Shadow Hand's joints"
+            + (f" (missing {missing})" if missing else "")
+            + (f" (unknown {unknown})" if unknown else "")
+        )
+    for name, (lo, hi) in zip(info.joint_names, info.joint_range, strict=True):
+        value = hand.qpos[name]
+        if not lo - JOINT_RANGE_SLACK_RAD <= value <= hi + JOINT_RANGE_SLACK_RAD:
+            raise ParameterError(
+                f"{path}: joint {name} = {value:.4g} rad is outside its range [{lo:.4g}, {hi:.4g}] rad"
+            )
+    if np.any(np.linalg.norm(grasp.normals, axis=1) < 1e-9):
+        raise ParameterError(f"{path}: a contact normal is zero")
+
+
 def _optimal_from_json(path: str):
     from patchtree_jax.sim.simulate import GraspToTest
 
     try:
         data = json.loads(Path(path).read_text())
+        if not isinstance(data, dict):
+            raise TypeError(f"a {type(data).__name__}, not an object")
         contacts = data["contacts"]
         hand = data.get("hand")
         if not hand:
             planned_with = (data.get("params") or {}).get("hand")
-            raise SimulationError(
-                f"{path}: the plan has no hand solution "
-                + ("(none of its candidates is reachable by the Shadow Hand: plan with more "
-                   "--hand-candidates)" if planned_with == "shadow" else "(plan with --hand shadow)")
-            )  # fmt: skip
+            if data.get("grasp_found") is False:
+                reason = "(the planner found no force-closure grasp)"
+            elif planned_with == "shadow":
+                reason = "(no candidate is reachable by the Shadow Hand: plan with more --hand-candidates)"
+            else:
+                reason = "(plan with --hand shadow)"
+            raise SimulationError(f"{path}: the plan has no hand solution {reason}")
+        if not isinstance(hand.get("qpos"), dict):
+            raise TypeError("hand.qpos is not an object of joint angles by name")
         grasp = GraspToTest(
             label="optimal",
             quality=float(data["quality_gstar"]),
@@ -127,7 +174,7 @@ def _optimal_from_json(path: str):
         mu = float(data.get("mu", 0.5))
     except KeyError as exc:
         raise ParameterError(f"{path}: not a readable plan JSON (no field {exc})") from exc
-    except (OSError, ValueError, TypeError) as exc:
+    except (OSError, ValueError, TypeError, AttributeError) as exc:
         raise ParameterError(f"{path}: not a readable plan JSON ({exc})") from exc
     pose = grasp.hand
     numbers = [grasp.points, grasp.normals, pose.object_pos, pose.object_quat_wxyz, [*pose.qpos.values(), mu]]
@@ -144,6 +191,7 @@ def _optimal_from_json(path: str):
         raise ParameterError(
             f"{path}: object_pose quat is not a rotation (norm {np.linalg.norm(pose.object_quat_wxyz):g})"
         )
+    _check_hand_json(path, grasp)
     return grasp, mu
 
 
