@@ -271,7 +271,7 @@ def test_plan_bad_parameters(small_mesh):
     with pytest.raises(MeshError):
         plan("/nonexistent/thing.obj")
     for bad in (dict(rejection="bogus"), dict(batch_size=0), dict(leaf_budget=0), dict(hand_candidates=0),
-                dict(max_evaluations=0)):  # fmt: skip
+                dict(max_evaluations=0), dict(seed=-1), dict(seed=0.5)):  # fmt: skip
         with pytest.raises(ParameterError, match=next(iter(bad))):
             plan(small_mesh, hand="none", **bad)
     for not_a_mesh in (trimesh.creation.box(), (small_mesh.vertices, small_mesh.faces)):
@@ -305,6 +305,7 @@ def test_plan_refuses_a_tree_of_a_mesh_with_the_same_vertex_count(small_mesh, sm
         ["plan", "no_such_asset", "--json"],
         ["plan", "pebble", "--mu", "-1", "--json"],
         ["plan", "pebble", "--delta-tau", "-0.01", "--json"],
+        ["plan", "pebble", "--seed", "-1", "--json"],  # was an internal error after the whole search
     ],
 )
 def test_cli_bad_input_one_line_exit_2(argv, capsys):

@@ -414,7 +414,7 @@ def plan(
         raise ParameterError(f'rejection must be "paper", "friction" or "none" (got {rejection!r})')
     for name, value, least in (("batch_size", batch_size, 1), ("hand_candidates", hand_candidates, 1),
                                ("hand_batch", hand_batch, 1), ("leaf_budget", leaf_budget, int(fingers)),
-                               ("max_evaluations", max_evaluations, 1)):  # fmt: skip
+                               ("max_evaluations", max_evaluations, 1), ("seed", seed, 0)):  # fmt: skip
         if value is not None and (isinstance(value, bool) or not isinstance(value, int | np.integer)
                                   or value < least):  # fmt: skip
             raise ParameterError(f"{name} must be an integer >= {least} (got {value!r})")
