@@ -59,3 +59,16 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def check_writable_folder(folder: str | os.PathLike[str], what: str | os.PathLike[str]) -> None:
+    """Refuse, before any work, an output whose folder cannot be written: a file is created there and
+    removed again (permission bits alone do not tell, e.g. for root on a read-only file system).
+    ``what`` names the output in the message."""
+    directory = Path(folder) if str(folder) else Path(".")
+    try:
+        with tempfile.TemporaryFile(prefix=".patchtree-probe.", dir=directory):
+            pass
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise PatchTreeError(f"{what}: cannot write in {directory} ({reason})") from error

@@ -45,6 +45,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from patchtree_jax._io import check_writable_folder
 from patchtree_jax.errors import ParameterError, PatchTreeError
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M
 from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
@@ -690,6 +691,15 @@ def run_batch(
     out_path = Path(out)
     if not out_path.parent.is_dir():
         raise ParameterError(f"{out_path}: output folder {out_path.parent} does not exist")
+    if out_path.is_dir():
+        raise ParameterError(f"{out_path}: is a folder; give a results file name")
+    try:  # the results are appended as objects finish: refuse an output that cannot be written now
+        if out_path.exists():
+            open(out_path, "ab").close()
+        else:
+            check_writable_folder(out_path.parent, out_path)
+    except OSError as error:
+        raise ParameterError(f"{out_path}: cannot be written ({error.strerror or error})") from error
     done = read_done(out_path)
     if retry_failed:
         done = {k: v for k, v in done.items() if v.get("status") == "ok"}

@@ -143,6 +143,9 @@ def check_report_folder(out_dir: str | os.PathLike[str]) -> Path:
                 f"{given}: holds files that are not a report's ({shown}); it would be replaced, so give "
                 "a new or empty folder"
             )
+    from patchtree_jax._io import check_writable_folder
+
+    check_writable_folder(target.parent, given)  # the report is written beside it, then moved in place
     return target
 
 

@@ -56,3 +56,54 @@ def test_report_writes_the_folder_it_describes(tmp_path, capsys):
     assert plan["quality_gstar"] >= plan["quality_g0"] > 0 and len(plan["contacts"]) == 3
     assert f"{plan['quality_gstar']:.4f}" in (out / "summary.md").read_text()
     assert printed
+
+
+def _unwritable_folder(tmp_path):
+    """A folder no file can be created in (a read-only one of ours; as root, where permission bits do not
+    bind, the kernel's /sys), or None."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    for folder in (locked, Path("/sys")):
+        try:
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError:
+            return folder
+    os.chmod(locked, 0o700)
+    return None
+
+
+def test_outputs_in_an_unwritable_folder_are_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    """report --out, shake --png and batch --out in a folder that cannot be written: one line naming the
+    output, exit 2, before any planning or simulation. Before, report and shake ran the whole pipeline
+    (2 minutes on the potato) and then failed with an internal PermissionError, batch after its first
+    object."""
+    import trimesh
+
+    import patchtree_jax.sim.simulate as simulate
+
+    folder = _unwritable_folder(tmp_path)
+    if folder is None:
+        pytest.skip("no unwritable folder on this machine")
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the pipeline ran before the output was checked")
+
+    monkeypatch.setattr(simulate, "plan_and_simulate", no_work)
+    meshes = tmp_path / "meshes"
+    meshes.mkdir()
+    trimesh.creation.icosphere(subdivisions=2, radius=0.03).export(meshes / "ball.ply")
+    commands = [
+        (["report", "potato", "--out", str(folder / "report")], "report"),
+        (["shake", "potato", "--png", str(folder / "shake.png")], "shake.png"),
+        (["batch", str(meshes), "--out", str(folder / "results.jsonl"), "--workers", "1"], "results.jsonl"),
+    ]
+    for argv, name in commands:
+        assert main([*argv, "--quiet"]) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "cannot write in" in err[0] and name in err[0], (argv, err)

@@ -220,6 +220,10 @@ def run(args) -> dict:
     from patchtree_jax.sim.rollout import import_mjx
 
     check_output_path(args.png, ".png")
+    if args.png:
+        from patchtree_jax._io import check_writable_folder
+
+        check_writable_folder(Path(args.png).parent, args.png)
 
     import_mjx()  # mujoco.mjx prints optional-backend notices on stdout at import: send them to stderr
     from patchtree_jax.sim.protocols import ProtocolConfig
