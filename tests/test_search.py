@@ -276,3 +276,48 @@ def test_quick_rejection_uses_the_paper_vectors_per_case():
     np.testing.assert_array_equal(rej.rejects(all_torque), want_t)
     np.testing.assert_array_equal(rej.rejects(mixed), want_m)
     assert 0 < want_t.mean() < 1 and 0 < want_m.mean() < 1
+
+
+@pytest.mark.parametrize(("mode", "facets"), [("paper", 3), ("friction", 2)])
+def test_quick_rejection_of_monotone_tuples_sees_only_their_own_vectors(mode, facets, monkeypatch):
+    """A tuple with a monotone node was padded to m times the widest monotone node's vectors (a 5-tuple
+    of one torus patch and four triangles: 60 slots for 19 vectors), and both tests cost O(K^3) per tuple:
+    `plan torus.stl -m 5` spent 103 of its 118 s there. Each tuple is now tested on its own vectors, in a
+    width at most 1.5 times the count of any tuple of the call (at least 8), with the verdicts of the tests
+    on the vectors gathered here from the tree (monotone facet vertices, triangles, the ancestor triangle
+    of torque nodes)."""
+    import patchtree_jax.search.rejection as rejection
+
+    tree = synthetic_tree(7, n_mono=3, facets_per_mono=facets, max_depth=4)
+    rej = QuickRejection(tree, mode=mode, mu=0.45)  # at 0.5, icosahedron neighbours sit on the cap's rim
+    rng = np.random.default_rng(3)
+    stage = tree.stage
+    mono = np.flatnonzero(stage == 1)
+    below = np.flatnonzero(stage >= 2)
+    tuples = np.concatenate([rng.choice(mono, size=(150, 1)), rng.choice(below, size=(150, 3))], axis=1)
+    tuples[:30, 1] = rng.choice(mono, size=30)  # some with two monotone nodes
+
+    def vectors(node):
+        if stage[node] == 1:
+            return tree.mono_dirs[tree.mono_dirs_ptr[node] : tree.mono_dirs_ptr[node + 1]]
+        while stage[node] == 3:
+            node = tree.parent[node]
+        return tree.triangle[node]
+
+    want = []
+    for row in tuples:
+        v = np.concatenate([vectors(n) for n in row])[None]
+        want.append(cone_cap_rejects(v, mu=0.45)[0] if mode == "friction" else half_space_rejects(v)[0])
+    seen = []
+    for name in ("half_space_rejects_unit", "cone_cap_rejects"):
+        inner = getattr(rejection, name)
+
+        def spy(v, mk, *args, _inner=inner, **kwargs):
+            seen.append((v.shape[1], int(np.asarray(mk).sum(axis=1).min())))
+            return _inner(v, mk, *args, **kwargs)
+
+        monkeypatch.setattr(rejection, name, spy)
+    got = rej.rejects(tuples)
+    np.testing.assert_array_equal(got, np.array(want))
+    assert 0 < np.mean(want) < 1
+    assert seen and all(width <= max(8, 1.5 * valid) for width, valid in seen), seen

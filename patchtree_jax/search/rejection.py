@@ -37,6 +37,9 @@ _MIN_BUCKET = 256
 _WORK = 1 << 24
 #: Two unit vectors whose cross product is shorter than this are treated as parallel.
 PARALLEL_TOLERANCE = 1e-9
+#: Widths (test vectors per tuple) the quick tests see for tuples with a monotone node: about 1.3x apart,
+#: so that a tuple pays for at most a third more slots than it has vectors and few kernels compile.
+_WIDTHS = np.array([8, 12, 16, 20, 24, 32, 40, 48, 64, 80, 96, 128, 160, 192, 256, 320, 384, 512, 1 << 30])
 #: Elements of the [B, P, K] work array per chunk (bounds the memory of one call).
 _CHUNK_ELEMENTS = 3_000_000
 
@@ -325,6 +328,26 @@ class QuickRejection:
         mk = self._normal_ok[tuples][:, :, :k].reshape(b, m * k)
         return v, mk
 
+    def _normal_side_test(self, tuples: np.ndarray, test) -> np.ndarray:
+        """``test(vectors [B, K, 3], mask [B, K]) -> [B]`` on the normal-side vectors of node tuples, each
+        tuple with only its own valid vectors, first, in a width of :data:`_WIDTHS` that depends on their
+        count alone (so a verdict does not depend on the batch). A tuple with a monotone node is padded to
+        m times the widest monotone node's vectors, most of them masked (a 5-tuple with one monotone node
+        of a torus: 60 slots, 19 vectors); both tests cost O(K^3) per tuple, masked slots included."""
+        v, mk = self._normal_side(tuples)
+        b, k, _ = v.shape
+        if k <= 3 * tuples.shape[1]:  # triangles only, every slot valid
+            return test(v, mk)
+        order = np.argsort(~mk, axis=1, kind="stable")  # valid vectors first, in their order
+        v = np.take_along_axis(v, order[..., None], axis=1)
+        mk = np.take_along_axis(mk, order, axis=1)
+        width = np.minimum(_WIDTHS[np.searchsorted(_WIDTHS, mk.sum(axis=1))], k)
+        out = np.zeros(b, dtype=bool)
+        for w in np.unique(width):
+            rows = np.flatnonzero(width == w)
+            out[rows] = test(v[rows, :w], mk[rows, :w])
+        return out
+
     def rejects(self, tuples: np.ndarray) -> np.ndarray:
         """``tuples [B, m]`` node ids -> ``[B]`` bool, True where the tuple fails the quick test."""
         tuples = np.asarray(tuples, dtype=np.int64)
@@ -337,8 +360,7 @@ class QuickRejection:
         if np.any(st <= 0):
             raise ValueError("the root (stage 0) cannot be part of a finger placement")
         if self.mode == "friction":
-            v, mk = self._normal_side(tuples)
-            return cone_cap_rejects(v, mk, mu=self.mu)
+            return self._normal_side_test(tuples, lambda v, mk: cone_cap_rejects(v, mk, mu=self.mu))
         torque_only = np.all(st == 3, axis=1)
         if torque_only.any():
             sel = tuples[torque_only]
@@ -353,6 +375,5 @@ class QuickRejection:
             idx_rest = np.flatnonzero(rest)
             for group in (~has_mono, has_mono):
                 if group.any():
-                    v, mk = self._normal_side(sel[group])
-                    out[idx_rest[group]] = half_space_rejects_unit(v, mk)
+                    out[idx_rest[group]] = self._normal_side_test(sel[group], half_space_rejects_unit)
         return out
