@@ -598,3 +598,13 @@ def test_auto_tree_bisection_picks_the_tree_of_the_finest_first_scan() -> None:
         tree, dg, dt = auto_tree(mesh, m)
         assert (tree.params["solid"], dg) == first[:2] and dt == pytest.approx(first[2] * mesh.rho)
         assert tree.n_leaves == counts[first]
+
+
+def test_plan_progress_shows_the_quick_test_at_work(small_mesh, small_tree, capsys):
+    """The search's bar counted emitted leaf tuples only: `plan torus.stl -m 5` showed "0 tuples" for
+    106 s while the quick test ran. The bar now also shows the elements the quick test has tested."""
+    res = plan(small_mesh, fingers=3, tree=small_tree, evaluator=QhullQuality(0.5, small_mesh.rho),
+               hand="none", progress=True)  # fmt: skip
+    err = capsys.readouterr().err
+    assert res.found
+    assert "quick_tested=" in err

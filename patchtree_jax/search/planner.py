@@ -492,8 +492,19 @@ def plan(
         keep = TopK(1 if hand == "none" else int(hand_candidates), fingers)
 
         rej = QuickRejection(tree, mode=mode, mu=float(mu))
-        search = FrontierSearch(tree, fingers, rej.rejects)
         bar = None
+        shown = [-math.inf]  # the first call shows it at once
+
+        def rejects(tuples: np.ndarray) -> np.ndarray:
+            """The quick test, with the elements it has tested on the bar (the search can test for minutes
+            between two leaf tuples, with nothing else on the bar to show that it is working)."""
+            out = rej.rejects(tuples)
+            if bar is not None and time.perf_counter() - shown[0] > 0.5:
+                shown[0] = time.perf_counter()
+                bar.set_postfix(quick_tested=rej.n_tested)
+            return out
+
+        search = FrontierSearch(tree, fingers, rejects)
         if progress:
             from tqdm import tqdm
 
