@@ -284,6 +284,33 @@ def test_bad_input_python_exceptions(tmp_path: Path) -> None:
         assert info.value.path == str(path)
 
 
+@pytest.mark.parametrize("suffix", [".stl", ".obj"])
+def test_unreadable_file_is_a_mesh_error(tmp_path: Path, suffix: str, monkeypatch, capsys) -> None:
+    """A file without read permission (as a user other than root meets it): an .stl gave "internal error:
+    PermissionError" from the size check, exit 1. Now one line naming the file and the problem, exit 2.
+    The refusal is simulated (chmod does not stop root, who runs these tests)."""
+    import builtins
+
+    from patchtree_jax.cli import main
+
+    path = tmp_path / f"locked{suffix}"
+    trimesh.creation.icosphere(2, radius=0.04).export(path)
+    real_open = builtins.open
+
+    def refusing_open(file, *args, **kwargs):
+        if Path(str(file)) == path:
+            raise PermissionError(13, "Permission denied", str(file))
+        return real_open(file, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", refusing_open)
+    with pytest.raises(MeshError, match="cannot read the file.*Permission denied") as info:
+        load_mesh(path)
+    assert info.value.path == str(path)
+    assert main(["inspect", str(path), "--json"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and "Permission denied" in err[0], err
+
+
 @pytest.mark.parametrize("in_process", [False, True])
 def test_bad_input_cli_one_line_no_traceback_no_output(tmp_path: Path, capsys, in_process: bool) -> None:
     """Every kind in-process through ``cli.main``; four kinds also in a fresh interpreter."""

@@ -121,6 +121,11 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
         raise MeshError("not a file", name)
     if p.stat().st_size == 0:
         raise MeshError("the file is empty (0 bytes)", name)
+    try:  # an unreadable .stl otherwise escaped the size check below as an internal PermissionError
+        with open(p, "rb") as handle:
+            handle.read(1)
+    except OSError as error:
+        raise MeshError(f"cannot read the file ({error.strerror or error})", name) from None
     if p.suffix.lower() == ".stl":
         _check_stl_size(p, name)
     notes: list[str] = []
