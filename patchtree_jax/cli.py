@@ -158,10 +158,16 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
-    if args.json:
-        print(json.dumps(to_jsonable(result)))
-    else:
-        _print_human(to_jsonable(result))
+    try:
+        if args.json:
+            print(json.dumps(to_jsonable(result)))
+        else:
+            _print_human(to_jsonable(result))
+        sys.stdout.flush()
+    except BrokenPipeError:  # `patchtree plan mug | head`: the reader is gone, nothing is left to say
+        with contextlib.suppress(OSError, ValueError):  # no traceback at exit when Python flushes again
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a command killed by its broken pipe
     return 0
 
 

@@ -338,6 +338,25 @@ def test_bad_input_cli_one_line_no_traceback_no_output(tmp_path: Path, capsys, i
         assert not list(tmp_path.glob(f".{kind}.png*")), kind
 
 
+def test_cli_output_into_a_closed_pipe_is_no_traceback(tmp_path: Path) -> None:
+    """`patchtree inspect ... --json | head -c 100`: the reader closes the pipe before the result is
+    written. That was a BrokenPipeError traceback on stderr, exit 1; now nothing on stderr, exit 141 (128 +
+    SIGPIPE, as the shell reports `cat big | head`)."""
+    import os
+
+    path = tmp_path / "s.stl"
+    trimesh.creation.icosphere(2, radius=0.04).export(path)
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # a reader that is gone
+    try:
+        argv = [sys.executable, "-m", "patchtree_jax.cli", "inspect", str(path), "--json"]
+        done = subprocess.run(argv, stdout=write_end, stderr=subprocess.PIPE, text=True, cwd=REPO, timeout=99)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 141, done.stderr
+    assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
+
+
 # ---------------------------------------------------------------------------------------- inspect CLI
 FIELDS = (
     "n_vertices",
