@@ -295,3 +295,30 @@ def test_servo_overtravel_keeps_a_joint_on_its_limit_in_equilibrium(scene, grasp
         out[name] = _held_by_commanded_forces(sc, c, world, hand.fingers)
     assert out["widened"] < 5e-3
     assert out["shipped"] > 10 * out["widened"]
+
+
+def test_results_cover_the_protocols_window_only(scene, grasp):
+    """The rollout runs in whole chunks of records and may run past the protocol's duration (1.5 s instead
+    of the quick 1.3 s), with the force ramp and the shake going on: the results are those of the
+    protocol's window. A grasp that holds a gentle ramp to the end has held exactly ``force_max`` (the
+    ramp's value at settle + ramp_time, analytically), never more, and a shake no more than ``shake_max``.
+    Before, the overshoot made the held force 0.04 N for a 0.02 N ramp, and a shake row's 'dropped' was
+    decided at the overshoot's end (the can of ../shared/meshes: 20.9 mm at 1.3 s, 19.7 mm at 1.5 s)."""
+    config = ProtocolConfig(
+        settle_time=0.2,
+        weight_ramp=0.1,
+        n_directions=6,
+        force_max=0.02,
+        ramp_time=0.4,
+        shake_max=0.05,
+        six_hold=0.1,
+    )  # 0.6 s: 60 records, run as two chunks of 50 (1.0 s)
+    results, trace, _, _ = run_protocols(scene, [command(scene, grasp)], config, backend="mujoco")
+    record = config.record_every * scene.timestep
+    assert trace.time[-1] <= config.duration + 1e-9
+    for held in results[0]["max_resisted_force"]:
+        assert held["held_to_end"]
+        assert config.force_max - config.force_rate * 2 * record <= held["force"] <= config.force_max + 1e-9
+    for axis in results[0]["axes"]:
+        assert not axis["dropped"] and not axis["slipped"]
+        assert max(abs(a) for a in axis["max_held_accel"]) <= config.shake_max + 1e-9

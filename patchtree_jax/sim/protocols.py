@@ -313,6 +313,11 @@ def run_protocols(
         stop=stop,
         progress=progress,
     )
+    # The rollout runs in whole chunks and may overshoot the protocol's duration by up to a chunk (1.5 s
+    # instead of 1.3 s quick), with the ramps going on past their ends: analyse the protocol's window only.
+    within = trace.time <= config.duration + 1e-9
+    if not within.all() and within.any():
+        trace = replace(trace, time=trace.time[within], sensordata=trace.sensordata[:, within])
     out = analyse(scene, trace, disturbance, layout, config)
     ref = min(int(np.searchsorted(trace.time, config.settle_time - 1e-9)), len(trace.time) - 1)
     results = []
