@@ -320,6 +320,8 @@ def test_cli_bad_input_one_line_exit_2(argv, capsys):
         (["--out", "{tmp}/missing/plan.json"], "output folder"),
         (["--png", "{tmp}/plan.jpeg"], "expected a .png"),
         (["--out", "{tmp}"], "is a folder"),
+        (["--out", "{tmp}/plan.png"], "picture"),  # was written over the picture, exit 0
+        (["--out", "{tmp}/../{tmpname}/plan.png"], "picture"),
     ],
 )
 def test_cli_plan_refuses_bad_outputs_before_planning(extra, message, tmp_path, capsys, monkeypatch):
@@ -330,7 +332,8 @@ def test_cli_plan_refuses_bad_outputs_before_planning(extra, message, tmp_path, 
 
     monkeypatch.setattr(search, "plan", no_planning)
     png = tmp_path / "plan.png"
-    argv = ["plan", "pebble", "--hand", "none", "--png", str(png), *(a.format(tmp=tmp_path) for a in extra)]
+    extra = [a.format(tmp=tmp_path, tmpname=tmp_path.name) for a in extra]
+    argv = ["plan", "pebble", "--hand", "none", "--png", str(png), *extra]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]

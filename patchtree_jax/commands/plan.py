@@ -125,6 +125,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
     check_output_path(args.png, ".png")  # before the planning, and before any file is written
     check_output_path(args.out, inputs=(args.mesh,))
+    if args.out and args.png:  # the JSON would silently replace the picture (or the hand's contacts one)
+        from pathlib import Path
+
+        from patchtree_jax.errors import ParameterError
+
+        png = Path(args.png).resolve()
+        hand_png = png.with_name(f"{png.stem}_contacts{png.suffix}")
+        pictures = {png, hand_png} if args.hand == "shadow" else {png}
+        if Path(args.out).resolve() in pictures:
+            raise ParameterError(f"{args.out}: is also a picture's path (--png); give the plan another name")
 
     result = plan(
         args.mesh,
