@@ -476,7 +476,8 @@ def test_cuda_precision_guard_from_the_launches(monkeypatch):
         native._cuda_function.cache_clear()
     hints = raw["guard_inputs"]
     assert hints["max_abs_coordinate"] == np.abs(p.astype(np.float32)).max()
-    np.testing.assert_array_equal(hints["suspect"], np.flatnonzero(raw["lower"] > raw["upper"]))
+    positive_inverted = (raw["lower"] > raw["upper"]) & (raw["lower"] > 0)
+    np.testing.assert_array_equal(hints["suspect"], np.flatnonzero(positive_inverted))
     from patchtree_jax.grasp.quality import MAX_FLOOR_FRACTION, wrench_floor_fraction
 
     frac = wrench_floor_fraction(p, n, np.full(240, 0.5), np.full(240, T.RHO), np.float32)

@@ -661,8 +661,9 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     (unpacked on the host as each launch comes back, while the GPU runs the next) and the precision
     guard's inputs (``quality._guard_precision``), gathered on the way so that it makes no pass of its
     own over the batch: ``{"max_abs_coordinate": float`` (the largest |coordinate| of the points, taken
-    on the GPU), ``"suspect": [S] int`` (the grasps whose bracket came back inverted, lower > upper,
-    found as each launch comes back)``}``.
+    on the GPU), ``"suspect": [S] int`` (the grasps whose bracket came back inverted,
+    found as each launch comes back; lower > max(upper, 0): a bracket that is not force closure,
+    lower clipped at 0 above a negative upper, is no suspect)``}``.
 
     Points and normals go over in their own precision (CuPy arrays, already on the GPU, are read where
     they are) and are checked (``check_values``: finite, normals nonzero) and cast on the GPU.  A grasp
@@ -735,7 +736,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             slot["pending"] = None
             for name, bit in _FLAG_BITS:  # host work while the other stream's kernel runs
                 np.not_equal(ints[s0:s1, 0] & bit, 0, out=bools[name][s0:s1])
-            suspect.append(s0 + np.flatnonzero(lower[s0:s1] > upper[s0:s1]))
+            suspect.append(s0 + np.flatnonzero(lower[s0:s1] > np.maximum(upper[s0:s1], 0)))
             if redo:
                 start_redo(s0, s1)
 
@@ -767,7 +768,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             _merge_redo(idx, lo_d.get(), up_d.get(), ints_d.get(), lower, upper, ints, redone)
             for name, bit in _FLAG_BITS:
                 bools[name][idx] = (ints[idx, 0] & bit) != 0
-            suspect.append(idx[lower[idx] > upper[idx]])
+            suspect.append(idx[lower[idx] > np.maximum(upper[idx], 0)])
     t_done = time.perf_counter()
     if check_values and not all(bool(slot["ok"]) for slot in slots):
         quality.check_values(points, normals, cupy if hasattr(points, "__cuda_array_interface__") else np)

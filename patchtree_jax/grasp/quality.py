@@ -407,8 +407,12 @@ def _guard_precision(out: dict, points, normals, mu, rho, *, cone, tol, max_iter
                 sign_only=sign_only, float64_ok=float64_ok,
             )  # fmt: skip
     # lower is clipped at 0 (upper <= 0: certified not force closure), so only a positive one can invert;
-    # an inverted bracket has lower > upper in its own dtype too, so only those are looked at closely.
-    suspect = np.flatnonzero(out["lower"] > out["upper"]) if hints is None else hints["suspect"]
+    # an inverted bracket has lower > max(upper, 0) in its own dtype too, so only those are looked at
+    # closely (lower > upper alone would take in every grasp that is not force closure: half a batch).
+    if hints is None:
+        suspect = np.flatnonzero(out["lower"] > np.maximum(out["upper"], 0))
+    else:
+        suspect = hints["suspect"]
     if suspect.size:
         frac_s = frac[suspect] if isinstance(frac, np.ndarray) else frac
         mu_s = np.broadcast_to(np.asarray(mu, np.float64), out["lower"].shape)[suspect]
