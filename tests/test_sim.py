@@ -142,15 +142,21 @@ def test_applied_wrenches_total_is_inertial_plus_external():
 
 
 def test_weight_ramp_carries_the_weight_at_first_then_fades(scene, grasp):
-    """The load ramp of the settle: +m g on the object at t = 0, half at weight_ramp / 2, none after."""
+    """The load ramp of the settle: +m g on the object at t = 0, half at weight_ramp / 2, none after. The
+    six-direction rollouts fall freely from the start instead: every body's weight is cancelled (an
+    inertial force -m_b g on each) at every time, and there is no load ramp."""
     config = ProtocolConfig.quick()
     assert 0 < config.weight_ramp <= config.settle_time
     qpos, ctrl, dist, layout = build_batch(scene, [command(scene, grasp)], config)
     params = dist.as_dict()
-    weight = scene.object_mass * np.asarray(scene.model.opt.gravity)
+    gravity = np.asarray(scene.model.opt.gravity)
+    weight = scene.object_mass * gravity
+    free = layout.kind == 2
+    assert free.sum() == 6
     for t, share in ((0.0, 1.0), (0.5 * config.weight_ramp, 0.5), (config.weight_ramp, 0.0)):
         w = applied_wrenches(params, np.full(dist.batch, t), scene.body_mass, scene.object_body)
-        assert np.allclose(w[:, scene.object_body, :3], -share * weight[None], atol=1e-9)
+        assert np.allclose(w[~free, scene.object_body, :3], -share * weight[None], atol=1e-9)
+        assert np.allclose(w[free][:, :, :3], -scene.body_mass[None, :, None] * gravity, atol=1e-9)
     none = Disturbance.none(2, 0.1).as_dict()
     assert np.allclose(applied_wrenches(none, np.zeros(2), scene.body_mass, scene.object_body), 0.0)
     with pytest.raises(SimulationError):
@@ -322,3 +328,34 @@ def test_results_cover_the_protocols_window_only(scene, grasp):
     for axis in results[0]["axes"]:
         assert not axis["dropped"] and not axis["slipped"]
         assert max(abs(a) for a in axis["max_held_accel"]) <= config.shake_max + 1e-9
+
+
+def test_six_direction_test_falls_freely_without_carrying_the_weight(scene, grasp):
+    """The six-direction test cancels gravity (the mount falls freely). Nothing then weighs anything: the
+    fingers squeeze with the grip's total normal force as internal forces alone (zero net force and
+    torque on the object, checked here in NumPy), and with no test force the held object stays where it
+    settled. Before, the fingers kept the set-points that carry the weight and pushed the object up by
+    it (a 19.8 m/s² test along +z, 0.2 m/s² along -z)."""
+    cmd = command(scene, grasp)
+    data = mujoco.MjData(scene.model)
+    data.qpos[:] = cmd.qpos
+    mujoco.mj_forward(scene.model, data)
+    rot = data.xmat[scene.object_body].reshape(3, 3)
+    world_points = np.asarray(grasp.hand.object_pos) + np.asarray(grasp.points) @ rot.T
+    arm = world_points - data.xipos[scene.object_body]
+    free = cmd.free_fall_forces
+    scale = MASS * 9.81
+    np.testing.assert_allclose(free.sum(axis=0), 0.0, atol=1e-6 * scale)  # no net force
+    np.testing.assert_allclose(np.cross(arm, free).sum(axis=0), 0.0, atol=1e-6 * scale * RADIUS)  # or torque
+    inward = -(np.asarray(grasp.normals) @ rot.T)
+    assert np.einsum("md,md->", free, inward) == pytest.approx(cmd.normal_forces.sum(), rel=1e-9)
+    config = ProtocolConfig(settle_time=0.3, weight_ramp=0.15, n_directions=6, ramp_time=0.1,
+                            six_accel=0.0, six_hold=0.5, shake_max=0.05)  # fmt: skip
+    qpos, ctrl, dist, layout = build_batch(scene, [cmd], config)
+    six = layout.kind == 2
+    trace = rollout(scene, qpos[six], ctrl[six], dist.take(np.flatnonzero(six)), duration=config.duration,
+                    record_every=config.record_every, backend="mujoco")  # fmt: skip
+    pos = trace.sensordata[:, :, scene.sensor_object_pos]
+    ref = int(np.searchsorted(trace.time, config.settle_time - 1e-9))
+    drift = np.linalg.norm(pos[:, ref:] - pos[:, ref : ref + 1], axis=-1).max(axis=1)
+    assert np.all(drift < 1e-3), drift  # metres; before: several mm, the object pushed up

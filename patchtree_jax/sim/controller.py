@@ -60,6 +60,10 @@ class GraspCommand:
             too small to balance it).
         least_normal_force: N, the least total normal force that balances the weight.
         fingers: the distal body of each contact.
+        ctrl_free_fall: ``[nu]`` set-points for a hand whose mount falls freely (gravity cancelled:
+            the six-direction test): the same total normal force as internal (zero-wrench) forces only,
+            with no weight to carry and no gravity of the hand to compensate; ``None`` if not computed.
+        free_fall_forces: ``[m, 3]`` N, the contact forces of those set-points (world).
     """
 
     ctrl: np.ndarray
@@ -71,6 +75,8 @@ class GraspCommand:
     squeeze: float
     least_normal_force: float = 0.0
     fingers: tuple[str, ...] = ()
+    ctrl_free_fall: np.ndarray | None = None
+    free_fall_forces: np.ndarray | None = None
 
 
 _PYRAMID_EDGES = (8, 16, 32, 64)  # edges of the inscribed friction pyramids tried, coarse first
@@ -233,15 +239,44 @@ def grasp_command(
         squeeze = float(grip_force) / least
         if squeeze < 1.0:  # the grip cannot balance the weight: the forces it can give, in proportion
             forces = forces * squeeze
-    if squeeze > 1.0:
-        internal = _coarsest_feasible(
-            lambda k: internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=k)
-        )
-        if internal is not None:
-            total = np.einsum("md,md->", forces, inward)
-            forces = forces + (squeeze - 1.0) * total / np.einsum("md,md->", internal, inward) * internal
+    internal = _coarsest_feasible(
+        lambda k: internal_squeeze_forces(world_points, inward, centre, mu=scene.mu, n_edges=k)
+    )
+    internal_normal = 0.0 if internal is None else float(np.einsum("md,md->", internal, inward))
+    if squeeze > 1.0 and internal is not None:
+        total = np.einsum("md,md->", forces, inward)
+        forces = forces + (squeeze - 1.0) * total / internal_normal * internal
+    total_normal = float(np.einsum("md,md->", forces, inward))
 
-    tau = np.asarray(data.qfrc_bias, dtype=np.float64).copy()  # gravity of hand and object at rest
+    bias = np.asarray(data.qfrc_bias, dtype=np.float64).copy()  # gravity of hand and object at rest
+    torque, ctrl, saturated = _set_points(scene, data, qpos, world_points, forces, finger_bodies, bias)
+    # Free fall (the six-direction test): nothing weighs anything, so the same total normal force is
+    # all internal squeeze (none if the contacts cannot squeeze without a net wrench), at rest qfrc_bias
+    # (Coriolis terms vanish, gravity cancelled) is zero.
+    free = np.zeros_like(forces) if internal is None else total_normal / internal_normal * internal
+    ctrl_free = _set_points(scene, data, qpos, world_points, free, finger_bodies, np.zeros_like(bias))[1]
+    return GraspCommand(
+        ctrl=ctrl,
+        qpos=qpos,
+        contact_forces=forces,
+        normal_forces=np.einsum("md,md->m", forces, inward),
+        torques=torque,
+        saturated=saturated,
+        squeeze=float(squeeze),
+        least_normal_force=least,
+        fingers=tuple(finger_bodies),
+        ctrl_free_fall=ctrl_free,
+        free_fall_forces=free,
+    )
+
+
+def _set_points(scene: SimScene, data, qpos, world_points, forces, finger_bodies, bias):
+    """``(torques [nu] N·m, ctrl [nu] rad, saturated)``: position set-points whose deflection makes the
+    actuators exert ``bias [nv]`` (N·m; the object's entries are ignored) plus the joint torques that
+    apply ``forces [m, 3]`` (N, world) at ``world_points [m, 3]`` through the fingers' bodies, at the
+    configuration of ``data`` (``qpos [nq]``)."""
+    model = scene.model
+    tau = bias.copy()
     tau[scene.object_dof_adr : scene.object_dof_adr + 6] = 0.0
     jacp = np.zeros((3, model.nv))
     for point, force, name in zip(world_points, forces, finger_bodies, strict=True):
@@ -257,15 +292,4 @@ def grasp_command(
     ctrl_range = np.asarray(model.actuator_ctrlrange, dtype=np.float64)
     clipped = (ctrl < ctrl_range[:, 0] - 1e-9) | (ctrl > ctrl_range[:, 1] + 1e-9)
     saturated = saturated or bool(np.any(clipped & (np.abs(torque) > 1e-6)))
-    ctrl = np.clip(ctrl, ctrl_range[:, 0], ctrl_range[:, 1])
-    return GraspCommand(
-        ctrl=ctrl,
-        qpos=qpos,
-        contact_forces=forces,
-        normal_forces=np.einsum("md,md->m", forces, inward),
-        torques=torque,
-        saturated=saturated,
-        squeeze=float(squeeze),
-        least_normal_force=least,
-        fingers=tuple(finger_bodies),
-    )
+    return torque, np.clip(ctrl, ctrl_range[:, 0], ctrl_range[:, 1]), saturated

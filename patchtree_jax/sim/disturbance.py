@@ -7,7 +7,8 @@ Two kinds, both starting at ``t_start`` (after the grasp has settled), ``tau = m
   ``r = 0``);
 * an acceleration of the hand's mount, ``a(t) = a0 + e A(tau) sin(2 pi f tau)`` with a growing
   amplitude ``A(tau) = min(k tau, A_max)`` (shake test; ``a0`` is a constant part, e.g. ``g`` for
-  free fall, which cancels gravity as in the DexGraspBench force test).
+  free fall, which cancels gravity as in the DexGraspBench force test; it acts from
+  ``accel_const_start``, by default ``t_start``).
 
 A third, the *load ramp* of grasp execution, acts from ``t = 0`` instead: a force ``L`` on the
 object fading linearly to zero over ``lift_time``, ``L (1 - t / lift_time)`` (``L = -m g`` carries the
@@ -38,6 +39,8 @@ class Disturbance:
         t_start: ``[B]`` s, when the disturbance starts.
         lift_force: ``[B, 3]`` N, load-ramp force on the object at ``t = 0`` (zero: none).
         lift_time: ``[B]`` s, how long it takes to fade to zero.
+        accel_const_start: ``[B]`` s, when the constant mount acceleration starts (default
+            ``t_start``; 0 for a hand in free fall from the start).
     """
 
     force_dir: np.ndarray
@@ -51,12 +54,15 @@ class Disturbance:
     t_start: np.ndarray
     lift_force: np.ndarray | None = None
     lift_time: np.ndarray | None = None
+    accel_const_start: np.ndarray | None = None
 
     def __post_init__(self):
         if self.lift_force is None:
             object.__setattr__(self, "lift_force", np.zeros_like(self.force_dir))
         if self.lift_time is None:
             object.__setattr__(self, "lift_time", np.zeros_like(self.force_const))
+        if self.accel_const_start is None:
+            object.__setattr__(self, "accel_const_start", np.array(self.t_start, copy=True))
 
     @property
     def batch(self) -> int:
@@ -100,7 +106,8 @@ def mount_acceleration(params: dict, time, xp=np):
     tau, on = _elapsed(params, time, xp)
     amplitude = xp.minimum(params["accel_rate"] * tau, params["accel_max"])
     wave = amplitude * xp.sin(2.0 * np.pi * params["accel_freq"] * tau) * on
-    return params["accel_const"] * on[..., None] + params["accel_axis"] * wave[..., None]
+    const_on = time >= params["accel_const_start"]
+    return params["accel_const"] * const_on[..., None] + params["accel_axis"] * wave[..., None]
 
 
 def applied_wrenches(params: dict, time, body_mass, object_body: int, xp=np):

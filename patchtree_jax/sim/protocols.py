@@ -22,10 +22,14 @@ Then, per rollout:
   criterion is first met; ``dropped``: the object ends more than ``drop_distance`` (2 cm) from
   its reference (it fell out of the hand).
 * Six-direction test (DexGraspBench / BODex ``fc`` evaluation): gravity is cancelled (the mount
-  in free fall, as their force-closure test runs without gravity), a constant force of magnitude
+  in free fall from the start, as their force-closure test runs without gravity; the fingers then
+  squeeze with the grip's total normal force as internal forces only, with no weight to carry:
+  ``GraspCommand.ctrl_free_fall``), a constant force of magnitude
   ``10 m/s² x object mass`` is applied along each of -x, +x, -y, +y, -z, +z (world) for 2 s, one
   direction per rollout; success if the object stays within 5 cm and 15° of its reference in every
-  direction. (DexGraspBench: ``10 * external_force_direction * obj_mass``, 2 s, thresholds
+  direction. (Before the seventeenth session the fingers kept the set-points that carry the weight:
+  in free fall they pushed the object up by its weight, a 19.8 m/s² test along +z, 0.2 along -z.)
+  (DexGraspBench: ``10 * external_force_direction * obj_mass``, 2 s, thresholds
   ``trans_thre`` 0.05 m and ``angle_thre`` 15°.)
 """
 
@@ -152,6 +156,7 @@ def build_batch(scene: SimScene, commands: list[GraspCommand], config: ProtocolC
                 force_dir=SIX_DIRECTIONS.copy(),
                 force_const=np.full(6, config.six_accel * mass),
                 accel_const=np.tile(GRAVITY, (6, 1)),
+                accel_const_start=np.zeros(6),  # free fall from the start: settled without weight
             )
         )
         layout_kind += [2] * 6
@@ -169,9 +174,16 @@ def build_batch(scene: SimScene, commands: list[GraspCommand], config: ProtocolC
             lift_time=np.full(disturbance.batch, float(config.weight_ramp)),
         )
     grasp = np.array(layout_grasp)
+    kind = np.array(layout_kind)
+    free_fall = kind == 2
+    if config.weight_ramp > 0:  # in free fall there is no weight to carry while the fingers close
+        disturbance.lift_force[free_fall] = 0.0
     qpos = np.stack([commands[g].qpos for g in grasp])
-    ctrl = np.stack([commands[g].ctrl for g in grasp])
-    layout = BatchLayout(grasp, np.array(layout_kind), np.array(layout_dir), names)
+    ctrl = np.stack([
+        commands[g].ctrl if not ff or commands[g].ctrl_free_fall is None else commands[g].ctrl_free_fall
+        for g, ff in zip(grasp, free_fall, strict=True)
+    ])  # fmt: skip
+    layout = BatchLayout(grasp, kind, np.array(layout_dir), names)
     return qpos, ctrl, disturbance, layout
 
 
