@@ -36,6 +36,15 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+def _quality_text(plan: dict[str, Any], name: str) -> str:
+    """A plan's d(G0) or d(G*) (``name`` "g0" or "gstar"), with its bracket where it did not close."""
+    text = _fmt(plan[f"quality_{name}"])
+    upper = plan.get(f"quality_{name}_upper")
+    if plan.get(f"quality_{name}_converged") is False and upper is not None:
+        text += f" (certified lower bound; the kernel's bracket stayed open, d ≤ {upper:.4f})"
+    return text
+
+
 def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str, str]]:
     rows = [
         ("object", str(plan.get("mesh", ""))),
@@ -46,8 +55,8 @@ def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str
             "reached the force-closure test",
             f"{plan['tuples_tested']} ({100 * plan['fraction_tested']:.2f} %)",
         ),
-        ("d(G0)", _fmt(plan["quality_g0"])),
-        ("d(G*)", _fmt(plan["quality_gstar"])),
+        ("d(G0)", _quality_text(plan, "g0")),
+        ("d(G*)", _quality_text(plan, "gstar")),
     ]
     hand = plan.get("hand") or {}
     if hand:

@@ -611,3 +611,29 @@ def test_plan_progress_shows_the_quick_test_at_work(small_mesh, small_tree, caps
     err = capsys.readouterr().err
     assert res.found
     assert "quick_tested=" in err
+
+
+@requires_cxx
+def test_plan_json_gives_the_bracket_of_a_grasp_whose_bracket_stays_open(tmp_path):
+    """A thin disc's best three-finger grasp is well balanced (h(u) nearly flat around its minimum): the
+    kernel's bracket stays wider than its tolerance even after the float64 redo. The plan says so, with
+    the upper end, and the bracket holds the float64 Qhull qualities of the inscribed and circumscribed
+    32-edge pyramids; the report says the quality is a lower bound."""
+    from patchtree_jax.mesh import load_mesh
+    from patchtree_jax.report import _summary_rows
+
+    disc = trimesh.creation.cylinder(radius=0.04, height=0.004, sections=64)
+    disc.export(tmp_path / "disc.ply")
+    out = plan(load_mesh(tmp_path / "disc.ply"), fingers=3, hand="none", kernel="c").to_json()
+    p = np.array([c["point"] for c in out["contacts"]])
+    n = np.array([c["normal"] for c in out["contacts"]])
+    mu, rho = out["mu"], out["rho"]
+    inscribed = QhullQuality(mu, rho, edges=32)(p[None], n[None])[1][0]
+    circumscribed = QhullQuality(mu / math.cos(math.pi / 32), rho, edges=32)(p[None], n[None])[1][0]
+    lower, upper = out["quality_gstar"], out["quality_gstar_upper"]
+    assert 0 < inscribed <= circumscribed
+    assert lower <= circumscribed * (1 + 1e-6) and upper >= inscribed * (1 - 1e-6)
+    assert out["quality_gstar_converged"] is False and upper - lower > 1e-4 * upper
+    assert out["quality_g0_upper"] >= out["quality_g0"] and isinstance(out["quality_g0_converged"], bool)
+    rows = dict(_summary_rows({**out, "mesh": "disc.ply"}, {}))
+    assert "certified lower bound" in rows["d(G*)"] and f"{upper:.4f}" in rows["d(G*)"]

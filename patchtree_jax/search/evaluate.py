@@ -106,6 +106,18 @@ class QualityEvaluator:
         self.quality_evaluations += points.shape[0]
         return fc_out, q_out
 
+    def bracket(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(lower [B], upper [B], converged [B])`` of the quality kernel for ``points, normals [B, m,
+        3]``: the certified bracket ``lower <= d <= upper`` (float64; ``upper`` is negative or 0 for a
+        grasp that is not force closure) and whether it closed to the kernel's tolerance."""
+        from patchtree_jax.grasp import grasp_quality
+
+        info = grasp_quality(np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64),
+                             mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
+                             redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+        return (np.asarray(info.lower, dtype=np.float64), np.asarray(info.upper, dtype=np.float64),
+                np.asarray(info.converged, dtype=bool))  # fmt: skip
+
 
 @lru_cache(maxsize=8)
 def _refine_kernel(steps: int):

@@ -214,7 +214,12 @@ class PlanResult:
         fraction_tested: tuples_tested / tuples_total (the paper's "triples evaluated", Fig. 5(a)).
         tuples_force_closure: tested tuples that are force closure; ``None`` unless counted
             (``plan(count_force_closure=True)``, or a custom evaluator, which decides every tuple).
-        quality_g0, quality_gstar: d(G0), d(G*) (newtons per unit total normal force, torque / rho).
+        quality_g0, quality_gstar: d(G0), d(G*) (newtons per unit total normal force, torque / rho):
+            the certified lower bounds of the quality kernel.
+        bracket_g0, bracket_gstar: ``(upper, converged)`` of those kernel brackets, ``lower <= d <=
+            upper``: ``converged`` False where the bracket stayed wider than the kernel's tolerance
+            (well-balanced grasps, whose h(u) is nearly flat around its minimum, can outgrow the
+            kernel's 64 support points); ``None`` with a custom evaluator or no grasp.
         contact_vertex ``[m]``, contact_point ``[m, 3]`` (m), contact_normal ``[m, 3]`` (unit outward),
         contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
         hand: HandSolution of G* (hand="shadow"), else None.
@@ -245,6 +250,8 @@ class PlanResult:
     params: dict[str, Any] = field(default_factory=dict)
     optimisation: dict[str, Any] = field(default_factory=dict)
     kernel_evaluations: int = 0
+    bracket_g0: tuple[float, bool] | None = None
+    bracket_gstar: tuple[float, bool] | None = None
     found: bool = True  # a grasp is returned (with hand="shadow": one the hand reaches)
     force_closure_found: bool | None = None  # force-closure grasps were found (before the hand); None: found
 
@@ -286,6 +293,10 @@ class PlanResult:
             "grasp_found": bool(self.found),
             "quality_g0": float(self.quality_g0),
             "quality_gstar": float(self.quality_gstar),
+            "quality_g0_upper": None if self.bracket_g0 is None else float(self.bracket_g0[0]),
+            "quality_g0_converged": None if self.bracket_g0 is None else bool(self.bracket_g0[1]),
+            "quality_gstar_upper": None if self.bracket_gstar is None else float(self.bracket_gstar[0]),
+            "quality_gstar_converged": None if self.bracket_gstar is None else bool(self.bracket_gstar[1]),
             "rho": float(self.rho),
             "mu": float(self.mu),
             "fingers": int(self.fingers),
@@ -664,6 +675,7 @@ def plan(
     found = cand_rows.shape[0] > 0
     t0 = time.perf_counter()
     hand_time = [0.0]
+    bracket_g0 = bracket_gstar = None
     if found:
         g0 = cand_rows[0]
         q0 = float(cand_q[0])
@@ -694,6 +706,10 @@ def plan(
         gstar, qstar = opt.vertices, opt.quality
         hand_solution = opt.hand
         optimisation = {"rounds": opt.rounds, "moves": opt.moves, "evaluations": opt.evaluations}
+        if hasattr(evaluator.inner, "bracket"):  # the kernel's brackets of the two grasps reported
+            rows = np.stack([g0, gstar])
+            _, upper, converged = evaluator.inner.bracket(vertices[rows], normals[rows])
+            bracket_g0, bracket_gstar = ((float(u), bool(c)) for u, c in zip(upper, converged, strict=True))
     else:
         g0 = gstar = np.zeros(0, dtype=np.int64)
         q0 = qstar = 0.0
@@ -749,6 +765,8 @@ def plan(
         },
         optimisation=optimisation,
         kernel_evaluations=int(evaluator.evaluations + kernel_rows),
+        bracket_g0=bracket_g0,
+        bracket_gstar=bracket_gstar,
         found=found,
         force_closure_found=bool(force_closure_found),
     )
