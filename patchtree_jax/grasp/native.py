@@ -751,7 +751,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
                 slot["ok"] &= good.all()
                 p = cupy.where(good[:, None, None], p, 0.0)  # bad grasps: coincident contacts
                 n = cupy.where(good[:, None, None], n, 1.0)
-            coordinate_max.append(cupy.abs(p).max() if s1 > s0 else cupy.zeros((), p.dtype))
+            coordinate_max.append(cupy.abs(p).max())  # launches are never empty (_chunk_bounds)
             p, n = p.astype(dtype, copy=False), n.astype(dtype, copy=False)
             start, stop = cupy.cuda.Event(), cupy.cuda.Event()
             start.record(stream)

@@ -87,8 +87,6 @@ class QualityEvaluator:
     def quality_only(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(force_closure [B], quality [B])`` of the quality kernel alone (for grasps already found
         force closure by :meth:`force_closure_only`)."""
-        from patchtree_jax.grasp import grasp_quality
-
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
         fc_out = np.zeros(points.shape[0], dtype=bool)
@@ -96,8 +94,7 @@ class QualityEvaluator:
         t0 = time.perf_counter()
         for s in range(0, points.shape[0], self.batch):
             p, n = points[s : s + self.batch], normals[s : s + self.batch]
-            info = grasp_quality(p, n, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
-                                 redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+            info = self._info(p, n)
             fc, q = info.force_closure, np.asarray(info.quality, dtype=np.float64)
             ok = np.asarray(fc, dtype=bool) & np.isfinite(q) & (q > 0)
             fc_out[s : s + p.shape[0]] = ok
@@ -106,15 +103,19 @@ class QualityEvaluator:
         self.quality_evaluations += points.shape[0]
         return fc_out, q_out
 
+    def _info(self, points: np.ndarray, normals: np.ndarray):
+        """The quality kernel's ``QualityInfo`` of ``points, normals [B, m, 3]`` with this evaluator's
+        settings."""
+        from patchtree_jax.grasp import grasp_quality
+
+        return grasp_quality(points, normals, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
+                             redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+
     def bracket(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(lower [B], upper [B], converged [B])`` of the quality kernel for ``points, normals [B, m,
         3]``: the certified bracket ``lower <= d <= upper`` (float64; ``upper`` is negative or 0 for a
         grasp that is not force closure) and whether it closed to the kernel's tolerance."""
-        from patchtree_jax.grasp import grasp_quality
-
-        info = grasp_quality(np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64),
-                             mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
-                             redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+        info = self._info(np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64))
         return (np.asarray(info.lower, dtype=np.float64), np.asarray(info.upper, dtype=np.float64),
                 np.asarray(info.converged, dtype=bool))  # fmt: skip
 

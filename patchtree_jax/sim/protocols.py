@@ -164,25 +164,22 @@ def build_batch(scene: SimScene, commands: list[GraspCommand], config: ProtocolC
         names += [""] * 6
         layout_grasp += [gi] * (nd + na + 6)
     disturbance = Disturbance.concatenate(parts)
+    grasp = np.array(layout_grasp)
+    kind = np.array(layout_kind)
+    free_fall = kind == 2
     if config.weight_ramp > 0:
         if config.weight_ramp > config.settle_time:
             raise SimulationError("weight_ramp must not exceed settle_time")
         weight = mass * np.asarray(scene.model.opt.gravity, dtype=np.float64)
-        disturbance = replace(
+        disturbance = replace(  # in free fall there is no weight to carry while the fingers close
             disturbance,
-            lift_force=np.tile(-weight, (disturbance.batch, 1)),
+            lift_force=np.where(free_fall[:, None], 0.0, -weight),
             lift_time=np.full(disturbance.batch, float(config.weight_ramp)),
         )
-    grasp = np.array(layout_grasp)
-    kind = np.array(layout_kind)
-    free_fall = kind == 2
-    if config.weight_ramp > 0:  # in free fall there is no weight to carry while the fingers close
-        disturbance.lift_force[free_fall] = 0.0
-    qpos = np.stack([commands[g].qpos for g in grasp])
-    ctrl = np.stack([
-        commands[g].ctrl if not ff or commands[g].ctrl_free_fall is None else commands[g].ctrl_free_fall
-        for g, ff in zip(grasp, free_fall, strict=True)
-    ])  # fmt: skip
+    qpos = np.stack([c.qpos for c in commands])[grasp]
+    hold = np.stack([c.ctrl for c in commands])
+    weightless = np.stack([c.ctrl if c.ctrl_free_fall is None else c.ctrl_free_fall for c in commands])
+    ctrl = np.where(free_fall[:, None], weightless[grasp], hold[grasp])
     layout = BatchLayout(grasp, kind, np.array(layout_dir), names)
     return qpos, ctrl, disturbance, layout
 
