@@ -45,6 +45,21 @@ def _quality_text(plan: dict[str, Any], name: str) -> str:
     return text
 
 
+def _not_as_planned(grasp: dict[str, Any]) -> str:
+    """Why a simulated grasp was not executed as planned (the ``executed_as_planned`` conditions of
+    ``sim.protocols.run_protocols``): the object slid beyond the slip distance, and/or planned fingers
+    carry less than a tenth of their commanded normal force."""
+    reasons = []
+    slip = grasp.get("slip_distance_mm")
+    if slip is None or grasp["settle_displacement_mm"] > slip:
+        reasons.append("slid" if slip is None else f"slid over the {slip:.0f} mm slip distance")
+    unloaded = grasp.get("unloaded_fingers") or []
+    if unloaded:
+        verb = "carries" if len(unloaded) == 1 else "carry"
+        reasons.append(f"{', '.join(unloaded)} {verb} under a tenth of the commanded force")
+    return f"NOT as planned ({'; '.join(reasons)})"
+
+
 def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str, str]]:
     rows = [
         ("object", str(plan.get("mesh", ""))),
@@ -77,7 +92,7 @@ def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str
         rows.append((f"{grasp['label']}: resisted force", force_text))
         rows.append((f"{grasp['label']}: six-direction test", str(grasp.get("six_direction_success"))))
         if "settle_displacement_mm" in grasp:
-            planned = "as planned" if grasp.get("executed_as_planned") else "NOT as planned (slid)"
+            planned = "as planned" if grasp.get("executed_as_planned") else _not_as_planned(grasp)
             rows.append(
                 (
                     f"{grasp['label']}: grasp execution",

@@ -163,6 +163,14 @@ def test_a_margin_that_leaves_nothing_falls_back_to_the_creases(tmp_path, caplog
     np.testing.assert_array_equal(tree.leaf_of_vertex < 0, mesh.crease_vertex)
     with pytest.raises(ParameterError, match="crease_margin"):
         build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho, exclude_creases=True, crease_margin=-1.0)
+    # the planner's threshold ladder builds the tree several times: the warning comes once (it came 4
+    # times on a reviewer's small cone)
+    from patchtree_jax.search.planner import auto_tree
+
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="patchtree_jax.tree"):
+        auto_tree(mesh, 3)
+    assert sum("from every sharp edge" in r.getMessage() for r in caplog.records) == 1
 
 
 def test_build_tree_refuses_a_mesh_of_creases_only():

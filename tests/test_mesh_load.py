@@ -441,3 +441,12 @@ def test_faces_that_do_not_share_their_vertices(tmp_path):
         ObjectMesh.from_arrays(torus.vertices, torus.faces, density=float("inf"))
     with pytest.raises(MeshError, match="refine"):
         load_mesh(path, refine=-5)
+
+
+def test_an_obj_face_past_the_vertices_is_named_as_the_file_counts(tmp_path: Path) -> None:
+    """OBJ counts vertices from 1: ``f 1 3 99`` on 4 vertices names vertex 99, not NumPy's 0-based 98."""
+    path = tmp_path / "badidx.obj"
+    corners = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\n"
+    path.write_text(corners + "f 1 2 3\nf 1 2 4\nf 1 3 99\nf 2 3 4\n")
+    with pytest.raises(MeshError, match=r"badidx\.obj.*names vertex 99, counting from 1 .* of 4 vertices"):
+        load_mesh(path)

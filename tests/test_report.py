@@ -107,3 +107,17 @@ def test_outputs_in_an_unwritable_folder_are_refused_before_any_work(tmp_path, m
         assert main([*argv, "--quiet"]) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "cannot write in" in err[0] and name in err[0], (argv, err)
+
+
+def test_summary_names_why_a_grasp_was_not_executed_as_planned():
+    """The summary's reason follows the simulation's numbers: a grasp within the slip distance whose
+    planned finger carries no force did not slide (a reviewer's capsule: 1.6 mm, "(slid)")."""
+    from patchtree_jax.report import _not_as_planned
+
+    grasp = {"settle_displacement_mm": 1.6, "slip_distance_mm": 5.0, "unloaded_fingers": ["mfdistal"]}
+    text = _not_as_planned(grasp)
+    assert "slid" not in text and "mfdistal carries under a tenth" in text
+    grasp = {"settle_displacement_mm": 6.2, "slip_distance_mm": 5.0, "unloaded_fingers": []}
+    assert _not_as_planned(grasp) == "NOT as planned (slid over the 5 mm slip distance)"
+    grasp["unloaded_fingers"] = ["ffdistal", "thdistal"]
+    assert "slid over" in _not_as_planned(grasp) and "ffdistal, thdistal carry" in _not_as_planned(grasp)

@@ -226,6 +226,7 @@ def test_protocols_quick_and_stronger_squeeze_never_holds_less(scene, grasp):
         # the closed-hand sphere grasp settles near its planned pose
         assert 0.0 <= res["settle_displacement_mm"] < 5.0
         assert res["executed_as_planned"]
+        assert res["unloaded_fingers"] == [] and res["slip_distance_mm"] == 5.0
         assert len(res["max_resisted_force"]) == 6
         for axis in res["axes"]:
             lo, hi = axis["max_held_accel"]

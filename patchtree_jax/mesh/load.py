@@ -135,7 +135,8 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
     try:
         loaded = trimesh.load(name, process=False)
     except IndexError as error:  # trimesh indexes the vertex array with the faces as read
-        raise MeshError(f"faces refer to vertices the file does not have ({error})", name) from None
+        raise MeshError(f"faces refer to vertices the file does not have ({_index_error_text(error, p)})",
+                        name) from None  # fmt: skip
     except Exception as error:  # trimesh raises many types on bad files
         raise MeshError(f"cannot read the file as a mesh ({type(error).__name__}: {error})", name) from None
     finally:
@@ -206,6 +207,18 @@ def infer_scale(extent: float, name: str = "") -> tuple[float, str | None]:
             "(pass --scale/scale= if the file is in other units)"
         )
     return 1.0, None
+
+
+def _index_error_text(error: IndexError, path: Path) -> str:
+    """NumPy's out-of-bounds message as the file numbers its vertices: an OBJ counts from 1 (its face
+    ``f 1 3 99`` on 4 vertices reads "index 98 is out of bounds" in NumPy's 0-based terms)."""
+    found = re.search(r"index (-?\d+) is out of bounds for axis 0 with size (\d+)", str(error))
+    if found is None:
+        return str(error)
+    index, size = int(found.group(1)), int(found.group(2))
+    if path.suffix.lower() == ".obj" and index >= 0:
+        return f"a face names vertex {index + 1}, counting from 1 as OBJ does, of {size} vertices"
+    return f"a face names vertex {index}, counting from 0, of {size} vertices"
 
 
 def load_mesh(

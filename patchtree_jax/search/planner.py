@@ -23,6 +23,7 @@ over the budget is used as it is, with a warning that names the number of leaf t
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
@@ -76,6 +77,26 @@ def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
     )
 
 
+@contextlib.contextmanager
+def _each_warning_once(logger: logging.Logger):
+    """Drops records of ``logger`` whose message it has already passed within the block: the ladder of
+    ``auto_tree`` builds the same mesh's tree several times, and a warning about the mesh (a crease
+    margin that leaves no vertex, say) would come once per build."""
+    seen: set[str] = set()
+
+    def first_time(record: logging.LogRecord) -> bool:
+        message = record.getMessage()
+        new = message not in seen
+        seen.add(message)
+        return new
+
+    logger.addFilter(first_time)
+    try:
+        yield
+    finally:
+        logger.removeFilter(first_time)
+
+
 def auto_tree(
     mesh,
     fingers: int,
@@ -125,24 +146,11 @@ def auto_tree(
             gauss_frame=gauss_frame,
         )
 
-    for sol in solids:
-        for dg in g_ladder:
-            # A smaller delta_tau only splits more (the torque stage splits every node the larger one
-            # splits, and the normal stage does not depend on it), so the leaf count falls along the
-            # ladder: build the coarsest first (if it is over budget, so is every finer one), then
-            # bisect for the finest that fits. The same tree as trying the ladder finest first.
-            tree = build(dg, len(t_ladder) - 1, sol)
-            if tree.n_leaves > budget:
-                continue
-            lo, hi, best = 0, len(t_ladder) - 1, tree
-            while lo < hi:
-                mid = (lo + hi) // 2
-                candidate = build(dg, mid, sol)
-                if candidate.n_leaves <= budget:
-                    hi, best = mid, candidate
-                else:
-                    lo = mid + 1
-            return best, dg, t_ladder[hi]
+    with _each_warning_once(logging.getLogger("patchtree_jax.tree")):
+        fitting, tree = _fitting_tree(build, solids, g_ladder, len(t_ladder), budget)
+    if fitting is not None:
+        tree, dg, i = fitting
+        return tree, dg, t_ladder[i]
     name = mesh_label(mesh)
     t, m = tree.n_leaves, int(fingers)
     if math.comb(t, m) > MAX_LEAF_TUPLES:
@@ -158,7 +166,33 @@ def auto_tree(
         "--solid coarser, or plan with fewer fingers; a noisy scan may need --feature-scale 0.003)",
         name, t, budget, m, t, m, math.comb(t, m),
     )  # fmt: skip
-    return tree, dg, t_ladder[-1]
+    return tree, g_ladder[-1], t_ladder[-1]
+
+
+def _fitting_tree(build, solids, g_ladder, n_tau: int, budget: int):
+    """``auto_tree``'s ladder search: ``((tree, delta_g, delta_tau index) or None, the last tree built)``,
+    the first fitting tree of ``solids`` x ``g_ladder`` at the finest of the ``n_tau`` torque thresholds
+    that fits ``budget`` leaves (``build(delta_g, tau_index, solid)``)."""
+    tree = None
+    for sol in solids:
+        for dg in g_ladder:
+            # A smaller delta_tau only splits more (the torque stage splits every node the larger one
+            # splits, and the normal stage does not depend on it), so the leaf count falls along the
+            # ladder: build the coarsest first (if it is over budget, so is every finer one), then
+            # bisect for the finest that fits. The same tree as trying the ladder finest first.
+            tree = build(dg, n_tau - 1, sol)
+            if tree.n_leaves > budget:
+                continue
+            lo, hi, best = 0, n_tau - 1, tree
+            while lo < hi:
+                mid = (lo + hi) // 2
+                candidate = build(dg, mid, sol)
+                if candidate.n_leaves <= budget:
+                    hi, best = mid, candidate
+                else:
+                    lo = mid + 1
+            return (best, dg, hi), tree
+    return None, tree
 
 
 OBJECT_FRAME_NOTE = (

@@ -297,7 +297,9 @@ def run_protocols(
     """Run resisted-force, shake and six-direction tests of every grasp in one batch.
 
     Returns one result dict per grasp (``axes``, ``max_resisted_force``, ``six_direction_success``,
-    ``contact_forces``, ``settle_displacement_mm``, ``executed_as_planned``), the trace, the batch layout
+    ``contact_forces``, ``settle_displacement_mm``, ``slip_distance_mm``, ``unloaded_fingers``: the planned
+    fingers carrying under a tenth of their commanded normal force, ``executed_as_planned``), the trace,
+    the batch layout
     and the disturbances.
     """
     config = config or ProtocolConfig()
@@ -337,10 +339,11 @@ def run_protocols(
         six_idx = np.nonzero(sel & (layout.kind == 2))[0]
         settle_mm = 1e3 * settle_displacement(scene, cmd, trace, res_idx[0], ref)
         touch = out["touch_settled"][res_idx[0]]
-        carried = all(
-            touch[FINGER_DISTALS.index(name)] >= 0.1 * force
+        unloaded = [  # planned fingers that carry less than a tenth of their commanded normal force
+            name
             for name, force in zip(cmd.fingers, cmd.normal_forces, strict=True)
-        )
+            if not touch[FINGER_DISTALS.index(name)] >= 0.1 * force
+        ]
         axes = [
             {
                 "axis": layout.axis_name[i],
@@ -376,11 +379,13 @@ def run_protocols(
                     "least_balancing_normal": cmd.least_normal_force,
                 },
                 "settle_displacement_mm": settle_mm,
+                "slip_distance_mm": 1e3 * config.slip_distance,
+                "unloaded_fingers": unloaded,
                 # The object stayed within the slip distance of its planned pose while the grasp was
-                # executed: the disturbance tests then test the planned grasp, not another one the
-                # object slid into (held by other links).
-                # and every planned finger still carries a tenth of its commanded normal force.
-                "executed_as_planned": bool(settle_mm <= 1e3 * config.slip_distance and carried),
+                # executed, and every planned finger still carries a tenth of its commanded normal
+                # force: the disturbance tests then test the planned grasp, not another one the object
+                # slid into (held by other links).
+                "executed_as_planned": bool(settle_mm <= 1e3 * config.slip_distance and not unloaded),
             }
         )
     return results, trace, layout, disturbance
