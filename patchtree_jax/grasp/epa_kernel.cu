@@ -285,6 +285,7 @@ struct Output {
   real lower, upper;
   int flags, iterations, n_facets, max_visible, max_horizon;
   int scanned, created, checked;  // work done: slots scanned, facets made, planes measured (the floor)
+  int thin;  // setup_grasp's rank-deficient seed: the first round within eps_simplex (qb[thin]); else -1
 };
 
 PT_FN Output empty_output() {
@@ -299,6 +300,7 @@ PT_FN Output empty_output() {
   out.scanned = 0;
   out.created = 0;
   out.checked = 0;
+  out.thin = -1;
   return out;
 }
 
@@ -625,7 +627,9 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     L::sync();  // every lane has read d2
     // Greedy Gram-Schmidt: q[a] is the unit residual of the point chosen in round a; R[a][b] the
     // component of (vertex b+1 - vertex 0) along q[a], so that the edge matrix is Q R (R upper
-    // triangular).  Squared residual lengths are updated, not recomputed (the chosen one's is exact).
+    // triangular).  Squared residual lengths are recomputed from the residuals every round: updating
+    // them (d2 - proj^2) cancels where W is thin (torques a thousandth of the forces), and the greedy
+    // choice then took a point of small residual and called a force-closure grasp rank-deficient.
     for (int q = lane; q < PT_POOL; q += LANES) d2[q] = 0;
     for (int c = 0; c < DIM; ++c)
       for (int q = lane; q < PT_POOL; q += LANES) {
@@ -639,6 +643,7 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
       const int arg = first_argmax<LANES>(d2, PT_POOL);
       real d2max = 0;
       for (int c = 0; c < DIM; ++c) d2max = d2max + resid[c][arg] * resid[c][arg];
+      if (independent && !(d2max > eps_simplex * eps_simplex)) out.thin = a;  // every lane: the same
       independent = independent && d2max > eps_simplex * eps_simplex;
       const real rn = inv_sqrt(d2max);
       real qa[DIM];
@@ -657,15 +662,16 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
       for (int q = lane; q < PT_POOL; q += LANES) proj[a][q] = 0;
       for (int c = 0; c < DIM; ++c)
         for (int q = lane; q < PT_POOL; q += LANES) proj[a][q] = proj[a][q] + resid[c][q] * qa[c];
+      for (int q = lane; q < PT_POOL; q += LANES) d2[q] = 0;
       for (int c = 0; c < DIM; ++c)
-        for (int q = lane; q < PT_POOL; q += LANES) resid[c][q] = resid[c][q] - proj[a][q] * qa[c];
-      for (int q = lane; q < PT_POOL; q += LANES) {
-        real left = d2[q] - proj[a][q] * proj[a][q];
-        d2[q] = left > 0 ? left : (real)0;
-      }
+        for (int q = lane; q < PT_POOL; q += LANES) {
+          resid[c][q] = resid[c][q] - proj[a][q] * qa[c];
+          d2[q] = d2[q] + resid[c][q] * resid[c][q];
+        }
     }
-    if (!independent) {  // rank-deficient grasp: quality 0, not force closure, converged
-      out.flags = 2;
+    if (!independent) {  // rank-deficient seed: no polytope; the drivers bound d (deficient_bound)
+      L::sync();           // qb as the lanes left it (every lane takes this branch)
+      out.flags = 0;
       return false;
     }
   }
@@ -751,6 +757,30 @@ PT_FN real support(const Setup& g, const real* u, bool exact, real* s) {
   return hq[arg];
 }
 
+// The outcome of a grasp whose seed simplex came out rank-deficient (setup_grasp: out.thin >= 0): no
+// polytope, so lower = 0, and the least support value over u = +-qb[thin] (the unit residual across
+// which the pool is thinnest) and the 12 signed unit axes bounds d = min_{|u|=1} h(u) from above.  The
+// bracket is closed (converged; not force closure) where that bound is <= 0 or within the floor.
+// Otherwise the dtype could not tell a thin W (torques small against forces) from a flat one: in
+// float32 flag bit 3, so that native.py computes the grasp again in float64, as hull.deficient_upper's
+// XLA twin leaves it open.  Each lane computes the same (the warp driver's lanes share g).
+PT_FN void deficient_bound(const Setup& g, bool exact, real tol, Output& out) {
+  const real* thin = g.qb[out.thin];
+  real best = (real)3e38, u[DIM], s[DIM];
+  for (int d = 0; d < 2 * DIM + 2; ++d) {
+    for (int c = 0; c < DIM; ++c)
+      u[c] = d < 2 ? (d == 0 ? thin[c] : -thin[c]) : (c == (d - 2) % DIM ? (real)1 : (real)0);
+    if (d >= 2 + DIM) u[(d - 2) % DIM] = -1;
+    real uu = dot6(u, u);
+    if (!(uu > (real)0.5)) continue;  // qb[thin] of an exactly flat pool is zero
+    const real h = support(g, u, exact, s) / sqrt(uu);
+    best = h < best ? h : best;
+  }
+  out.upper = best;
+  const bool closed = best <= 0 || best <= tol * best + g.atol;
+  out.flags = closed ? 2 : (sizeof(real) == 4 ? 8 : 0);
+}
+
 // One support query along u, the unit normal of the nearest facet (offset bmin), and the bracket after
 // it: the support value bounds d from above, bmin from below; s is the support point.  True: stop (gap
 // within tolerance, certified outside, or, for sign_only, certified inside).
@@ -785,7 +815,10 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   const bool exact = k_edges == 0;
   Output out;
   Setup g;
-  if (!setup_grasp<1>(points, normals, mu, rho, edge_cs, g, out)) return out;
+  if (!setup_grasp<1>(points, normals, mu, rho, edge_cs, g, out)) {
+    if (out.thin >= 0) deficient_bound(g, exact, tol, out);
+    return out;
+  }
   const real atol = g.atol, plane_tol = g.plane_tol, bound_tol = g.bound_tol, round_tol = g.round_tol;
   const real* interior = g.interior;
   real vert[MAXV][DIM];
@@ -1083,7 +1116,10 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
                         Setup& g) {
   const bool exact = k_edges == 0;
   Output out;
-  if (!setup_grasp<PT_LANES>(points, normals, mu, rho, edge_cs, g, out)) return out;
+  if (!setup_grasp<PT_LANES>(points, normals, mu, rho, edge_cs, g, out)) {
+    if (out.thin >= 0) deficient_bound(g, exact, tol, out);
+    return out;
+  }
   const real atol = g.atol, plane_tol = g.plane_tol, bound_tol = g.bound_tol, round_tol = g.round_tol;
   const real* interior = g.interior;
   const int F = PT_FACETS, H = PT_HORIZON;

@@ -150,23 +150,39 @@ class _State(NamedTuple):
     max_horizon: jnp.ndarray
 
 
-def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """7 points ``[7, 6]`` of ``pool [P, 6]`` chosen greedily (each the farthest from the affine hull of the
-    previous ones) and whether they are affinely independent (each distance above ``eps``)."""
+    previous ones), whether they are affinely independent (each distance above ``eps``), and the unit
+    residual ``[6]`` of the first round that was not (W is thinnest across it: ``deficient_upper``)."""
     centred = pool - jnp.mean(pool, 0)
     first = jnp.argmax(_dot(centred, centred))
     x0 = pool[first]
     resid = pool - x0
     chosen = [x0]
     ok = jnp.array(True)
+    thin = jnp.zeros((DIM,), pool.dtype)
     for _ in range(DIM):
         d2 = _dot(resid, resid)
         i = jnp.argmax(d2)
+        q = resid[i] * jax.lax.rsqrt(jnp.maximum(d2[i], jnp.finfo(pool.dtype).tiny))
+        thin = jnp.where(ok & ~(d2[i] > eps * eps), q, thin)
         ok = ok & (d2[i] > eps * eps)
         chosen.append(pool[i])
-        q = resid[i] * jax.lax.rsqrt(jnp.maximum(d2[i], jnp.finfo(pool.dtype).tiny))
         resid = resid - _dot(resid, q)[:, None] * q[None, :]
-    return jnp.stack(chosen), ok
+    return jnp.stack(chosen), ok, thin
+
+
+def deficient_upper(problem: "_Problem", thin: jnp.ndarray, exact: bool) -> jnp.ndarray:
+    """A certified upper bound on ``d`` of ONE grasp whose seed simplex came out rank-deficient: the least
+    support value ``h(u)`` (``d = min_{|u|=1} h(u)``) over ``u = +-thin`` (``thin [6]``: the direction
+    across which the pool is thinnest) and the 12 signed unit axes. A thin W (torques small against
+    forces, say) then gets a small, honest bound instead of a certificate ``d = 0`` its dtype cannot
+    give; the fused kernel's ``deficient_bound``."""
+    eye = jnp.eye(DIM, dtype=thin.dtype)
+    dirs = jnp.concatenate([thin[None], -thin[None], eye, -eye])  # [14, 6]
+    dirs = dirs * jax.lax.rsqrt(jnp.maximum(_dot(dirs, dirs), jnp.finfo(thin.dtype).tiny))[:, None]
+    values = jax.vmap(lambda u: _support(problem, u, exact)[0])(dirs)
+    return jnp.where(_dot(dirs, dirs) > 0.5, values, jnp.inf).min()
 
 
 class _Problem(NamedTuple):
@@ -290,7 +306,7 @@ def hull_init(
 
     scale = wrench_scale(centres, axes, mu)  # the largest wrench norm (bound)
     atol = 256.0 * eps_dtype * scale  # absolute resolution of offsets and visibility
-    simplex, independent = _initial_simplex(pool, 1e3 * eps_dtype * scale)
+    simplex, independent, thin = _initial_simplex(pool, 1e3 * eps_dtype * scale)
 
     nf = caps.facets
     interior = jnp.mean(simplex, axis=0)
@@ -306,6 +322,10 @@ def hull_init(
     quick, quick_upper = quick_exit(points, normals, axes, mu)
     quick = quick & ~bad
     problem = _Problem(centres, axes, pool, mu, jnp.asarray(tol, dtype), atol, interior, bad, independent)
+    # A rank-deficient seed has no polytope to grow: its bracket is [0, deficient_upper], closed (and the
+    # grasp certified not force closure) only where that bound is within the floor or <= 0.
+    thin_upper = deficient_upper(problem, thin, cone == "exact")
+    thin_closed = (thin_upper <= 0) | (thin_upper <= problem.tol * thin_upper + atol)
     poly = _State(
         vertices=jnp.zeros((MAX_VERTICES, DIM), dtype).at[:7].set(simplex),
         n_vertices=jnp.int32(7),
@@ -314,10 +334,10 @@ def hull_init(
         facet_offsets=jnp.zeros((nf,), dtype).at[:7].set(b0),
         facet_valid=jnp.zeros((nf,), bool).at[:7].set(True),
         lower=jnp.min(b0),
-        upper=jnp.where(quick, quick_upper, jnp.inf).astype(dtype),
+        upper=jnp.where(quick, quick_upper, jnp.where(independent, jnp.inf, thin_upper)).astype(dtype),
         iterations=jnp.int32(0),
         done=bad | ~independent | quick,
-        converged=~bad & (~independent | quick),
+        converged=~bad & ((~independent & thin_closed) | quick),
         overflow=jnp.array(False),
         max_visible=jnp.int32(0),
         max_horizon=jnp.int32(0),
@@ -466,10 +486,9 @@ def hull_result(state: HullState) -> HullResult:
     # The last query may have been followed by an insertion; the final polytope's least offset counts too.
     final_lower = jnp.min(jnp.where(st.facet_valid, st.facet_offsets, jnp.inf))
     lower_raw = jnp.maximum(st.lower, final_lower)
-    ok = ~pb.bad & pb.independent
-    fc = ok & (lower_raw > pb.atol) & (st.upper > 0)
+    fc = ~pb.bad & pb.independent & (lower_raw > pb.atol) & (st.upper > 0)
     lower = jnp.where(fc, lower_raw, 0)
-    upper = jnp.where(ok, st.upper, 0)
+    upper = jnp.where(pb.bad, 0, st.upper)  # a rank-deficient grasp keeps its bound (deficient_upper)
     return HullResult(
         force_closure=fc,
         quality=lower,
