@@ -355,11 +355,12 @@ def test_torques_that_dwarf_forces_are_not_scored_above_the_reference(backend):
     """Points in millimetres with rho in metres (|p| / rho about 2000): torques dwarf the unit forces, and
     float32 cannot resolve the bracket.  Those grasps are computed in float64 (the host build) and
     agree with Qhull's k = 8 quality; before, the C++ kernel scored such grasps up to 30 % above it and
-    called force-closure grasps not force closure.  At |p| / rho about 20, float32 stays, and its
-    bracket holds the reference up to the floor it reports (256 eps times the largest wrench norm)."""
+    called force-closure grasps not force closure.  So are those at |p| / rho about 20 (a float32 floor
+    up to 1e-3, since the eighteenth session).  At |p| / rho up to about 4, float32 stays, and its bracket
+    holds the reference up to the floor it reports (256 eps times the largest wrench norm)."""
     rng = np.random.default_rng(5)
     p, n = ellipsoid_grasps(rng, 150, 3, spread=True)
-    for factor in (1000.0, 10.0):
+    for factor in (1000.0, 10.0, 2.0):
         ps = p * factor
         ref = np.array([reference_quality(ps[i], n[i], 0.5, RHO, 8) for i in range(len(p))])
         assert np.sum(ref > 1e-2) > 50
@@ -369,12 +370,74 @@ def test_torques_that_dwarf_forces_are_not_scored_above_the_reference(backend):
         pn = np.einsum("bmi,bmi->bm", ps, n)
         scale = (np.sqrt(1 + (pp - pn**2) / RHO**2) + 0.5 * np.sqrt(1 + pp / RHO**2)).max(1)
         floor = 256 * np.finfo(np.float32).eps * scale
-        if factor == 1000.0:
+        assert np.all(floor < 2e-4 * 1.5) == (factor == 2.0)  # only those stay in float32
+        if factor != 2.0:
             floor = 1e-6 + 1e-6 * ref  # the float64 pass, rounded to float32
         assert np.all(info.lower <= ref + floor), factor
         assert np.all(np.maximum(info.upper, 0) >= ref - floor), factor
         assert np.all(info.force_closure[ref > 2 * floor]), factor
         assert not np.any(info.force_closure[ref == 0]), factor
+
+
+@pytest.mark.parametrize("backend", ["jax", pytest.param("c", marks=requires_cxx)])
+def test_far_contacts_close_their_bracket_to_the_float32_accuracy(backend):
+    """Exact cones on contacts 0.3 to 1 m from the centre of mass with rho = 2.6 cm (|p| / rho of 10 to
+    40; a reviewer's grasps): float32's floor there is up to 1.7e-3, and the bracket came back
+    "converged" 27 % wide (the XLA kernel; 11 % under the inscribed pyramid).  A closed float32 bracket
+    is now within tol relative or 2e-4 (1 + mu) absolute, and it lies between Qhull's inscribed and
+    circumscribed 32-edge pyramids."""
+    rng = np.random.default_rng(9)
+    p0, n = ellipsoid_grasps(rng, 12, 3, spread=True)
+    for offset in (0.3, 1.0):
+        p = p0 + np.array([offset, 0.0, 0.0])
+        inner = np.array([reference_quality(p[i], n[i], 0.5, RHO, 32) for i in range(len(p))])
+        outer = np.array(
+            [reference_quality(p[i], n[i], 0.5 / np.cos(np.pi / 32), RHO, 32) for i in range(len(p))]
+        )
+        assert np.sum(inner > 1e-3) >= 4
+        info = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend=backend)
+        closed = info.converged & info.force_closure
+        assert closed.sum() >= 4
+        gap = (info.upper - info.lower)[closed]
+        assert np.all(gap <= np.maximum(1e-4 * info.upper[closed], 2e-4 * 1.5)), (offset, gap.max())
+        assert np.all(info.lower <= outer * (1 + 1e-6) + 1e-7), offset
+        assert np.all(np.maximum(info.upper, 0) >= inner * (1 - 1e-6) - 1e-7), offset
+
+
+@pytest.mark.parametrize("backend", ["jax", pytest.param("c", marks=requires_cxx)])
+def test_thin_wrench_sets_are_never_certified_not_force_closure(backend):
+    """A large rho (torques a thousandth of the forces, and less) makes W thin across its torque
+    directions.  Force closure does not depend on rho (the LP decides it); the kernels called such
+    grasps "certified not force closure" (upper = 0, converged): the C++ seed's updated residual lengths
+    cancelled and took it for rank-deficient (a reviewer's grasps at rho = 30 and 100), and both
+    kernels at rho = 1e4, where d is below float32's floor.  Now the bracket holds Qhull's quality,
+    and its upper bound stays above 0 wherever the LP finds force closure."""
+    rng = np.random.default_rng(12)
+    p, n = ellipsoid_grasps(rng, 60, 4, spread=True)
+    lp = np.array([reference_lp_force_closure(p[i], n[i], 0.5, RHO, 8)[0] for i in range(len(p))])
+    assert lp.sum() > 30
+    floor = 256 * np.finfo(np.float32).eps * 1.6
+    for rho in (30.0, 100.0, 1e4):
+        info = grasp_quality(p, n, mu=0.5, rho=rho, cone=8, return_info=True, backend=backend)
+        assert np.all(info.upper[lp] > 0), rho
+        assert not np.any(info.force_closure[~lp]), rho
+        if rho < 1e3:  # Qhull resolves these
+            ref = np.array([reference_quality(p[i], n[i], 0.5, rho, 8) for i in range(len(p))])
+            assert np.all(info.lower <= ref + floor) and np.all(info.upper >= ref - floor), rho
+            assert np.all(info.force_closure[ref > 2 * floor]), rho
+
+
+@pytest.mark.parametrize("backend", ["jax", pytest.param("c", marks=requires_cxx)])
+def test_short_normals_are_normalised_not_refused(backend):
+    """Normals are normalised: 1e-5 long ones (unnormalised cross products of small triangles in
+    metres) score what unit ones score (Qhull), as a reviewer found they scored 0 below 1.2e-4."""
+    rng = np.random.default_rng(13)
+    p, n = ellipsoid_grasps(rng, 20, 3, spread=True)
+    ref = np.array([reference_quality(p[i], n[i], 0.5, RHO, 8) for i in range(len(p))])
+    assert np.sum(ref > 1e-2) > 5
+    for length in (1e-3, 1e-5, 1e-8):
+        _, q = grasp_quality(p, n * length, mu=0.5, rho=RHO, cone=8, backend=backend)
+        np.testing.assert_allclose(q, ref, atol=2e-4, rtol=1e-3, err_msg=str(length))
 
 
 def test_unresolvable_grasps_score_zero_without_a_float64_pass(monkeypatch):

@@ -484,7 +484,9 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     const real* p = points + 3 * i;
     real n[3] = {normals[3 * i], normals[3 * i + 1], normals[3 * i + 2]};
     real nrm = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
-    zero_normal = zero_normal || !(nrm > (real)1e3 * eps);
+    // Zero is what the host check calls zero (|n|^2 < 1e-18, quality._ZERO_NORMAL_SQ): a short normal
+    // (1e-5, an unnormalised cross product of a small triangle in metres) is normalised like any other.
+    zero_normal = zero_normal || !(nrm > (real)1e-10);
     // Divided, not multiplied by 1 / nrm: the correctly rounded n decides the tangent frame's
     // |n_x| >= 0.9 test of DESIGN.md as a float64 computation would, but within a rounding of 0.9.
     for (int c = 0; c < 3; ++c) n[c] = n[c] / nrm;

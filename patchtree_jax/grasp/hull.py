@@ -172,7 +172,7 @@ def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, 
     return jnp.stack(chosen), ok, thin
 
 
-def deficient_upper(problem: "_Problem", thin: jnp.ndarray, exact: bool) -> jnp.ndarray:
+def deficient_upper(problem: _Problem, thin: jnp.ndarray, exact: bool) -> jnp.ndarray:
     """A certified upper bound on ``d`` of ONE grasp whose seed simplex came out rank-deficient: the least
     support value ``h(u)`` (``d = min_{|u|=1} h(u)``) over ``u = +-thin`` (``thin [6]``: the direction
     across which the pool is thinnest) and the 12 signed unit axes. A thin W (torques small against
@@ -293,7 +293,8 @@ def hull_init(
     mu = jnp.asarray(mu, dtype)
     rho = jnp.asarray(rho, dtype)
     nrm = jnp.linalg.norm(normals, axis=-1)
-    bad = ~(jnp.all(jnp.isfinite(points)) & jnp.all(jnp.isfinite(normals)) & jnp.all(nrm > 1e3 * eps_dtype))
+    # zero as the host check has it (|n|^2 < 1e-18): short normals are normalised like any other
+    bad = ~(jnp.all(jnp.isfinite(points)) & jnp.all(jnp.isfinite(normals)) & jnp.all(nrm > 1e-10))
     bad = bad | ~jnp.isfinite(mu) | (mu < 0) | ~jnp.isfinite(rho) | (rho <= 0)
     # A harmless stand-in keeps the arithmetic of invalid lanes finite; their results are overwritten.
     points = jnp.where(bad, jnp.zeros_like(points), points)

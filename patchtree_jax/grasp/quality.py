@@ -220,11 +220,14 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
 _ZERO_NORMAL_SQ = 1e-18
 
 #: The kernels resolve wrenches to an absolute floor ``atol = 256 eps`` times the largest wrench norm
-#: (``wrench.wrench_scale``).  Where that floor exceeds this fraction of 1 + mu, which bounds every
-#: grasp's quality, the dtype cannot resolve the bracket: the torques dwarf the unit normal forces
-#: (contacts about a hundred rho or more from the centre in float32, e.g. points in millimetres with rho
-#: in metres).  The planner's grasps stay below |p| / rho = 5.
-MAX_FLOOR_FRACTION = 1e-3
+#: (``wrench.wrench_scale``), and a bracket within it counts as closed.  Where that floor exceeds this
+#: fraction of 1 + mu, which bounds every grasp's quality, the grasp is computed in float64 instead: the
+#: torques dwarf the unit normal forces (in float32, contacts more than about 6 rho from the centre; points
+#: in millimetres with rho in metres).  So a float32 bracket is closed to within tol relative or 2e-4 (1 +
+#: mu) absolute, the float32 accuracy the issue's Qhull test asks for (2e-4 + 1e-3 Q).  The planner's
+#: grasps stay below |p| / rho = 5 (a floor of 1.6e-4 (1 + mu) at most).  It was 1e-3 before the
+#: eighteenth session: contacts 1 m out with rho = 2.6 cm came back "converged" with a gap of 1.1e-3.
+MAX_FLOOR_FRACTION = 2e-4
 
 
 def wrench_floor_fraction(points, normals, mu, rho, dtype, xp=np):
@@ -477,9 +480,10 @@ def grasp_quality(
     friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres (torque is divided by it;
     scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges (DESIGN.md frame);
     ``tol``: relative gap at which the bracket counts as closed, ``upper - lower <= tol * upper + atol``,
-    where ``atol = 256 eps`` times the largest wrench norm is the floor the dtype resolves (about 3e-5 in
-    float32, 6e-14 in float64; qualities near it have a larger relative gap); ``max_iter``: support
-    queries per grasp;
+    where ``atol = 256 eps`` times the largest wrench norm is the floor the dtype resolves (about 3e-5
+    (1 + mu) in float32 for contacts near the centre of mass, 6e-14 in float64; qualities near it have a
+    larger relative gap; a grasp whose float32 floor would exceed 2e-4 (1 + mu), contacts beyond about
+    6 rho, is computed in float64: ``MAX_FLOOR_FRACTION``); ``max_iter``: support queries per grasp;
     ``devices``: shard the batch over this many JAX devices; ``backend``: ``"jax"`` (the XLA kernel,
     default), ``"c"`` (the fused per-grasp C++ kernel, compiled at first use by the system compiler;
     OpenMP threads) or ``"cuda"`` (the same kernel on an NVIDIA GPU through CuPy) — same algorithm,
