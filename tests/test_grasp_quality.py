@@ -273,6 +273,10 @@ def test_degenerate_inputs():
         grasp_quality(p, n, rho=0.0)
     with pytest.raises(ParameterError):
         grasp_quality(p, n, cone=2)
+    with pytest.raises(ParameterError, match="mu must be a number"):
+        grasp_quality(p, n, mu="0.5")  # was taken as 0.5
+    with pytest.raises(ParameterError, match=r"rho must be a scalar or a \[B\] array, got shape \(8, 1\)"):
+        grasp_quality(p, n, rho=np.full((len(p), 1), RHO))
     # inside a jitted kernel the same inputs give quality 0, not force closure (no exception possible)
     import jax.numpy as jnp
 

@@ -309,10 +309,15 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     batch = points.shape[0]
     # Checked before broadcasting: a scalar is one check, not B.  On the host: they are small.
     mu, rho = (_cupy().asnumpy(a) if _on_gpu(a) else a for a in (mu, rho))
-    mu, rho = (np.asarray(a, np.float64) if np.ndim(a) <= 1 else None for a in (mu, rho))
-    if mu is None or not np.all(np.isfinite(mu)) or np.any(mu < 0):
+    for name, a in (("mu", mu), ("rho", rho)):
+        if np.ndim(a) > 1:
+            raise ParameterError(f"{name} must be a scalar or a [B] array, got shape {np.shape(a)}")
+        if np.asarray(a).dtype.kind not in "iuf":  # a string such as "0.5" (or True) is no number
+            raise ParameterError(f"{name} must be a number or an array of numbers, got {a!r}")
+    mu, rho = (np.asarray(a, np.float64) for a in (mu, rho))
+    if not np.all(np.isfinite(mu)) or np.any(mu < 0):
         raise ParameterError("mu must be a finite non-negative scalar or [B] array")
-    if rho is None or not np.all(np.isfinite(rho)) or np.any(rho <= 0):
+    if not np.all(np.isfinite(rho)) or np.any(rho <= 0):
         raise ParameterError("rho must be a finite positive scalar or [B] array (metres)")
     for name, a in (("mu", mu), ("rho", rho)):
         if a.ndim == 1 and a.shape not in ((batch,), (1,)):
