@@ -539,6 +539,14 @@ def test_warp_driver_emulated_on_the_host(m, cone):
     if cone == 8:
         ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(batch)])
         np.testing.assert_array_less(np.abs(warp["quality"] - ref), 1e-6 + 1e-4 * ref)
+    # a thin W (rho = 100 m: torques a thousandth of the forces) takes the rank-deficient seed's branch
+    # (deficient_bound, then the float64 redo) on some grasps: the same there too
+    thin_args = (p, n, np.full(batch, 0.5), np.full(batch, 100.0))
+    thread = evaluate_native(*thin_args, **kw, dtype=np.dtype(np.float32))
+    warp = evaluate_native(*thin_args, **kw, dtype=np.dtype(np.float32), emulate_warp=True)
+    assert thread["redone_float64"].any()
+    for key in thread:
+        np.testing.assert_array_equal(warp[key], thread[key], err_msg=key)
 
 
 @pytest.mark.parametrize(("m", "cone", "dtype"), [(3, "exact", np.float32), (4, 8, np.float64)])

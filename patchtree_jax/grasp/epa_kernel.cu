@@ -629,9 +629,11 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
     L::sync();  // every lane has read d2
     // Greedy Gram-Schmidt: q[a] is the unit residual of the point chosen in round a; R[a][b] the
     // component of (vertex b+1 - vertex 0) along q[a], so that the edge matrix is Q R (R upper
-    // triangular).  Squared residual lengths are recomputed from the residuals every round: updating
-    // them (d2 - proj^2) cancels where W is thin (torques a thousandth of the forces), and the greedy
-    // choice then took a point of small residual and called a force-closure grasp rank-deficient.
+    // triangular).  Squared residual lengths are updated, not recomputed (the chosen one's is exact).
+    // Where W is thin (torques a thousandth of the forces) the update cancels, and the greedy choice
+    // may take a point of small residual and find the seed rank-deficient: deficient_bound then gives
+    // an honest bracket, and in float32 the float64 redo computes the grasp (recomputing the lengths
+    // every round instead cost 2 % of the kernel's time, experiments/ab_host_kernel.py).
     for (int q = lane; q < PT_POOL; q += LANES) d2[q] = 0;
     for (int c = 0; c < DIM; ++c)
       for (int q = lane; q < PT_POOL; q += LANES) {
@@ -664,12 +666,12 @@ PT_FN bool setup_grasp(const real* points, const real* normals, real mu, real rh
       for (int q = lane; q < PT_POOL; q += LANES) proj[a][q] = 0;
       for (int c = 0; c < DIM; ++c)
         for (int q = lane; q < PT_POOL; q += LANES) proj[a][q] = proj[a][q] + resid[c][q] * qa[c];
-      for (int q = lane; q < PT_POOL; q += LANES) d2[q] = 0;
       for (int c = 0; c < DIM; ++c)
-        for (int q = lane; q < PT_POOL; q += LANES) {
-          resid[c][q] = resid[c][q] - proj[a][q] * qa[c];
-          d2[q] = d2[q] + resid[c][q] * resid[c][q];
-        }
+        for (int q = lane; q < PT_POOL; q += LANES) resid[c][q] = resid[c][q] - proj[a][q] * qa[c];
+      for (int q = lane; q < PT_POOL; q += LANES) {
+        real left = d2[q] - proj[a][q] * proj[a][q];
+        d2[q] = left > 0 ? left : (real)0;
+      }
     }
     if (!independent) {  // rank-deficient seed: no polytope; the drivers bound d (deficient_bound)
       L::sync();           // qb as the lanes left it (every lane takes this branch)
@@ -766,7 +768,12 @@ PT_FN real support(const Setup& g, const real* u, bool exact, real* s) {
 // Otherwise the dtype could not tell a thin W (torques small against forces) from a flat one: in
 // float32 flag bit 3, so that native.py computes the grasp again in float64, as hull.deficient_upper's
 // XLA twin leaves it open.  Each lane computes the same (the warp driver's lanes share g).
-PT_FN void deficient_bound(const Setup& g, bool exact, real tol, Output& out) {
+#ifdef __CUDACC__
+PT_FN
+#else
+static __attribute__((noinline))  // cold: out of line keeps the iteration's code as it was (host)
+#endif
+void deficient_bound(const Setup& g, bool exact, real tol, Output& out) {
   const real* thin = g.qb[out.thin];
   real best = (real)3e38, u[DIM], s[DIM];
   for (int d = 0; d < 2 * DIM + 2; ++d) {
