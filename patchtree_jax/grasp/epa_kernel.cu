@@ -762,12 +762,13 @@ PT_FN real support(const Setup& g, const real* u, bool exact, real* s) {
 }
 
 // The outcome of a grasp whose seed simplex came out rank-deficient (setup_grasp: out.thin >= 0): no
-// polytope, so lower = 0, and the least support value over u = +-qb[thin] (the unit residual across
-// which the pool is thinnest) and the 12 signed unit axes bounds d = min_{|u|=1} h(u) from above.  The
-// bracket is closed (converged; not force closure) where that bound is <= 0 or within the floor.
-// Otherwise the dtype could not tell a thin W (torques small against forces) from a flat one: in
-// float32 flag bit 3, so that native.py computes the grasp again in float64, as hull.deficient_upper's
-// XLA twin leaves it open.  Each lane computes the same (the warp driver's lanes share g).
+// polytope, so lower = 0, and the lesser support value of u = +-qb[thin] (the unit residual across
+// which the pool is thinnest; W's width across it is the sum of the two) bounds d = min_{|u|=1} h(u)
+// from above (3e38 where qb[thin] is zero: an exactly flat pool).  The bracket is closed (converged; not
+// force closure) where that bound is <= 0 or within the floor.  Otherwise the dtype could not tell a
+// thin W (torques small against forces) from a flat one: in float32 flag bit 3, so that native.py
+// computes the grasp again in float64 (hull.deficient_upper, the XLA twin, leaves it open).  Each lane
+// computes the same (the warp driver's lanes share g).
 #ifdef __CUDACC__
 PT_FN
 #else
@@ -776,14 +777,10 @@ static __attribute__((noinline))  // cold: out of line keeps the iteration's cod
 void deficient_bound(const Setup& g, bool exact, real tol, Output& out) {
   const real* thin = g.qb[out.thin];
   real best = (real)3e38, u[DIM], s[DIM];
-  for (int d = 0; d < 2 * DIM + 2; ++d) {
-    for (int c = 0; c < DIM; ++c)
-      u[c] = d < 2 ? (d == 0 ? thin[c] : -thin[c]) : (c == (d - 2) % DIM ? (real)1 : (real)0);
-    if (d >= 2 + DIM) u[(d - 2) % DIM] = -1;
-    real uu = dot6(u, u);
-    if (!(uu > (real)0.5)) continue;  // qb[thin] of an exactly flat pool is zero
-    const real h = support(g, u, exact, s) / sqrt(uu);
-    best = h < best ? h : best;
+  if (dot6(thin, thin) > (real)0.5) {
+    for (int c = 0; c < DIM; ++c) u[c] = -thin[c];
+    const real up = support(g, thin, exact, s), down = support(g, u, exact, s);
+    best = up < down ? up : down;
   }
   out.upper = best;
   const bool closed = best <= 0 || best <= tol * best + g.atol;

@@ -173,16 +173,15 @@ def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, 
 
 
 def deficient_upper(problem: _Problem, thin: jnp.ndarray, exact: bool) -> jnp.ndarray:
-    """A certified upper bound on ``d`` of ONE grasp whose seed simplex came out rank-deficient: the least
-    support value ``h(u)`` (``d = min_{|u|=1} h(u)``) over ``u = +-thin`` (``thin [6]``: the direction
-    across which the pool is thinnest) and the 12 signed unit axes. A thin W (torques small against
-    forces, say) then gets a small, honest bound instead of a certificate ``d = 0`` its dtype cannot
-    give; the fused kernel's ``deficient_bound``."""
-    eye = jnp.eye(DIM, dtype=thin.dtype)
-    dirs = jnp.concatenate([thin[None], -thin[None], eye, -eye])  # [14, 6]
-    dirs = dirs * jax.lax.rsqrt(jnp.maximum(_dot(dirs, dirs), jnp.finfo(thin.dtype).tiny))[:, None]
-    values = jax.vmap(lambda u: _support(problem, u, exact)[0])(dirs)
-    return jnp.where(_dot(dirs, dirs) > 0.5, values, jnp.inf).min()
+    """A certified upper bound on ``d`` of ONE grasp whose seed simplex came out rank-deficient: the lesser
+    support value ``h(u)`` (``d = min_{|u|=1} h(u)``) of ``u = +-thin`` (``thin [6]``: the unit residual
+    across which the pool is thinnest; W's width across it is the sum of the two). A thin W (torques
+    small against forces, say) then gets a small, honest bound instead of a certificate ``d = 0`` its
+    dtype cannot give; ``inf`` where ``thin`` is zero (an exactly flat pool). The fused kernel's
+    ``deficient_bound``."""
+    unit = _dot(thin, thin) > 0.5
+    up, down = _support(problem, thin, exact)[0], _support(problem, -thin, exact)[0]
+    return jnp.where(unit, jnp.minimum(up, down), jnp.inf)
 
 
 class _Problem(NamedTuple):
