@@ -50,10 +50,10 @@ def _not_as_planned(grasp: dict[str, Any]) -> str:
     ``sim.protocols.run_protocols``): the object slid beyond the slip distance, and/or planned fingers
     carry less than a tenth of their commanded normal force."""
     reasons = []
-    slip = grasp.get("slip_distance_mm")
-    if slip is None or grasp["settle_displacement_mm"] > slip:
-        reasons.append("slid" if slip is None else f"slid over the {slip:.0f} mm slip distance")
-    unloaded = grasp.get("unloaded_fingers") or []
+    slip = grasp["slip_distance_mm"]
+    if grasp["settle_displacement_mm"] > slip:
+        reasons.append(f"slid over the {slip:.0f} mm slip distance")
+    unloaded = grasp["unloaded_fingers"]
     if unloaded:
         verb = "carries" if len(unloaded) == 1 else "carry"
         reasons.append(f"{', '.join(unloaded)} {verb} under a tenth of the commanded force")

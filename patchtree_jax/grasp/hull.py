@@ -281,9 +281,10 @@ def hull_init(
     """Initial state of ONE grasp: ``points, normals [m, 3]`` (metres; normals are normalised here),
     friction ``mu``, torque scale ``rho`` (m), relative tolerance ``tol``; ``cone`` ``"exact"`` or ``k``.
 
-    The inner polytope starts as the simplex of 7 points of ``W`` chosen greedily; an affinely
-    degenerate ``W`` (rank-deficient grasp), or one that :func:`quick_exit` decides, is finished at once:
-    quality 0, not force closure (no support query).
+    The inner polytope starts as the simplex of 7 points of ``W`` chosen greedily.  One that
+    :func:`quick_exit` decides is finished at once: quality 0, not force closure (no support query).  So
+    is an affinely degenerate ``W`` (rank-deficient seed), with the bracket ``[0, deficient_upper]``,
+    closed only where that bound is within the floor or <= 0.
     Invalid grasps (non-finite entries, zero normals, bad ``rho``) are finished at once as quality 0,
     not force closure, not converged.
     """

@@ -302,10 +302,12 @@ def evaluate_native(
     ``timings``, if given, receives ``kernel_s``: the kernel's own seconds (CUDA events on the GPU; no
     transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread.
 
-    In float32, a grasp whose polytope became inconsistent under rounding (a rotation walk found no
-    horizon crossing: flag bit 3) is computed again in float64 when ``redo_float64``, and its bracket
-    rounded outward to float32 (``redone_float64`` marks them).  That happens to 0.3 % (m = 3) to 6 %
-    (m = 5) of the benchmark's exact-cone grasps, and most of them then converge.
+    In float32, a grasp that rounding left unresolved (flag bit 3: its polytope became inconsistent, a
+    rotation walk finding no horizon crossing, or its seed simplex came out rank-deficient with a bound
+    above the floor, as on wrench sets thin across their torques) is computed again in float64 when
+    ``redo_float64``, and its bracket rounded outward to float32 (``redone_float64`` marks them).  That
+    happens to 0.3 % (m = 3) to 6 % (m = 5) of the benchmark's exact-cone grasps, and most of them then
+    converge.
 
     ``emulate_warp`` (``backend="c"``): run the CUDA warp driver's code on the host instead, its lanes
     emulated by one (tests of that driver on machines without a GPU; slower than the thread driver).
@@ -469,7 +471,7 @@ def recompute_precision_limited(
 
 
 def _redo_in_float64(grasps, call: _Call, lower, upper, ints, timings: dict | None) -> np.ndarray:
-    """Computes again in float64 the grasps of a float32 pass flagged inconsistent (bit 3), writing
+    """Computes again in float64 the grasps of a float32 pass flagged unresolved (bit 3), writing
     their results into ``lower, upper [B]`` (rounded outward to float32) and ``ints [B, 8]`` in place.
     Returns the mask of grasps redone; none if the GPU has no memory for the float64 build (a warning)."""
     redone = (ints[:, 0] & 8) != 0
@@ -669,7 +671,7 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     they are) and are checked (``check_values``: finite, normals nonzero) and cast on the GPU.  A grasp
     that fails the check is replaced there by a harmless one before the kernel sees it, and the
     ParameterError (the host check's message) comes once every launch is done: nothing is returned for
-    such a batch.  With ``redo_float64`` (float32 only), the grasps of a launch flagged inconsistent
+    such a batch.  With ``redo_float64`` (float32 only), the grasps of a launch flagged unresolved
     (bit 3) go again through the float64 build, on a third stream, as soon as the launch's outputs are
     back (``_merge_redo``); if the GPU has no memory for it, they keep their float32 results (a
     warning)."""

@@ -28,6 +28,7 @@ import logging
 import math
 import os
 import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,7 +79,7 @@ def _hint_fused_kernel(kernel_used: str, kernel_seconds: float) -> None:
 
 
 @contextlib.contextmanager
-def _each_warning_once(logger: logging.Logger):
+def _each_warning_once(logger: logging.Logger) -> Iterator[None]:
     """Drops records of ``logger`` whose message it has already passed within the block: the ladder of
     ``auto_tree`` builds the same mesh's tree several times, and a warning about the mesh (a crease
     margin that leaves no vertex, say) would come once per build."""
@@ -169,7 +170,13 @@ def auto_tree(
     return tree, g_ladder[-1], t_ladder[-1]
 
 
-def _fitting_tree(build, solids, g_ladder, n_tau: int, budget: int):
+def _fitting_tree(
+    build: Callable[[float, int, str], Any],
+    solids: Sequence[str],
+    g_ladder: Sequence[float],
+    n_tau: int,
+    budget: int,
+) -> tuple[tuple[Any, float, int] | None, Any]:
     """``auto_tree``'s ladder search: ``((tree, delta_g, delta_tau index) or None, the last tree built)``,
     the first fitting tree of ``solids`` x ``g_ladder`` at the finest of the ``n_tau`` torque thresholds
     that fits ``budget`` leaves (``build(delta_g, tau_index, solid)``)."""
