@@ -97,7 +97,7 @@ def test_plan_refuses_a_tree_of_another_mesh(small_tree):
 def test_no_force_closure_grasp_is_said(caplog):
     # An open spherical cap of half-angle 50 deg: every normal is within 50 deg of -z, and with mu = 0.5
     # (cone half-angle 26.6 deg) every friction cone lies in the half-space z < 0: no force closure.
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.04)
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.04)
     centres = sphere.vertices[sphere.faces].mean(axis=1)
     cap = sphere.submesh([np.flatnonzero(centres[:, 2] < -0.04 * np.cos(np.radians(50)))], append=True)
     mesh = ObjectMesh.from_arrays(cap.vertices, cap.faces)
