@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import textwrap
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -259,10 +260,18 @@ def _check(tmp_path: Path, libraries: list[str], fixed: bool):
 
 
 def test_without_osmesa_import_of_mujoco_used_to_fail(tmp_path):
-    """The namespace reproduces the reviewer's machine: mujoco's import fails without the choice."""
+    """The namespace reproduces the reviewer's machine. With PyOpenGL 3, mujoco's import fails without
+    the choice. PyOpenGL 4 (2026-12) resolves OSMesa's functions lazily: there the import and the
+    simulation pass, and only the picture fails, since MUJOCO_GL=osmesa stays unchosen."""
     proc = _check(tmp_path, ["OSMesa"], fixed=False)
-    assert proc.returncode != 0
-    assert "'NoneType' object has no attribute 'glGetError'" in proc.stderr
+    if int(metadata.version("PyOpenGL").split(".")[0]) < 4:
+        assert proc.returncode != 0
+        assert "'NoneType' object has no attribute 'glGetError'" in proc.stderr
+        return
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["fell"] < 0 and out["MUJOCO_GL"] == "osmesa"
+    assert out["picture"].startswith("offscreen rendering unavailable"), out["picture"]
 
 
 def test_without_osmesa_the_simulation_runs_and_the_picture_uses_egl(tmp_path):
