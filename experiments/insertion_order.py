@@ -88,10 +88,10 @@ def least_offset(points: list[np.ndarray]) -> float:
     return float(facets(points)[1].min())
 
 
-def build(disks, rule: str, candidates: int) -> tuple[int, int] | None:
-    """Vertices and facets of the polytope at which the bracket closes under ``rule``; None if Qhull
-    fails on the way."""
-    vertices = seed_simplex(circle_points(disks, np.pi / 2 * np.arange(4)))
+def build(disks, rule: str, candidates: int, extra: tuple[np.ndarray, ...] = ()) -> tuple[int, int] | None:
+    """Vertices and facets of the polytope at which the bracket closes under ``rule``, from the kernel's
+    seed plus the points ``extra [6]`` (``oracle_points.py``); None if Qhull fails on the way."""
+    vertices = seed_simplex(circle_points(disks, np.pi / 2 * np.arange(4))) + list(extra)
     if rule == "seed-k4":
         vertices += list(circle_points(disks, np.pi / 2 * np.arange(4) + np.pi / 4))
     upper = np.inf

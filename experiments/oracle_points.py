@@ -28,12 +28,11 @@ from pathlib import Path
 import jax
 import numpy as np
 from scipy.optimize import minimize
-from scipy.spatial import QhullError
 
 jax.config.update("jax_enable_x64", True)
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_quality import MU, RHO, make_grasps  # noqa: E402
-from insertion_order import TOL, circle_points, facets, seed_simplex, supports, wrench_disks  # noqa: E402
+from insertion_order import TOL, build, circle_points, supports, wrench_disks  # noqa: E402
 
 from patchtree_jax.grasp.quality import evaluate  # noqa: E402
 
@@ -75,26 +74,6 @@ def face(disks, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return active, whole
 
 
-def build(disks, extra: list[np.ndarray]) -> tuple[int, int, int] | None:
-    """Vertices, facets and extra points when the kernel's rule closes the bracket from its seed plus
-    ``extra``."""
-    vertices = seed_simplex(circle_points(disks, np.pi / 2 * np.arange(4))) + extra
-    upper = np.inf
-    for _ in range(200):
-        try:
-            normal, offset = facets(vertices)
-        except QhullError:
-            return None
-        j = int(np.argmin(offset))
-        h, s, _ = supports(disks, normal[j])
-        i = int(np.argmax(h))
-        upper = min(upper, h[i])
-        if upper - max(offset[j], 0.0) <= TOL * max(upper, 0.0):
-            return len(vertices), len(offset), len(extra)
-        vertices.append(s[i])
-    return None
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grasps", type=int, default=400, help="grasps drawn (force-closure ones are used)")
@@ -104,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     ref = evaluate(p, n, tol=1e-10, mu=MU, rho=RHO, cone="exact", backend="c", max_iter=57)
     rules = ["nearest", "oracle"] + [f"oracle+-{f}" for f in FLANKS]
-    rows: dict[str, list[tuple[int, int, int]]] = {r: [] for r in rules}
+    rows: dict[str, list[tuple[int, int, int]]] = {r: [] for r in rules}  # vertices, facets, extra
     types: dict[tuple[int, int], int] = {}
     rng, t0, skipped = np.random.default_rng(0), time.perf_counter(), 0
     for g in np.flatnonzero(ref["force_closure"] & ref["converged"])[: args.limit]:
@@ -121,10 +100,10 @@ def main(argv: list[str] | None = None) -> int:
             flanks = [circle_points(tuple(x[i : i + 1] for x in disks), angle[i] + np.array([-f, f]))
                       for i in np.flatnonzero(active & ~whole)]  # fmt: skip
             extra[f"oracle+-{f}"] = extra["oracle"] + [q for fl in flanks for q in fl]
-        built = {r: build(disks, [] if e is None else e) for r, e in extra.items()}
+        built = {r: build(disks, "nearest", 0, tuple(e or ())) for r, e in extra.items()}
         if all(v is not None for v in built.values()):
             for r in rules:
-                rows[r].append(built[r])
+                rows[r].append((*built[r], len(extra[r] or ())))
         print(f"\r{g + 1}/{len(p)} grasps, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr)
     print(file=sys.stderr)
     print(f"# m = 3 exact cones, tol {TOL}, Qhull float64; {len(rows['nearest'])} force-closure grasps "
