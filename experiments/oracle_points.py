@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import jax
@@ -44,12 +45,12 @@ def minimiser(disks, d: float, rng: np.random.Generator) -> np.ndarray | None:
     c, a0, a1 = disks
     m = len(c)
 
-    def hs(u):
+    def hs(u):  # each disk's support value h_i along u [6] (or along each column of u [6, N])
         return c @ u + MU * np.hypot(a0 @ u, a1 @ u)
 
     units = rng.normal(size=(20000, 6))
     units /= np.linalg.norm(units, axis=1, keepdims=True)
-    h_all = (units @ c.T + MU * np.hypot(units @ a0.T, units @ a1.T)).max(1)
+    h_all = hs(units.T).max(0)
     cons = [{"type": "ineq", "fun": lambda x, i=i: x[6] - hs(x[:6])[i]} for i in range(m)]
     cons.append({"type": "eq", "fun": lambda x: x[:6] @ x[:6] - 1})
     best = (np.inf, None)
@@ -66,7 +67,7 @@ def minimiser(disks, d: float, rng: np.random.Generator) -> np.ndarray | None:
 
 def face(disks, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Active disks ``[m]`` bool at ``u`` and, of those, the ones whole in the face."""
-    c, a0, a1 = disks
+    _, a0, a1 = disks
     h = supports(disks, u)[0]
     active = h > h.max() - 1e-6 * abs(h.max()) - 1e-9
     scale = np.sqrt(np.sum(a0 * a0, 1) + np.sum(a1 * a1, 1))
@@ -84,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     ref = evaluate(p, n, tol=1e-10, mu=MU, rho=RHO, cone="exact", backend="c", max_iter=57)
     rules = ["nearest", "oracle"] + [f"oracle+-{f}" for f in FLANKS]
     rows: dict[str, list[tuple[int, int, int]]] = {r: [] for r in rules}  # vertices, facets, extra
-    types: dict[tuple[int, int], int] = {}
+    types: Counter[tuple[int, int]] = Counter()
     rng, t0, skipped = np.random.default_rng(0), time.perf_counter(), 0
     for g in np.flatnonzero(ref["force_closure"] & ref["converged"])[: args.limit]:
         disks = wrench_disks(p[g], n[g])
@@ -93,23 +94,23 @@ def main(argv: list[str] | None = None) -> int:
             skipped += 1
             continue
         active, whole = face(disks, u)
-        types[(int(active.sum()), int(whole.sum()))] = types.get((int(active.sum()), int(whole.sum())), 0) + 1
+        types[(int(active.sum()), int(whole.sum()))] += 1
         _, s, angle = supports(disks, u)
-        extra = {"nearest": None, "oracle": [s[i] for i in np.flatnonzero(active)]}
+        extra = {"nearest": [], "oracle": [s[i] for i in np.flatnonzero(active)]}
         for f in FLANKS:
             flanks = [circle_points(tuple(x[i : i + 1] for x in disks), angle[i] + np.array([-f, f]))
                       for i in np.flatnonzero(active & ~whole)]  # fmt: skip
             extra[f"oracle+-{f}"] = extra["oracle"] + [q for fl in flanks for q in fl]
-        built = {r: build(disks, "nearest", 0, tuple(e or ())) for r, e in extra.items()}
+        built = {r: build(disks, "nearest", 0, tuple(e)) for r, e in extra.items()}
         if all(v is not None for v in built.values()):
             for r in rules:
-                rows[r].append((*built[r], len(extra[r] or ())))
+                rows[r].append((*built[r], len(extra[r])))
         print(f"\r{g + 1}/{len(p)} grasps, {time.perf_counter() - t0:.0f} s", end="", file=sys.stderr)
     print(file=sys.stderr)
     print(f"# m = 3 exact cones, tol {TOL}, Qhull float64; {len(rows['nearest'])} force-closure grasps "
           f"(minimiser not found for {skipped})")  # fmt: skip
     print("# face of W at u*: (active disks, whole disks): grasps")
-    for k, v in sorted(types.items(), key=lambda kv: -kv[1]):
+    for k, v in types.most_common():
         print(f"#   {k}: {v}")
     print(f"{'rule':>14} {'vertices':>9} {'facets':>8} {'queries':>8} {'vertices / nearest':>19}")
     base = np.array(rows["nearest"], float)

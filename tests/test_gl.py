@@ -260,9 +260,9 @@ def _check(tmp_path: Path, libraries: list[str], fixed: bool):
 
 
 def test_without_osmesa_import_of_mujoco_used_to_fail(tmp_path):
-    """The namespace reproduces the reviewer's machine. With PyOpenGL 3, mujoco's import fails without
-    the choice. PyOpenGL 4 (2026-12) resolves OSMesa's functions lazily: there the import and the
-    simulation pass, and only the picture fails, since MUJOCO_GL=osmesa stays unchosen."""
+    """The namespace reproduces the reviewer's machine, without ``choose_offscreen_gl``. With PyOpenGL 3,
+    mujoco's import fails there. PyOpenGL 4 (2026-12) resolves OSMesa's functions lazily: the import and
+    the simulation pass, and only the picture fails, since MUJOCO_GL stays at the unloadable osmesa."""
     proc = _check(tmp_path, ["OSMesa"], fixed=False)
     if int(metadata.version("PyOpenGL").split(".")[0]) < 4:
         assert proc.returncode != 0
