@@ -49,19 +49,20 @@ def make_grasps(rng: np.random.Generator, batch: int, m: int) -> tuple[np.ndarra
     return p, n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def qhull_quality(p: np.ndarray, n: np.ndarray, k: int = 8) -> float:
-    """Per-grasp reference loop body: k-edge wrenches, Qhull, least facet offset."""
+def qhull_quality(p: np.ndarray, n: np.ndarray, k: int = 8, mu: float = MU, on_error: float = 0.0) -> float:
+    """Per-grasp reference loop body: k-edge wrenches, Qhull, least facet offset (``on_error`` when
+    Qhull fails)."""
     a = np.where((np.abs(n[:, 0]) >= 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
     s = np.cross(n, a)
     s /= np.linalg.norm(s, axis=-1, keepdims=True)
     t = np.cross(n, s)
     th = 2 * np.pi * np.arange(k) / k
-    f = n[:, None] + MU * (np.cos(th)[:, None] * s[:, None] + np.sin(th)[:, None] * t[:, None])
+    f = n[:, None] + mu * (np.cos(th)[:, None] * s[:, None] + np.sin(th)[:, None] * t[:, None])
     w = np.concatenate([f, np.cross(p[:, None], f) / RHO], -1).reshape(-1, 6)
     try:
         off = -ConvexHull(w).equations[:, -1]
     except QhullError:
-        return 0.0
+        return on_error
     return max(float(off.min()), 0.0)
 
 

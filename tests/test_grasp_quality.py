@@ -328,10 +328,12 @@ def test_overflow_redo_closes_the_brackets_the_capacities_left_open():
     redo with 4x the capacities closes their bracket, inside the one the first pass certified, and both
     hold the exact-cone quality between Qhull's inscribed and circumscribed 32-edge pyramids."""
     rng = np.random.default_rng(21)
-    p, n = ellipsoid_grasps(rng, 2000, 3, spread=True)
+    p, n = ellipsoid_grasps(rng, 4000, 3, spread=True)
     first = grasp_quality(p, n, mu=0.5, rho=RHO, return_info=True, backend="c")
     stuck = np.flatnonzero(~first.converged)
-    assert stuck.size >= 10  # 15 with this seed, every one of them with the overflow flag
+    # 17 with this seed, every one of them with the overflow flag (polytopes that float32 rounding broke
+    # are computed again in float64 by the fused kernel's own redo, so only the capacities' are left)
+    assert stuck.size >= 10
     p, n = p[stuck], n[stuck]
     inner = np.array([reference_quality(p[i], n[i], 0.5, RHO, 32) for i in range(stuck.size)])
     mu_out = 0.5 / np.cos(np.pi / 32)

@@ -77,6 +77,28 @@ PT_FN int bit_count(unsigned long long m) { return __builtin_popcountll(m); }
 
 PT_FN real inv_sqrt(real x) { return (real)1 / sqrt(x > (real)PT_TINY ? x : (real)PT_TINY); }
 
+// What facet f certifies: every point of it lies at least this far from the origin (for any unit n,
+// a facet's points x have |x| >= n.x >= the least n.v over its vertices v).  Two bounds of that
+// least value: the offset less the misfit bound (b - e), and the value measured at the 6 vertices less
+// its rounding (10 eps scale); the larger counts.  The drivers measure only the facets whose b - e is
+// below the nearest facet's certificate.
+PT_FN real facet_certificate(const real* n, real b, real e, const real vert[][DIM],
+                             const unsigned char* v, real atol) {
+  real least = dot6(n, vert[v[0]]);
+  for (int c = 1; c < 6; ++c) {
+    const real x = dot6(n, vert[v[c]]);
+    least = x < least ? x : least;
+  }
+  least -= atol * (real)(10.0 / 256.0);  // 10 eps scale
+  return least > b - e ? least : b - e;
+}
+
+// The bracket's allowance for rounding, atol / 16 = 16 eps scale: the inputs' and the disks' rounding
+// moves W by a few eps scale, the support points' by a few more, and a unit normal's length is 1 to
+// within a few eps (so offsets and support values are off by a few eps scale).  The reported bracket
+// is widened by it on both sides (experiments/bracket_rounding.py measures what it covers).
+PT_FN real rounding_allowance(real atol) { return atol * (real)0.0625; }
+
 // Unit vector orthogonal to the 5 rows of `rows` (modified Gram-Schmidt, then the column of I - Q^T Q
 // with the largest diagonal entry, re-projected once): the formula of hull._facet_normal.
 PT_FN void facet_normal(real rows[5][DIM], real* n) {
@@ -784,7 +806,7 @@ void deficient_bound(const Setup& g, bool exact, real tol, Output& out) {
     const real up = support(g, thin, exact, s), down = support(g, u, exact, s);
     best = up < down ? up : down;
   }
-  out.upper = best;
+  out.upper = best > 0 && best < (real)3.0e38 ? best + rounding_allowance(g.atol) : best;
   const bool closed = best <= 0 || best <= tol * best + g.atol;
   out.flags = closed ? 2 : (sizeof(real) == 4 ? 8 : 0);
 }
@@ -803,14 +825,34 @@ PT_FN bool query(const Setup& g, const real* u, real bmin, bool exact, real tol,
   return (upper - lo0 <= tol * up0 + atol) || (upper <= 0) || (sign_only && lower > atol);
 }
 
-// The final bracket and flags.  The last query may have been followed by an insertion: the final
-// polytope's least offset (b_near, of its nearest facet) counts.
-PT_FN void finish(real b_near, real lower, real upper, real atol, bool converged, bool overflow,
-                  bool inconsistent, int iterations, int n_valid, Output& out) {
+// The final bracket and flags.  The loop's bracket (lower: the nearest facets' offsets, upper: the
+// least support value) decides the verdict and the stop; the reported one is certified:
+//  - lower: b_cert, the least over the final polytope's facets of offset less misfit bound (a plane
+//    within e of a facet's vertices lies within e of the facet; the polytope's boundary surrounds the
+//    origin, so every ray from it meets a facet f at a distance of at least b_f - e_f, and that ray's
+//    distance to the boundary of W is no less), less the rounding allowance;
+//  - upper: the least support value plus the allowance (an upper <= 0 certifies "not force closure"
+//    to the floor and stays as it is).
+// A grasp counts as converged when the loop stopped with its bracket closed and the certified one is
+// within tol * upper + 2 atol (the misfit bounds, at most about atol / 2, and the allowances add at
+// most about 0.7 atol to the loop's gap).  A force-closure verdict the certified lower bound cannot
+// keep (a facet whose plane misses its vertices: rounding broke the polytope) is withdrawn, unconverged.
+// The last query may have been followed by an insertion: the final polytope (b_near, b_cert) counts.
+PT_FN void finish(real b_near, real b_cert, real lower, real upper, real atol, real tol,
+                  bool converged, bool overflow, bool inconsistent, int iterations, int n_valid,
+                  Output& out) {
+  const real allow = rounding_allowance(atol);
   real lower_raw = b_near > lower ? b_near : lower;
-  bool fc = lower_raw > atol && upper > 0;
-  out.lower = fc ? lower_raw : (real)0;
-  out.upper = upper;
+  const real lower_cert = b_cert - allow;
+  const bool fc_loop = lower_raw > atol && upper > 0;
+  const bool fc = fc_loop && lower_cert > 0;
+  out.lower = fc ? lower_cert : (real)0;
+  out.upper = upper > 0 && upper < (real)3.0e38 ? upper + allow : upper;
+  if (fc_loop) converged = converged && fc && out.upper - out.lower <= tol * out.upper + 2 * atol;
+  // In float32 such grasps, and those whose certificate falls more than atol short of the loop's lower
+  // bound (a facet far off its plane, or a polytope whose least offset fell: rounding broke it), are
+  // computed again in float64 (flag bit 3).
+  inconsistent = inconsistent || (fc_loop && (!fc || lower_raw - b_cert > atol));
   out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
   out.iterations = iterations;
   out.n_facets = n_valid;
@@ -970,7 +1012,14 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   }
 
   // jmin is the final polytope's nearest facet, n_valid its facet count (kept up to date).
-  finish(fb[jmin], lower, upper, atol, converged, overflow, inconsistent, iterations, n_valid, out);
+  real b_cert = facet_certificate(fn[jmin], fb[jmin], ferr[jmin], vert, fv[jmin], g.atol);
+  for (int f = 0; f < hw; ++f)
+    if (fstate[f] != 0 && fb[f] - ferr[f] < b_cert) {
+      const real c = facet_certificate(fn[f], fb[f], ferr[f], vert, fv[f], g.atol);
+      b_cert = c < b_cert ? c : b_cert;
+    }
+  finish(fb[jmin], b_cert, lower, upper, atol, tol, converged, overflow, inconsistent, iterations,
+         n_valid, out);
   return out;
 }
 
@@ -1198,7 +1247,7 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
         });
     warp_argmin(near_b, near_f);
     out.max_visible = n_vis > out.max_visible ? n_vis : out.max_visible;
-    // A capacity ran out: stop, bracket kept (the slots' states past this point are never read: the
+    // A capacity ran out: stop, bracket kept (the visible facets, in state 2, are still facets; the
     // next grasp uses slots from 0 up and reads only those it has written).
     if (!(n_vis > 0 && n_vis <= PT_VISIBLE && nv < MAXV)) {
       overflow = true;
@@ -1271,7 +1320,8 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       }
       inconsistent = !fits;
     }
-    if (!fits) {  // stop, bracket kept (slot states are not read again, as above)
+    if (!fits) {  // stop, bracket kept: the visible facets, freed before the walks, are facets again
+      par_for(n_vis, [&](int r) { fstate[vis[r]] = 1; });
       overflow = true;
       break;
     }
@@ -1314,7 +1364,28 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
     ++iterations;
   }
 
-  finish(fb[jmin], lower, upper, atol, converged, overflow, inconsistent, iterations, n_valid, out);
+  // The least facet certificate over the final polytope (finish), over the lanes.
+  real b_cert;
+  auto certificate = [&](int f) {
+    unsigned char v[6];
+    real n[DIM];
+    for (int c = 0; c < 6; ++c) v[c] = fv[c * F + f];
+    for (int c = 0; c < DIM; ++c) n[c] = fn[c * F + f];
+    return facet_certificate(n, fb[f], ferr[f], vert, v, g.atol);
+  };
+  b_cert = certificate(jmin);
+  int f_cert = jmin;
+  for (int f = lane_id(); f < hw; f += PT_LANES)
+    if (fstate[f] != 0 && fb[f] - ferr[f] < b_cert) {
+      const real c = certificate(f);
+      if (c < b_cert) {
+        b_cert = c;
+        f_cert = f;
+      }
+    }
+  warp_argmin(b_cert, f_cert);
+  finish(fb[jmin], b_cert, lower, upper, atol, tol, converged, overflow, inconsistent, iterations,
+         n_valid, out);
   out.checked = checked;
   return out;
 }

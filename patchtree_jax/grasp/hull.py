@@ -140,7 +140,9 @@ class _State(NamedTuple):
     facet_normals: jnp.ndarray  # [F, 6] unit outward
     facet_offsets: jnp.ndarray  # [F] n . x = b on the facet, n . x <= b inside
     facet_valid: jnp.ndarray  # [F] bool
+    facet_misfit: jnp.ndarray  # [F] max |n . v - b| over the facet's vertices, measured when it was made
     lower: jnp.ndarray  # least facet offset of the current polytope (raw, may be negative)
+    lower_cert: jnp.ndarray  # the most any polytope so far certified: least of b - misfit (no rounding)
     upper: jnp.ndarray  # least support value seen
     iterations: jnp.ndarray
     done: jnp.ndarray
@@ -170,6 +172,19 @@ def _initial_simplex(pool: jnp.ndarray, eps: jnp.ndarray) -> tuple[jnp.ndarray, 
         chosen.append(pool[i])
         resid = resid - _dot(resid, q)[:, None] * q[None, :]
     return jnp.stack(chosen), ok, thin
+
+
+def rounding_allowance(atol: jnp.ndarray) -> jnp.ndarray:
+    """The bracket's allowance for rounding, ``atol / 16`` (16 eps scale): the rounding of the inputs, the
+    disks and the support points moves offsets and support values by a few eps scale each; the reported
+    bracket is widened by it on both sides (the fused kernel's ``rounding_allowance``)."""
+    return atol / 16.0
+
+
+def widen_upper(upper: jnp.ndarray, atol: jnp.ndarray) -> jnp.ndarray:
+    """``upper`` plus the rounding allowance where it is a finite positive bound (``upper <= 0`` certifies
+    "not force closure" to the floor and stays)."""
+    return jnp.where((upper > 0) & jnp.isfinite(upper), upper + rounding_allowance(atol), upper)
 
 
 def deficient_upper(problem: _Problem, thin: jnp.ndarray, exact: bool) -> jnp.ndarray:
@@ -319,6 +334,7 @@ def hull_init(
     flip = _dot(n0, interior) > b0
     n0 = jnp.where(flip[:, None], -n0, n0)
     b0 = jnp.where(flip, -b0, b0)
+    b0_misfit = jnp.max(jnp.abs(_dot(sv, n0[:, None, :]) - b0[:, None]), -1)
 
     quick, quick_upper = quick_exit(points, normals, axes, mu)
     quick = quick & ~bad
@@ -334,7 +350,9 @@ def hull_init(
         facet_normals=jnp.zeros((nf, DIM), dtype).at[:7].set(n0),
         facet_offsets=jnp.zeros((nf,), dtype).at[:7].set(b0),
         facet_valid=jnp.zeros((nf,), bool).at[:7].set(True),
+        facet_misfit=jnp.zeros((nf,), dtype).at[:7].set(b0_misfit),
         lower=jnp.min(b0),
+        lower_cert=jnp.min(b0 - b0_misfit),
         upper=jnp.where(quick, quick_upper, jnp.where(independent, jnp.inf, thin_upper)).astype(dtype),
         iterations=jnp.int32(0),
         done=bad | ~independent | quick,
@@ -359,6 +377,7 @@ def _step(
     active = ~st.done & (st.iterations < until)
 
     offs = jnp.where(st.facet_valid, st.facet_offsets, jnp.inf)
+    cert = jnp.min(jnp.where(st.facet_valid, st.facet_offsets - st.facet_misfit, jnp.inf))
     j = jnp.argmin(offs)
     b = offs[j]
     u = st.facet_normals[j]
@@ -394,6 +413,7 @@ def _step(
     flipn = _dot(nn, interior) > nb
     nn = jnp.where(flipn[:, None], -nn, nn)
     nb = jnp.where(flipn, -nb, nb)
+    n_misfit = jnp.max(jnp.abs(_dot(ridge_pts, nn[:, None, :]) - nb[:, None]), -1)  # through s: 0
     free = ~(st.facet_valid & ~visible)
     slots, n_free = _compact_indices(free, caps.horizon)
     hz_ok = jnp.arange(caps.horizon) < n_hz
@@ -413,7 +433,9 @@ def _step(
         facet_normals=st.facet_normals.at[slots].set(nn, mode="drop"),
         facet_offsets=st.facet_offsets.at[slots].set(nb, mode="drop"),
         facet_valid=valid_new,
+        facet_misfit=st.facet_misfit.at[slots].set(n_misfit, mode="drop"),
         lower=jnp.where(active, lower, st.lower),
+        lower_cert=jnp.where(active, jnp.maximum(st.lower_cert, cert), st.lower_cert),
         upper=jnp.where(active, upper, st.upper),
         iterations=jnp.where(active & ~fail, st.iterations + 1, st.iterations),  # a failed fit is retried
         done=jnp.where(active, stop_ok | fail | (st.iterations + 1 >= until), st.done),
@@ -475,6 +497,7 @@ def hull_promote(state: HullState, facets: int) -> HullState:
         facet_normals=grow(st.facet_normals),
         facet_offsets=grow(st.facet_offsets),
         facet_valid=grow(st.facet_valid),
+        facet_misfit=grow(st.facet_misfit),
         done=st.done & ~st.overflow,
         overflow=jnp.zeros_like(st.overflow),
     )
@@ -487,18 +510,45 @@ def hull_result(state: HullState) -> HullResult:
     # The last query may have been followed by an insertion; the final polytope's least offset counts too.
     final_lower = jnp.min(jnp.where(st.facet_valid, st.facet_offsets, jnp.inf))
     lower_raw = jnp.maximum(st.lower, final_lower)
-    fc = ~pb.bad & pb.independent & (lower_raw > pb.atol) & (st.upper > 0)
-    lower = jnp.where(fc, lower_raw, 0)
-    upper = jnp.where(pb.bad, 0, st.upper)  # a rank-deficient grasp keeps its bound (deficient_upper)
+    # The reported bracket is certified (epa_kernel.cu's finish).  Every ray from the origin meets the
+    # polytope's boundary in a facet, and for any unit n the points of facet f are at least
+    # min_v n.v (over its vertices v) from the origin; so the least of that over the facets bounds the
+    # distance to the boundary of W from below.  Two n a facet: its normal, and the normal computed
+    # again from its 6 vertices (float32 rounding can leave a normal that misses its vertices when the
+    # facet is a sliver), less 10 eps scale for the dot products' rounding; then the rounding allowance.
+    eps_scale = pb.atol / 256.0
+    corners = st.vertices[st.facet_vertices]  # [F, 6, 6]
+    own = jnp.min(_dot(corners, st.facet_normals[:, None, :]), -1)
+    again = _facet_normal(corners[:, :5] - corners[:, 5:6])
+    again = jnp.where((_dot(again, pb.interior) > _dot(again, corners[:, 5]))[:, None], -again, again)
+    again = jnp.min(_dot(corners, again[:, None, :]), -1)
+    made = st.facet_offsets - st.facet_misfit
+    certified = jnp.min(jnp.where(st.facet_valid, jnp.maximum(jnp.maximum(own, again), made), jnp.inf))
+    # The polytopes before it were inside W too: the most any of them certified counts (in float32 a late
+    # insertion can break the polytope); each measurement rounds by up to 10 eps scale.
+    best = jnp.maximum(certified, st.lower_cert)
+    lower_cert = best - 10.0 * eps_scale - rounding_allowance(pb.atol)
+    fc_loop = ~pb.bad & pb.independent & (lower_raw > pb.atol) & (st.upper > 0)
+    fc = fc_loop & (lower_cert > 0)
+    lower = jnp.where(fc, lower_cert, 0)
+    upper = jnp.where(pb.bad, 0, widen_upper(st.upper, pb.atol))  # a rank-deficient grasp: its bound
+    # Converged: the certified bracket within tol * upper + 2 atol (the fused kernel's finish); a verdict
+    # the certified bound cannot keep is withdrawn, unconverged.
+    closed = fc & (upper - lower <= pb.tol * upper + 2 * pb.atol)
+    converged = st.converged & ~pb.bad & jnp.where(fc_loop, closed, True)
+    # A certificate more than atol short of the loop's bound: rounding broke the polytope (a facet far
+    # off its vertices, or a least offset that fell).  Reported as an overflow, so that the float64 redo
+    # (``redo_overflow``) computes it again.
+    broken = fc_loop & (lower_raw - (lower_cert + rounding_allowance(pb.atol)) > pb.atol)
     return HullResult(
         force_closure=fc,
         quality=lower,
         lower=lower,
         upper=upper,
-        converged=st.converged & ~pb.bad,
+        converged=converged,
         iterations=st.iterations,
         n_facets=jnp.sum(st.facet_valid, dtype=jnp.int32),
-        overflow=st.overflow,
+        overflow=st.overflow | broken,
         max_visible=st.max_visible,
         max_horizon=st.max_horizon,
     )

@@ -96,6 +96,9 @@ def _warp_scratch_bytes(m: int, cone: str | int, dtype: np.dtype) -> int:
 
 
 _HOST_CHUNK = 1 << 16
+#: The kernels' sentinel for no upper bound (``(real)3.0e38`` in epa_kernel.cu).
+_NO_BOUND = 3.0e38
+
 # The output flags of the kernel (ints[:, 0]) that evaluate_native returns as bool fields.
 _FLAG_BITS = (("force_closure", 1), ("converged", 2), ("overflow", 4))
 # CUDA launches: grasps a launch once the stream pipeline is full, the power of two nearest an eighth
@@ -334,6 +337,8 @@ def evaluate_native(
         t2 = time.perf_counter()
         bools = {name: (ints[:, 0] & bit) != 0 for name, bit in _FLAG_BITS}
         guard = None
+    # The kernels' "no upper bound" (3e38, as for an exactly flat pool) reads inf, as in the XLA kernel.
+    upper[upper >= upper.dtype.type(_NO_BOUND)] = np.inf
     out = {
         "force_closure": bools["force_closure"],
         "quality": lower,

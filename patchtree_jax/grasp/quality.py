@@ -56,7 +56,11 @@ class QualityInfo:
     """Per-grasp results ``[B]``: verdict, quality (the certified lower bound; 0 unless force closure),
     the bracket ``lower <= d <= upper`` (``upper <= 0``: certified not force closure; the kernels' quick
     exits report 0 or less there), whether the gap closed to the tolerance, and the number of support
-    queries made (0 where a quick exit decided)."""
+    queries made (0 where a quick exit decided).  The bracket holds with the dtype's rounding counted:
+    ``lower`` is the least over the final polytope's facets of what each certifies (its offset less its
+    plane's misfit at its vertices), and both ends are widened by ``atol / 16``
+    (``hull.rounding_allowance``); ``experiments/bracket_rounding.py`` checks float32 brackets against
+    float64 values."""
 
     force_closure: np.ndarray
     quality: np.ndarray
@@ -503,8 +507,9 @@ def grasp_quality(
     by default, as it costs 5 to 17 % of the exact-cone throughput there.  The planner turns it on.
 
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
-    ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)) and 0 unless force closure is certified, so a
-    grasp is never scored above its true value.  With ``return_info=True`` returns a ``QualityInfo``.
+    ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)), rounding included (``QualityInfo``), and 0
+    unless force closure is certified, so a grasp is never scored above its true value.  ``converged``:
+    the certified bracket is within ``tol * upper + 2 atol``.  With ``return_info=True`` returns a ``QualityInfo``.
     Float32 unless ``jax_enable_x64`` is on (then float64).
     """
     out = evaluate(
