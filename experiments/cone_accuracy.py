@@ -86,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     good = ref["force_closure"] & ref["converged"] & (ref["lower"] > 0)
     d = 0.5 * (ref["lower"] + ref["upper"])
     idx = np.flatnonzero(good)
+    widest = np.max((ref["upper"] - ref["lower"])[idx] / d[idx])
     emit(f"# reference: float64 exact-cone kernel, tol 1e-9; {idx.size} force-closure grasps of "
-         f"{args.batch} (largest bracket {np.max((ref['upper'] - ref['lower'])[idx] / d[idx]):.1e} d)")  # fmt: skip
+         f"{args.batch} (largest bracket {widest:.1e} d)")  # fmt: skip
 
     # Qhull per k, on the first force-closure grasps, as many as the time allows.
     qhull = {}

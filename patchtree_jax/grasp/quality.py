@@ -509,7 +509,8 @@ def grasp_quality(
     Returns ``(force_closure [B] bool, quality [B])``; ``quality`` is the certified lower bound of
     ``d = min_{|u|=1} max_{w in W} u^T w`` (equation (1)), rounding included (``QualityInfo``), and 0
     unless force closure is certified, so a grasp is never scored above its true value.  ``converged``:
-    the certified bracket is within ``tol * upper + 2 atol``.  With ``return_info=True`` returns a ``QualityInfo``.
+    the certified bracket is within ``tol * upper + 2 atol``.  With ``return_info=True`` returns a
+    ``QualityInfo``.
     Float32 unless ``jax_enable_x64`` is on (then float64).
     """
     out = evaluate(
