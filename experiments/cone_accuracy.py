@@ -128,8 +128,10 @@ def main(argv: list[str] | None = None) -> int:
              f"{100 * out['converged'][idx].mean():>7.2f}")  # fmt: skip
     ex = outs["exact"]
     inside = (ex["lower"][idx] <= d[idx] * (1 + 1e-6)) & (d[idx] <= ex["upper"][idx] * (1 + 1e-6))
-    emit(f"# exact: d inside the float32 kernel's certified bracket on {int(inside.sum())} of {idx.size} "
-         "grasps (its quality is the bracket's lower end)")
+    emit(
+        f"# exact: d inside the float32 kernel's certified bracket on {int(inside.sum())} of {idx.size} "
+        "grasps (its quality is the bracket's lower end)"
+    )
     emit("# errors: (d - Q) / d; Q=0 %: force-closure grasps that the cone model calls not force closure;")
     emit("# rates: best of the timed kernel runs; the Qhull loop once over its grasps.")
     if args.out:
