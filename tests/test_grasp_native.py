@@ -600,3 +600,29 @@ def test_gpu_arrays_are_recognised_by_the_cuda_array_interface():
 
     assert _on_gpu(OnGpu())
     assert not _on_gpu(np.ones(3)) and not _on_gpu(jnp.ones(3)) and not _on_gpu([1.0, 2.0])
+
+
+@requires_cxx
+@pytest.mark.parametrize("backend", ["c", "jax"])
+def test_float32_brackets_hold_the_float64_value_with_rounding_counted(backend):
+    """A float32 bracket holds the value: against Qhull in float64 for 8-edge cones (before the rounding
+    was counted, the fused kernel's lower bound exceeded it on 45 % of these grasps, by up to 22 eps
+    scale: unmeasured planes may miss their vertices by up to atol / 2), and against the float64 build at
+    tol 1e-9 for exact cones with four contacts (13 of 5,811 grasps missed by up to 1.1 eps scale)."""
+    rng = np.random.default_rng(31)
+    p, n = T.ellipsoid_grasps(rng, 600, 3, spread=True)
+    ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(len(p))])
+    info = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, return_info=True, backend=backend)
+    sure = info.force_closure & (ref > 0)
+    assert sure.sum() > 300
+    assert np.all(info.lower[sure] <= ref[sure]) and np.all(info.upper[sure] >= ref[sure])
+    p, n = T.ellipsoid_grasps(rng, 1500, 4)
+    b = len(p)
+    ref = evaluate_native(
+        p, n, np.full(b, 0.5), np.full(b, T.RHO), cone="exact", tol=1e-9, max_iter=56, sign_only=False,
+        backend="c", dtype=np.dtype(np.float64),
+    )  # fmt: skip
+    info = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend=backend)
+    sure = info.force_closure & ref["force_closure"] & ref["converged"]
+    assert sure.sum() > 500
+    assert np.all(info.lower[sure] <= ref["upper"][sure]) and np.all(info.upper[sure] >= ref["lower"][sure])
