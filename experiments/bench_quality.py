@@ -37,6 +37,24 @@ RHO = float(np.sqrt(2.0 * np.sum(AXES**2) / 15.0))
 MU = 0.5
 
 
+class Printed:
+    """A table's lines, printed as they come (``emit(text)``) and written to a file at the end (``save``)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def __call__(self, text: str = "") -> None:
+        print(text, flush=True)
+        self.lines.append(text)
+
+    def save(self, path: str | None) -> None:
+        if path:
+            from patchtree_jax._io import atomic_output
+
+            with atomic_output(path) as tmp:
+                tmp.write_text("\n".join(self.lines) + "\n")
+
+
 def make_grasps(rng: np.random.Generator, batch: int, m: int) -> tuple[np.ndarray, np.ndarray]:
     half = batch // 2
     d1 = rng.normal(size=(half, m, 3))
@@ -127,12 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     ms = tuple(int(x) for x in args.ms.split(",")) if args.ms else ((3,) if args.quick else (3, 4, 5))
     cones = [c if c == "exact" else int(c) for c in args.cones.split(",")]
     backends = args.backends.split(",")
-    lines: list[str] = []
-
-    def emit(text: str = "") -> None:
-        print(text, flush=True)
-        lines.append(text)
-
+    emit = Printed()
     emit(f"# bench_quality  backend={backend}  devices={jax.devices()[: args.devices or 1]}")
     emit(f"# jax {jax.__version__}  python {platform.python_version()}  host cpus {os.cpu_count()}")
     emit(f"# peak for the floor: {peak_note}")
@@ -183,11 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     emit(f"# rates: the best of {args.repeats} timed runs, for the kernel rows and the Qhull loop alike;")
     emit("# ratio = kernel grasps/s over the per-grasp Qhull loop (k = 8 wrench set) on this machine;")
     emit("# 'of floor' = measured rate over the arithmetic-floor rate (peak / FLOPs per grasp).")
-    if args.out:
-        from patchtree_jax._io import atomic_output
-
-        with atomic_output(args.out) as tmp:
-            tmp.write_text("\n".join(lines) + "\n")
+    emit.save(args.out)
     return 0
 
 

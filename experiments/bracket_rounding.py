@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_quality import MU, RHO, make_grasps  # noqa: E402
+from bench_quality import MU, RHO, Printed, make_grasps  # noqa: E402
 
 from patchtree_jax.grasp.quality import evaluate  # noqa: E402
 from patchtree_jax.grasp.wrench import contact_wrench_disks, wrench_scale  # noqa: E402
@@ -35,12 +35,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    lines: list[str] = []
-
-    def emit(text: str = "") -> None:
-        print(text, flush=True)
-        lines.append(text)
-
+    emit = Printed()
     eps32 = float(np.finfo(np.float32).eps)
     emit(f"# bracket_rounding  batch={args.batch}  seed={args.seed}  mu={MU}  rho={RHO:.4f} m")
     emit(f"{'backend':>7} {'m':>2} {'cone':>5} {'compared':>8} {'lower > d':>9} {'upper < d':>9} "
@@ -70,11 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     emit("# miss: how far d (float64, tol 1e-9, its bracket's half-width allowed) lies outside the float32")
     emit("# bracket; scale: the grasp's bound on its largest wrench norm (wrench.wrench_scale); the kernels")
     emit("# resolve to atol = 256 eps scale.")
-    if args.out:
-        from patchtree_jax._io import atomic_output
-
-        with atomic_output(args.out) as tmp:
-            tmp.write_text("\n".join(lines) + "\n")
+    emit.save(args.out)
     return 0
 
 

@@ -30,7 +30,7 @@ import jax
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_quality import MU, RHO, make_grasps, qhull_quality  # noqa: E402
+from bench_quality import MU, RHO, Printed, make_grasps, qhull_quality  # noqa: E402
 
 from patchtree_jax.grasp.quality import evaluate  # noqa: E402
 
@@ -65,12 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=None, help="also write the table to this file")
     args = ap.parse_args(argv)
     ks = [int(k) for k in args.ks.split(",")]
-    lines: list[str] = []
-
-    def emit(text: str = "") -> None:
-        print(text, flush=True)
-        lines.append(text)
-
+    emit = Printed()
     p, n = make_grasps(np.random.default_rng(args.seed), args.batch, args.m)
     emit(f"# cone_accuracy  m={args.m}  batch={args.batch}  seed={args.seed}  mu={MU}  rho={RHO:.4f} m")
     emit(f"# jax {jax.__version__}  python {platform.python_version()}  host cpus {os.cpu_count()}")
@@ -134,11 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     emit("# errors: (d - Q) / d; Q=0 %: force-closure grasps that the cone model calls not force closure;")
     emit("# rates: best of the timed kernel runs; the Qhull loop once over its grasps.")
-    if args.out:
-        from patchtree_jax._io import atomic_output
-
-        with atomic_output(args.out) as tmp:
-            tmp.write_text("\n".join(lines) + "\n")
+    emit.save(args.out)
     return 0
 
 
