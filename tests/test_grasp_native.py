@@ -605,10 +605,11 @@ def test_gpu_arrays_are_recognised_by_the_cuda_array_interface():
 @requires_cxx
 @pytest.mark.parametrize("backend", ["c", "jax"])
 def test_float32_brackets_hold_the_float64_value_with_rounding_counted(backend):
-    """A float32 bracket holds the value: against Qhull in float64 for 8-edge cones (before the rounding
-    was counted, the fused kernel's lower bound exceeded it on 45 % of these grasps, by up to 22 eps
-    scale: unmeasured planes may miss their vertices by up to atol / 2), and against the float64 build at
-    tol 1e-9 for exact cones with four contacts (13 of 5,811 grasps missed by up to 1.1 eps scale)."""
+    """A float32 bracket holds the value: against Qhull in float64 for 8-edge cones, and against the
+    float64 build at tol 1e-9 for exact cones with four contacts.  Before the rounding was counted, both
+    parts failed for both backends (on bench_quality's draw, BENCHMARKS.md: the fused kernel's lower
+    bound lay above the value on 45 % of three-finger 8-edge grasps, by up to 22 eps scale, unmeasured
+    planes missing their vertices by up to atol / 2; and on 115 of 5,810 four-finger exact-cone ones)."""
     rng = np.random.default_rng(31)
     p, n = T.ellipsoid_grasps(rng, 600, 3, spread=True)
     ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(len(p))])

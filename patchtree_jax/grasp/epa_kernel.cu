@@ -827,10 +827,10 @@ PT_FN bool query(const Setup& g, const real* u, real bmin, bool exact, real tol,
 
 // The final bracket and flags.  The loop's bracket (lower: the nearest facets' offsets, upper: the
 // least support value) decides the verdict and the stop; the reported one is certified:
-//  - lower: b_cert, the least over the final polytope's facets of offset less misfit bound (a plane
-//    within e of a facet's vertices lies within e of the facet; the polytope's boundary surrounds the
-//    origin, so every ray from it meets a facet f at a distance of at least b_f - e_f, and that ray's
-//    distance to the boundary of W is no less), less the rounding allowance;
+//  - lower: b_cert, the least over the final polytope's facets of facet_certificate (the polytope's
+//    boundary surrounds the origin, so every ray from it meets a facet at a distance of at least what
+//    that facet certifies, and that ray's distance to the boundary of W is no less), less the rounding
+//    allowance;
 //  - upper: the least support value plus the allowance (an upper <= 0 certifies "not force closure"
 //    to the floor and stays as it is).
 // A grasp counts as converged when the loop stopped with its bracket closed and the certified one is
@@ -1365,7 +1365,6 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
   }
 
   // The least facet certificate over the final polytope (finish), over the lanes.
-  real b_cert;
   auto certificate = [&](int f) {
     unsigned char v[6];
     real n[DIM];
@@ -1373,7 +1372,7 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
     for (int c = 0; c < DIM; ++c) n[c] = fn[c * F + f];
     return facet_certificate(n, fb[f], ferr[f], vert, v, g.atol);
   };
-  b_cert = certificate(jmin);
+  real b_cert = certificate(jmin);
   int f_cert = jmin;
   for (int f = lane_id(); f < hw; f += PT_LANES)
     if (fstate[f] != 0 && fb[f] - ferr[f] < b_cert) {

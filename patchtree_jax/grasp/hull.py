@@ -513,17 +513,13 @@ def hull_result(state: HullState) -> HullResult:
     # The reported bracket is certified (epa_kernel.cu's finish).  Every ray from the origin meets the
     # polytope's boundary in a facet, and for any unit n the points of facet f are at least
     # min_v n.v (over its vertices v) from the origin; so the least of that over the facets bounds the
-    # distance to the boundary of W from below.  Two n a facet: its normal, and the normal computed
-    # again from its 6 vertices (float32 rounding can leave a normal that misses its vertices when the
-    # facet is a sliver), less 10 eps scale for the dot products' rounding; then the rounding allowance.
+    # distance to the boundary of W from below.  n: the facet's normal (measured at its 6 vertices, which
+    # also covers its offset less its misfit), less 10 eps scale for the dot products' rounding; then the
+    # rounding allowance.
     eps_scale = pb.atol / 256.0
     corners = st.vertices[st.facet_vertices]  # [F, 6, 6]
     own = jnp.min(_dot(corners, st.facet_normals[:, None, :]), -1)
-    again = _facet_normal(corners[:, :5] - corners[:, 5:6])
-    again = jnp.where((_dot(again, pb.interior) > _dot(again, corners[:, 5]))[:, None], -again, again)
-    again = jnp.min(_dot(corners, again[:, None, :]), -1)
-    made = st.facet_offsets - st.facet_misfit
-    certified = jnp.min(jnp.where(st.facet_valid, jnp.maximum(jnp.maximum(own, again), made), jnp.inf))
+    certified = jnp.min(jnp.where(st.facet_valid, own, jnp.inf))
     # The polytopes before it were inside W too: the most any of them certified counts (in float32 a late
     # insertion can break the polytope); each measurement rounds by up to 10 eps scale.
     best = jnp.maximum(certified, st.lower_cert)
