@@ -66,8 +66,9 @@ def _dot(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     return acc
 
 
-def _facet_normal(edges: jnp.ndarray) -> jnp.ndarray:
-    """Unit vector ``[..., 6]`` orthogonal to the 5 rows of ``edges [..., 5, 6]`` (modified Gram–Schmidt).
+def _facet_normal(edges: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Unit vector ``n [..., 6]`` orthogonal to the 5 rows of ``edges [..., 5, 6]`` (modified Gram–Schmidt),
+    and how far it is from that, ``max_i |n . edges_i| [...]`` (computed, rounding not counted).
 
     Written component by component (lists of ``[...]`` arrays) so that XLA fuses it into one elementwise
     loop over the batch instead of many reductions over axes of length 6.
@@ -103,7 +104,11 @@ def _facet_normal(edges: jnp.ndarray) -> jnp.ndarray:
         d = dot(n, q)
         n = [n[c] - d * q[c] for c in range(DIM)]
     r = jax.lax.rsqrt(jnp.maximum(dot(n, n), tiny))
-    return jnp.stack([n[c] * r for c in range(DIM)], axis=-1)
+    n = [n[c] * r for c in range(DIM)]
+    misfit = jnp.abs(dot(n, rows[0]))
+    for v in rows[1:]:
+        misfit = jnp.maximum(misfit, jnp.abs(dot(n, v)))
+    return jnp.stack(n, axis=-1), misfit
 
 
 def _ridge_keys(facet_vertices: jnp.ndarray) -> jnp.ndarray:
@@ -141,8 +146,9 @@ class _State(NamedTuple):
     facet_offsets: jnp.ndarray  # [F] n . x = b on the facet, n . x <= b inside
     facet_valid: jnp.ndarray  # [F] bool
     facet_misfit: jnp.ndarray  # [F] max |n . v - b| over the facet's vertices, measured when it was made
+    misfit_max: jnp.ndarray  # the largest facet_misfit of any facet made so far
     lower: jnp.ndarray  # least facet offset of the current polytope (raw, may be negative)
-    lower_cert: jnp.ndarray  # the most any polytope so far certified: least of b - misfit (no rounding)
+    lower_cert: jnp.ndarray  # the most any polytope so far certified: its least b less misfit_max
     upper: jnp.ndarray  # least support value seen
     iterations: jnp.ndarray
     done: jnp.ndarray
@@ -329,7 +335,7 @@ def hull_init(
     base = jnp.arange(7, dtype=jnp.int32)
     simplex_facets = jnp.stack([jnp.concatenate([base[:j], base[j + 1 :]]) for j in range(7)])  # [7, 6]
     sv = simplex[simplex_facets]  # [7, 6, 6]
-    n0 = _facet_normal(sv[:, :5] - sv[:, 5:6])
+    n0, _ = _facet_normal(sv[:, :5] - sv[:, 5:6])
     b0 = _dot(n0, sv[:, 5])
     flip = _dot(n0, interior) > b0
     n0 = jnp.where(flip[:, None], -n0, n0)
@@ -351,8 +357,9 @@ def hull_init(
         facet_offsets=jnp.zeros((nf,), dtype).at[:7].set(b0),
         facet_valid=jnp.zeros((nf,), bool).at[:7].set(True),
         facet_misfit=jnp.zeros((nf,), dtype).at[:7].set(b0_misfit),
+        misfit_max=jnp.max(b0_misfit),
         lower=jnp.min(b0),
-        lower_cert=jnp.min(b0 - b0_misfit),
+        lower_cert=jnp.min(b0) - jnp.max(b0_misfit),
         upper=jnp.where(quick, quick_upper, jnp.where(independent, jnp.inf, thin_upper)).astype(dtype),
         iterations=jnp.int32(0),
         done=bad | ~independent | quick,
@@ -377,7 +384,6 @@ def _step(
     active = ~st.done & (st.iterations < until)
 
     offs = jnp.where(st.facet_valid, st.facet_offsets, jnp.inf)
-    cert = jnp.min(jnp.where(st.facet_valid, st.facet_offsets - st.facet_misfit, jnp.inf))
     j = jnp.argmin(offs)
     b = offs[j]
     u = st.facet_normals[j]
@@ -408,12 +414,13 @@ def _step(
         [_decode_ridge(hz_keys), jnp.broadcast_to(nv, (caps.horizon, 1)).astype(jnp.int32)], axis=-1
     )
     ridge_pts = st.vertices[new_facets[:, :5]]  # [H, 5, 6]: ridges are of existing vertices (< nv)
-    nn = _facet_normal(ridge_pts - s)
+    # Through s exactly (b = n . s as computed); at the ridge's vertices n . v - b = n . (v - s) to within
+    # the rounding that hull_result subtracts.
+    nn, n_misfit = _facet_normal(ridge_pts - s)
     nb = _dot(nn, s)
     flipn = _dot(nn, interior) > nb
     nn = jnp.where(flipn[:, None], -nn, nn)
     nb = jnp.where(flipn, -nb, nb)
-    n_misfit = jnp.max(jnp.abs(_dot(ridge_pts, nn[:, None, :]) - nb[:, None]), -1)  # through s: 0
     free = ~(st.facet_valid & ~visible)
     slots, n_free = _compact_indices(free, caps.horizon)
     hz_ok = jnp.arange(caps.horizon) < n_hz
@@ -426,6 +433,7 @@ def _step(
     fail = go & ~fits
     slots = jnp.where(insert, slots, nf)  # a masked insertion updates nothing (in place)
     valid_new = (st.facet_valid & ~(visible & insert)).at[slots].set(True, mode="drop")
+    new_misfit_max = jnp.max(jnp.where(hz_ok, n_misfit, 0))
     return _State(
         vertices=st.vertices.at[jnp.where(insert, nv, MAX_VERTICES)].set(s, mode="drop"),
         n_vertices=jnp.where(insert, nv + 1, nv),
@@ -434,8 +442,9 @@ def _step(
         facet_offsets=st.facet_offsets.at[slots].set(nb, mode="drop"),
         facet_valid=valid_new,
         facet_misfit=st.facet_misfit.at[slots].set(n_misfit, mode="drop"),
+        misfit_max=jnp.where(insert, jnp.maximum(st.misfit_max, new_misfit_max), st.misfit_max),
         lower=jnp.where(active, lower, st.lower),
-        lower_cert=jnp.where(active, jnp.maximum(st.lower_cert, cert), st.lower_cert),
+        lower_cert=jnp.where(active, jnp.maximum(st.lower_cert, b - st.misfit_max), st.lower_cert),
         upper=jnp.where(active, upper, st.upper),
         iterations=jnp.where(active & ~fail, st.iterations + 1, st.iterations),  # a failed fit is retried
         done=jnp.where(active, stop_ok | fail | (st.iterations + 1 >= until), st.done),
@@ -513,17 +522,16 @@ def hull_result(state: HullState) -> HullResult:
     # The reported bracket is certified (epa_kernel.cu's finish).  Every ray from the origin meets the
     # polytope's boundary in a facet, and for any unit n the points of facet f are at least
     # min_v n.v (over its vertices v) from the origin; so the least of that over the facets bounds the
-    # distance to the boundary of W from below.  n: the facet's normal (measured at its 6 vertices, which
-    # also covers its offset less its misfit), less 10 eps scale for the dot products' rounding; then the
-    # rounding allowance.
+    # distance to the boundary of W from below.  n: the facet's normal; min_v n.v >= b - misfit, the
+    # misfit measured when the facet was made (as n . (v - s) at the new vertex s, b = n . s), less
+    # 16 eps scale for that measurement's rounding (v - s and its dot product, up to 14 eps scale with
+    # |v - s| <= 2 scale, and b's, 3); then the rounding allowance.
     eps_scale = pb.atol / 256.0
-    corners = st.vertices[st.facet_vertices]  # [F, 6, 6]
-    own = jnp.min(_dot(corners, st.facet_normals[:, None, :]), -1)
-    certified = jnp.min(jnp.where(st.facet_valid, own, jnp.inf))
+    certified = jnp.min(jnp.where(st.facet_valid, st.facet_offsets - st.facet_misfit, jnp.inf))
     # The polytopes before it were inside W too: the most any of them certified counts (in float32 a late
-    # insertion can break the polytope); each measurement rounds by up to 10 eps scale.
+    # insertion can break the polytope).
     best = jnp.maximum(certified, st.lower_cert)
-    lower_cert = best - 10.0 * eps_scale - rounding_allowance(pb.atol)
+    lower_cert = best - 16.0 * eps_scale - rounding_allowance(pb.atol)
     fc_loop = ~pb.bad & pb.independent & (lower_raw > pb.atol) & (st.upper > 0)
     fc = fc_loop & (lower_cert > 0)
     lower = jnp.where(fc, lower_cert, 0)
