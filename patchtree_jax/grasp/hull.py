@@ -145,7 +145,8 @@ class _State(NamedTuple):
     facet_normals: jnp.ndarray  # [F, 6] unit outward
     facet_offsets: jnp.ndarray  # [F] n . x = b on the facet, n . x <= b inside
     facet_valid: jnp.ndarray  # [F] bool
-    facet_misfit: jnp.ndarray  # [F] max |n . v - b| over the facet's vertices, measured when it was made
+    facet_misfit: jnp.ndarray  # [F] max |n . v - b| over the facet's vertices when it was made (as
+    # max |n . (v - s)| from the new vertex s, b = n . s; the seed's at its 6 vertices), rounding not counted
     misfit_max: jnp.ndarray  # the largest facet_misfit of any facet made so far
     lower: jnp.ndarray  # least facet offset of the current polytope (raw, may be negative)
     lower_cert: jnp.ndarray  # the most any polytope so far certified: its least b less misfit_max
