@@ -838,21 +838,33 @@ PT_FN bool query(const Setup& g, const real* u, real bmin, bool exact, real tol,
 // most about 0.7 atol to the loop's gap).  A force-closure verdict the certified lower bound cannot
 // keep (a facet whose plane misses its vertices: rounding broke the polytope) is withdrawn, unconverged.
 // The last query may have been followed by an insertion: the final polytope (b_near, b_cert) counts.
-PT_FN void finish(real b_near, real b_cert, real lower, real upper, real atol, real tol,
+// The polytopes before it were inside W too, and each certified its least offset less the largest
+// misfit bound of any facet made so far: b_hist, the most of that over the polytopes, counts as well
+// (in float32 a late insertion can break the polytope, which then certifies less than it did).
+PT_FN void finish(real b_near, real b_cert, real b_hist, real lower, real upper, real atol, real tol,
                   bool converged, bool overflow, bool inconsistent, int iterations, int n_valid,
                   Output& out) {
   const real allow = rounding_allowance(atol);
   real lower_raw = b_near > lower ? b_near : lower;
+  // Rounding broke the final polytope: its certificate falls more than atol short of the loop's lower
+  // bound (a facet far off its plane, or a least offset that fell).
+  const bool broken = lower_raw - b_cert > atol;
+  b_cert = b_hist > b_cert ? b_hist : b_cert;
   const real lower_cert = b_cert - allow;
   const bool fc_loop = lower_raw > atol && upper > 0;
   const bool fc = fc_loop && lower_cert > 0;
   out.lower = fc ? lower_cert : (real)0;
   out.upper = upper > 0 && upper < (real)3.0e38 ? upper + allow : upper;
+  const bool closed_loop = converged;
   if (fc_loop) converged = converged && fc && out.upper - out.lower <= tol * out.upper + 2 * atol;
-  // In float32 such grasps, and those whose certificate falls more than atol short of the loop's lower
-  // bound (a facet far off its plane, or a polytope whose least offset fell: rounding broke it), are
-  // computed again in float64 (flag bit 3).
-  inconsistent = inconsistent || (fc_loop && (!fc || lower_raw - b_cert > atol));
+  // In float32 such grasps are computed again in float64 (flag bit 3), and so are the unconverged ones
+  // whose loop closed a bracket the certificate does not, or whose polytope rounding broke before the
+  // iteration budget ran out.  One that stopped on a capacity is left to the overflow redo (float64
+  // with larger capacities, redo_overflowed): nearly all broken polytopes are such, near the largest
+  // tier's facet capacity (BENCHMARKS.md, twenty-third session); float64 at the same capacities
+  // closed 57 % (m = 3) to 86 % (m = 5) of them, the overflow redo's larger ones nearly all.
+  const bool redo_broken = !converged && (closed_loop || (broken && !overflow));
+  inconsistent = inconsistent || (fc_loop && (!fc || redo_broken));
   out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
   out.iterations = iterations;
   out.n_facets = n_valid;
@@ -901,6 +913,9 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   int nv = 7;
   int jmin = 0;  // the nearest facet (least offset; the lowest slot among equals)
   for (int j = 1; j < 7; ++j) jmin = fb[j] < fb[jmin] ? j : jmin;
+  real emax = 0;  // the largest misfit bound of any facet made so far
+  for (int j = 0; j < 7; ++j) emax = ferr[j] > emax ? ferr[j] : emax;
+  real b_hist = fb[jmin] - emax;  // the most any polytope so far certified (finish)
   real lower = fb[jmin];
   real upper = (real)3.0e38;
   bool converged = false, overflow = false, inconsistent = false;
@@ -998,6 +1013,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
       for (int c = 0; c < DIM; ++c) fn[t][c] = hz_n[r][c];
       fb[t] = hz_b[r];
       ferr[t] = hz_e[r];
+      emax = hz_e[r] > emax ? hz_e[r] : emax;
       if (jnext < 0 || fb[t] < fb[jnext] || (fb[t] == fb[jnext] && t < jnext)) jnext = t;
       for (int i = 0; i < 5; ++i) nbr[t][i] = hz_slot[hz_m[r][i]];
       nbr[t][5] = hz_g[r];
@@ -1005,6 +1021,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
     }
     n_valid += n_hz - n_vis;
     jmin = jnext;
+    b_hist = fb[jmin] - emax > b_hist ? fb[jmin] - emax : b_hist;
     out.created += n_hz;
     for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
     ++nv;
@@ -1018,8 +1035,8 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
       const real c = facet_certificate(fn[f], fb[f], ferr[f], vert, fv[f], g.atol);
       b_cert = c < b_cert ? c : b_cert;
     }
-  finish(fb[jmin], b_cert, lower, upper, atol, tol, converged, overflow, inconsistent, iterations,
-         n_valid, out);
+  finish(fb[jmin], b_cert, b_hist, lower, upper, atol, tol, converged, overflow, inconsistent,
+         iterations, n_valid, out);
   return out;
 }
 
@@ -1060,6 +1077,13 @@ PT_FN int warp_sum(int x) {
   for (int o = 16; o > 0; o >>= 1) x += __shfl_xor_sync(0xffffffffu, x, o);
   return x;
 }
+PT_FN real warp_max(real x) {
+  for (int o = 16; o > 0; o >>= 1) {
+    const real y = __shfl_xor_sync(0xffffffffu, x, o);
+    x = y > x ? y : x;
+  }
+  return x;
+}
 // The least (v, i) over the lanes (i < 0: none), lexicographic, broadcast from lane 0 so that every
 // lane holds the same answer.
 PT_FN void warp_argmin(real& v, int& i) {
@@ -1081,6 +1105,7 @@ PT_FN int lane_id() { return 0; }
 PT_FN void warp_sync() {}
 PT_FN unsigned warp_ballot(bool p) { return p ? 1u : 0u; }
 PT_FN int warp_sum(int x) { return x; }
+PT_FN real warp_max(real x) { return x; }
 PT_FN void warp_argmin(real&, int&) {}
 PT_FN int bit_count32(unsigned m) { return __builtin_popcount(m); }
 #endif
@@ -1211,6 +1236,9 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
   int jmin = 0;
   for (int j = 1; j < 7; ++j) jmin = g.seed_b[j] < g.seed_b[jmin] ? j : jmin;
   real lower = g.seed_b[jmin];
+  real emax = 0;  // the largest misfit bound of any facet made so far (every lane), as in solve
+  for (int j = 0; j < 7; ++j) emax = g.seed_e[j] > emax ? g.seed_e[j] : emax;
+  real b_hist = g.seed_b[jmin] - emax;
   real upper = (real)3.0e38;
   bool converged = false, overflow = false, inconsistent = false;
   int iterations = 0, checked = 0;
@@ -1334,6 +1362,7 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
         });
     const int free_below = n_free - n_hz;
     hw += free_below < n_hz ? n_hz - free_below : 0;
+    real lane_emax = emax;
     par_for(n_hz, [&](int r) {
       const int t = S.hz_slot[r];
       unsigned char v[6];
@@ -1345,6 +1374,7 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       const real bt = S.hz_b[r];
       fb[t] = bt;
       ferr[t] = S.hz_e[r];
+      lane_emax = S.hz_e[r] > lane_emax ? S.hz_e[r] : lane_emax;
       fstate[t] = 1;
       if (near_f < 0 || bt < near_b || (bt == near_b && t < near_f)) {
         near_b = bt;
@@ -1357,8 +1387,10 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
         for (int c = 0; c < DIM; ++c) vert[nv][c] = s[c];
     });
     warp_argmin(near_b, near_f);
+    emax = warp_max(lane_emax);
     n_valid += n_hz - n_vis;
     jmin = near_f;
+    b_hist = near_b - emax > b_hist ? near_b - emax : b_hist;
     out.created += n_hz;
     ++nv;
     ++iterations;
@@ -1383,8 +1415,8 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
       }
     }
   warp_argmin(b_cert, f_cert);
-  finish(fb[jmin], b_cert, lower, upper, atol, tol, converged, overflow, inconsistent, iterations,
-         n_valid, out);
+  finish(fb[jmin], b_cert, b_hist, lower, upper, atol, tol, converged, overflow, inconsistent,
+         iterations, n_valid, out);
   out.checked = checked;
   return out;
 }
