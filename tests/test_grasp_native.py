@@ -627,3 +627,29 @@ def test_float32_brackets_hold_the_float64_value_with_rounding_counted(backend):
     sure = info.force_closure & ref["force_closure"] & ref["converged"]
     assert sure.sum() > 500
     assert np.all(info.lower[sure] <= ref["upper"][sure]) and np.all(info.upper[sure] >= ref["lower"][sure])
+
+
+@requires_cxx
+def test_float32_polytope_stopped_on_a_capacity_keeps_an_earlier_certificate():
+    """Five-finger exact-cone grasps whose float32 polytope outgrows the largest tier (rounding breaks
+    such large polytopes: the final one certifies far less than the loop's bound) keep the most an
+    earlier polytope certified: a lower bound within 2 % below the value (the float64 build at 4x the
+    capacities and tol 1e-9), where the final polytope's own certificate fell to 0.4 % of it on some
+    (median 93 %).  They are flagged overflow, not redone in float64 at the same capacities, and the
+    overflow redo closes their brackets."""
+    rng = np.random.default_rng(32)
+    p, n = T.ellipsoid_grasps(rng, 2000, 5)
+    b = len(p)
+    mu, rho = np.full(b, 0.5), np.full(b, T.RHO)
+    kw = dict(cone="exact", tol=1e-4, max_iter=56, sign_only=False)
+    out = evaluate_native(p, n, mu, rho, **kw, backend="c", dtype=np.dtype(np.float32))
+    call = native._Call("exact", 1e-9, 56, False, "c", "thread", capacity_scale=4)
+    lo64, up64, ints64 = native._run((p, n, mu, rho), call, np.dtype(np.float64), None)
+    stuck = out["overflow"] & ~out["converged"] & out["force_closure"] & ((ints64[:, 0] & 2) != 0)
+    assert stuck.sum() > 50
+    assert not out["redone_float64"][stuck].any()
+    assert np.all(out["lower"][stuck] <= up64[stuck])
+    assert np.all(out["lower"][stuck] >= 0.98 * lo64[stuck])
+    assert np.all(out["upper"][stuck] >= lo64[stuck])
+    redone = native.redo_overflowed(out, p, n, mu, rho, **kw)
+    assert redone[stuck].all() and out["converged"][stuck].mean() > 0.95
