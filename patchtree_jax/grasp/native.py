@@ -309,8 +309,8 @@ def evaluate_native(
     rotation walk finding no horizon crossing, or its seed simplex came out rank-deficient with a bound
     above the floor, as on wrench sets thin across their torques) is computed again in float64 when
     ``redo_float64``, and its bracket rounded outward to float32 (``redone_float64`` marks them).  That
-    happens to 0.3 % (m = 3) to 6 % (m = 5) of the benchmark's exact-cone grasps, and most of them then
-    converge.
+    happens to 0.15 % (m = 3) to 6.5 % (m = 5) of the benchmark's exact-cone grasps, and most of them then
+    converge.  A grasp that stopped on a capacity is not (``redo_overflowed`` is its redo).
 
     ``emulate_warp`` (``backend="c"``): run the CUDA warp driver's code on the host instead, its lanes
     emulated by one (tests of that driver on machines without a GPU; slower than the thread driver).
