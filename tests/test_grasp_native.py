@@ -653,3 +653,22 @@ def test_float32_polytope_stopped_on_a_capacity_keeps_an_earlier_certificate():
     assert np.all(out["upper"][stuck] >= lo64[stuck])
     redone = native.redo_overflowed(out, p, n, mu, rho, **kw)
     assert redone[stuck].all() and out["converged"][stuck].mean() > 0.95
+
+
+@requires_cxx
+def test_verdict_only_pass_sends_no_grasp_to_float64():
+    """The verdict-only pass (``sign_only``, as ``force_closure`` runs it) stops a grasp once its verdict is
+    certified, its bracket left open: that is no rounding failure, and no such grasp is computed again in
+    float64 (a rule that took the open bracket for one redid nearly every force-closure grasp).  Its
+    verdicts are those of the full pass."""
+    rng = np.random.default_rng(33)
+    p, n = T.ellipsoid_grasps(rng, 3000, 3)
+    b = len(p)
+    kw = dict(cone="exact", tol=1e-4, max_iter=56, backend="c", dtype=np.dtype(np.float32))
+    args = (p, n, np.full(b, 0.5), np.full(b, T.RHO))
+    verdict = evaluate_native(*args, **kw, sign_only=True)
+    full = evaluate_native(*args, **kw, sign_only=False)
+    assert verdict["force_closure"].sum() > 500
+    assert verdict["redone_float64"].sum() <= full["redone_float64"].sum() + 2
+    sure = full["converged"] & ~full["redone_float64"] & ~verdict["redone_float64"]
+    np.testing.assert_array_equal(verdict["force_closure"][sure], full["force_closure"][sure])

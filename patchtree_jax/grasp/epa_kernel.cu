@@ -855,15 +855,14 @@ PT_FN void finish(real b_near, real b_cert, real b_hist, real lower, real upper,
   const bool fc = fc_loop && lower_cert > 0;
   out.lower = fc ? lower_cert : (real)0;
   out.upper = upper > 0 && upper < (real)3.0e38 ? upper + allow : upper;
-  const bool closed_loop = converged;
   if (fc_loop) converged = converged && fc && out.upper - out.lower <= tol * out.upper + 2 * atol;
   // In float32 such grasps are computed again in float64 (flag bit 3), and so are the unconverged ones
-  // whose loop closed a bracket the certificate does not, or whose polytope rounding broke before the
-  // iteration budget ran out.  One that stopped on a capacity is left to the overflow redo (float64
-  // with larger capacities, redo_overflowed): nearly all broken polytopes are such, near the largest
-  // tier's facet capacity (BENCHMARKS.md, twenty-third session); float64 at the same capacities
-  // closed 57 % (m = 3) to 86 % (m = 5) of them, the overflow redo's larger ones nearly all.
-  const bool redo_broken = !converged && (closed_loop || (broken && !overflow));
+  // whose polytope rounding broke before the iteration budget ran out.  One that stopped on a capacity
+  // is left to the overflow redo (float64 with larger capacities, redo_overflowed): nearly all broken
+  // polytopes are such, near the largest tier's facet capacity (BENCHMARKS.md, twenty-third session);
+  // float64 at the same capacities closed 57 % (m = 3) to 86 % (m = 5) of them, the overflow redo's
+  // larger ones nearly all.
+  const bool redo_broken = !converged && broken && !overflow;
   inconsistent = inconsistent || (fc_loop && (!fc || redo_broken));
   out.flags = (fc ? 1 : 0) | (converged ? 2 : 0) | (overflow ? 4 : 0) | (inconsistent ? 8 : 0);
   out.iterations = iterations;
