@@ -1,19 +1,18 @@
 # Twenty-third session: the fused kernels' history certificate (finish's b_hist; capacity-stopped
-# grasps left to the overflow redo instead of the float64 redo) on the GPU: the native tests (the warp
-# driver's warp_max compiled by NVRTC), both backends' verdicts against the C++ build, and bench_quality's
+# grasps left to the overflow redo instead of the float64 redo) on the GPU: the CUDA build's verdicts
+# and values against the C++ build (the warp driver's warp_max compiled by NVRTC), and bench_quality's
 # exact-cone m = 3 rows up to 10^7 and m = 5 rows up to 10^6 for this code and the last landed one
-# (825cbd8, carried in .old), alternately.
+# (825cbd8, carried in .old), alternately.  (The native tests run CUDA's host glue on a fake CuPy, so
+# they are left to the CPU: check_backends is the real kernel's test here.)
 # Run: `bash experiments/gpu_s23_call.sh`, carry .whl and .old.
 STEP_TAIL=6
 source experiments/gpu_setup.sh || exit 1
-step 240 tests python3 -m pytest -q -p no:cacheprovider tests/test_grasp_native.py
-step 120 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
+step 110 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
 bench=(python3 experiments/bench_quality.py --backends cuda --ms 3 --cones exact --max-batch 10000000 --repeats 3)
-step 90 new_1 "${bench[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 90 old_1 "${bench[@]}"
-step 90 new_2 "${bench[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 90 old_2 "${bench[@]}"
+step 85 new_1 "${bench[@]}"
+PYTHONPATH=/tmp/site:$PWD/.old step 85 old_1 "${bench[@]}"
+step 85 new_2 "${bench[@]}"
+PYTHONPATH=/tmp/site:$PWD/.old step 85 old_2 "${bench[@]}"
 bench5=(python3 experiments/bench_quality.py --backends cuda --ms 5 --cones exact --max-batch 1000000 --repeats 3)
-step 90 new_m5 "${bench5[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 90 old_m5 "${bench5[@]}"
-cat "$OUT/new_m5.txt" "$OUT/old_m5.txt" > "$OUT/m5.txt" && rm "$OUT/new_m5.txt" "$OUT/old_m5.txt"
+step 60 new_m5 "${bench5[@]}"
+PYTHONPATH=/tmp/site:$PWD/.old step 60 old_m5 "${bench5[@]}"
