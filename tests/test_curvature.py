@@ -203,9 +203,36 @@ def test_agrees_with_libigl_on_real_meshes(shared_meshes, refine) -> None:
         hn = (lap @ v) / area[:, None]
         h_igl = 0.5 * np.einsum("ij,ij->i", hn, mesh.vertex_normals)
         # libigl's cotangents come from edge lengths, ours from dot/cross products: equal up to
-        # rounding, which thin triangles (T-junction splits) amplify to ~1e-6 relative
+        # rounding, which thin triangles (T-junction splits, refinement slivers) amplify. Where they
+        # differ, the same formula in extended precision says which one rounding moved: on the mug,
+        # libigl's by up to 4.4e-4 relative at 3 of 7,488 vertices, ours by 5e-10.
+        h_ext = _mean_curvature_extended(v, f, area, mesh.vertex_normals)
         atol = 1e-7 * np.abs(h_igl).max()
-        assert np.allclose(mesh.mean_curvature[interior], h_igl[interior], rtol=1e-5, atol=atol), path.name
+        ext_tol = 1e-8 if np.finfo(np.longdouble).eps < 1e-18 else 1e-5  # longdouble may be double
+        assert np.allclose(mesh.mean_curvature[interior], h_ext[interior], rtol=ext_tol, atol=atol), path.name
+        igl_rounded = ~np.isclose(h_igl, h_ext, rtol=1e-6, atol=atol)
+        assert igl_rounded.mean() < 0.01, path.name
+        keep = interior & ~igl_rounded
+        assert np.allclose(mesh.mean_curvature[keep], h_igl[keep], rtol=1e-5, atol=atol), path.name
+
+
+def _mean_curvature_extended(
+    v: np.ndarray, f: np.ndarray, area: np.ndarray, normals: np.ndarray
+) -> np.ndarray:
+    """H = (L v / area) . n / 2 with the cotangent Laplacian in np.longdouble (cot = a.b / |a x b| at each
+    corner, as a check on both float64 computations), one loop over a triangle's 3 corners."""
+    x = v.astype(np.longdouble)
+    lap = np.zeros_like(x)
+    for k in range(3):
+        i, j, l = f[:, k], f[:, (k + 1) % 3], f[:, (k + 2) % 3]
+        a, b = x[j] - x[i], x[l] - x[i]
+        cross = np.cross(a, b)
+        half_cot = 0.5 * (a * b).sum(1) / np.sqrt((cross * cross).sum(1))
+        edge = half_cot[:, None] * (x[l] - x[j])  # the corner at i weighs the opposite edge j-l
+        np.add.at(lap, j, edge)
+        np.add.at(lap, l, -edge)
+    hn = lap / np.asarray(area, np.longdouble)[:, None]
+    return (0.5 * np.einsum("ij,ij->i", hn, np.asarray(normals, np.longdouble))).astype(np.float64)
 
 
 def test_principal_directions_agree_with_libigl_quadric_fit_on_smooth_asset() -> None:
