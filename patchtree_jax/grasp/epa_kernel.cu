@@ -18,9 +18,10 @@
 //
 // Outputs per grasp: the certified bracket lower <= d <= upper (lower is 0 unless force closure),
 // flags (bit 0 force closure, bit 1 converged, bit 2 overflow: a capacity ran out or the polytope
-// became inconsistent, bit 3 float32 could not resolve the grasp: the polytope became inconsistent, or
-// a rank-deficient seed's bound stayed open (deficient_bound); native.py computes those again in
-// float64), support queries
+// became inconsistent, bit 3 float32 could not resolve the grasp: the polytope became inconsistent, a
+// force-closure verdict its certificate cannot keep, a polytope rounding broke before the budget ran
+// out (finish), or a rank-deficient seed's bound stayed open (deficient_bound); native.py computes
+// those again in float64), support queries
 // made, facets of the final polytope, most facets visible from one point, most horizon ridges, and the
 // work done (facet slots scanned, facets made, new planes measured against their vertices).
 
