@@ -4,15 +4,12 @@
 # exact-cone m = 3 rows up to 10^7 and m = 5 rows up to 10^6 for this code and the last landed one
 # (825cbd8, carried in .old), alternately.  (The native tests run CUDA's host glue on a fake CuPy, so
 # they are left to the CPU: check_backends is the real kernel's test here.)
-# Run: `bash experiments/gpu_s23_call.sh`, carry .whl and .old.
+# Run: `bash experiments/gpu_s23_call.sh`, carry .whl and .old.  (The session itself got only an H200's
+# last minutes: it ran the two m = 3 rounds, without the check and the m = 5 rows.)
 STEP_TAIL=6
 source experiments/gpu_setup.sh || exit 1
 step 110 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
 bench=(python3 experiments/bench_quality.py --backends cuda --ms 3 --cones exact --max-batch 10000000 --repeats 3)
-step 85 new_1 "${bench[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 85 old_1 "${bench[@]}"
-step 85 new_2 "${bench[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 85 old_2 "${bench[@]}"
-bench5=(python3 experiments/bench_quality.py --backends cuda --ms 5 --cones exact --max-batch 1000000 --repeats 3)
-step 60 new_m5 "${bench5[@]}"
-PYTHONPATH=/tmp/site:$PWD/.old step 60 old_m5 "${bench5[@]}"
+ab 85 m3_1 "${bench[@]}"
+ab 85 m3_2 "${bench[@]}"
+ab 60 m5 python3 experiments/bench_quality.py --backends cuda --ms 5 --cones exact --max-batch 1000000 --repeats 3

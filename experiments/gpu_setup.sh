@@ -9,3 +9,6 @@ export XLA_PYTHON_CLIENT_PREALLOCATE=false  # the fused kernels' polytopes need 
 # step SECONDS NAME CMD...: run CMD with a time limit, its output to $OUT/NAME.txt, the last
 # $STEP_TAIL (default 12) lines to the call's own output.
 step() { local secs=$1 name=$2; shift 2; timeout "$secs" "$@" 2>&1 | tee "$OUT/$name.txt" | tail -"${STEP_TAIL:-12}"; }
+# ab SECONDS NAME CMD...: step CMD for this code ($OUT/NAME_new.txt), then for the code carried in .old
+# (NAME_old.txt), for A/B rounds on one warm card.
+ab() { local secs=$1 name=$2; shift 2; step "$secs" "${name}_new" "$@"; PYTHONPATH=/tmp/site:$PWD/.old step "$secs" "${name}_old" "$@"; }

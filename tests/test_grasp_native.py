@@ -656,11 +656,11 @@ def test_float32_polytope_stopped_on_a_capacity_keeps_an_earlier_certificate():
 
 
 @requires_cxx
-def test_verdict_only_pass_sends_no_grasp_to_float64():
+def test_verdict_only_pass_redoes_no_more_grasps_in_float64_than_the_full_pass():
     """The verdict-only pass (``sign_only``, as ``force_closure`` runs it) stops a grasp once its verdict is
-    certified, its bracket left open: that is no rounding failure, and no such grasp is computed again in
-    float64 (a rule that took the open bracket for one redid nearly every force-closure grasp).  Its
-    verdicts are those of the full pass."""
+    certified, its bracket left open: that is no rounding failure, so it sends no more grasps to float64
+    than the full pass does (a rule that took the open bracket for one redid nearly every force-closure
+    grasp).  Its verdicts are those of the full pass."""
     rng = np.random.default_rng(33)
     p, n = T.ellipsoid_grasps(rng, 3000, 3)
     b = len(p)

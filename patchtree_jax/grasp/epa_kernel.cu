@@ -826,6 +826,13 @@ PT_FN bool query(const Setup& g, const real* u, real bmin, bool exact, real tol,
   return (upper - lo0 <= tol * up0 + atol) || (upper <= 0) || (sign_only && lower > atol);
 }
 
+// The largest misfit bound of the seed simplex's facets: where both drivers' running maximum starts.
+PT_FN real seed_misfit_max(const Setup& g) {
+  real e = 0;
+  for (int j = 0; j < 7; ++j) e = g.seed_e[j] > e ? g.seed_e[j] : e;
+  return e;
+}
+
 // The final bracket and flags.  The loop's bracket (lower: the nearest facets' offsets, upper: the
 // least support value) decides the verdict and the stop; the reported one is certified:
 //  - lower: b_cert, the least over the final polytope's facets of facet_certificate (the polytope's
@@ -860,7 +867,7 @@ PT_FN void finish(real b_near, real b_cert, real b_hist, real lower, real upper,
   // In float32 such grasps are computed again in float64 (flag bit 3), and so are the unconverged ones
   // whose polytope rounding broke before the iteration budget ran out.  One that stopped on a capacity
   // is left to the overflow redo (float64 with larger capacities, redo_overflowed): nearly all broken
-  // polytopes are such, near the largest tier's facet capacity (BENCHMARKS.md, twenty-third session);
+  // polytopes are such, large ones on a capacity of the largest tier (BENCHMARKS.md, twenty-third session);
   // float64 at the same capacities closed 57 % (m = 3) to 86 % (m = 5) of them, the overflow redo's
   // larger ones nearly all.
   const bool redo_broken = !converged && broken && !overflow;
@@ -913,8 +920,7 @@ PT_FN Output solve(const real* points, const real* normals, real mu, real rho, c
   int nv = 7;
   int jmin = 0;  // the nearest facet (least offset; the lowest slot among equals)
   for (int j = 1; j < 7; ++j) jmin = fb[j] < fb[jmin] ? j : jmin;
-  real emax = 0;  // the largest misfit bound of any facet made so far
-  for (int j = 0; j < 7; ++j) emax = ferr[j] > emax ? ferr[j] : emax;
+  real emax = seed_misfit_max(g);  // the largest misfit bound of any facet made so far
   real b_hist = fb[jmin] - emax;  // the most any polytope so far certified (finish)
   real lower = fb[jmin];
   real upper = (real)3.0e38;
@@ -1236,8 +1242,7 @@ PT_FN Output solve_warp(const real* points, const real* normals, real mu, real r
   int jmin = 0;
   for (int j = 1; j < 7; ++j) jmin = g.seed_b[j] < g.seed_b[jmin] ? j : jmin;
   real lower = g.seed_b[jmin];
-  real emax = 0;  // the largest misfit bound of any facet made so far (every lane), as in solve
-  for (int j = 0; j < 7; ++j) emax = g.seed_e[j] > emax ? g.seed_e[j] : emax;
+  real emax = seed_misfit_max(g);  // the largest misfit bound of any facet made so far (every lane)
   real b_hist = g.seed_b[jmin] - emax;
   real upper = (real)3.0e38;
   bool converged = false, overflow = false, inconsistent = false;

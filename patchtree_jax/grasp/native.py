@@ -306,11 +306,13 @@ def evaluate_native(
     transfers), and for CUDA the compiled kernel's ``registers`` and ``local_bytes`` per thread.
 
     In float32, a grasp that rounding left unresolved (flag bit 3: its polytope became inconsistent, a
-    rotation walk finding no horizon crossing, or its seed simplex came out rank-deficient with a bound
-    above the floor, as on wrench sets thin across their torques) is computed again in float64 when
-    ``redo_float64``, and its bracket rounded outward to float32 (``redone_float64`` marks them).  That
-    happens to 0.15 % (m = 3) to 6.5 % (m = 5) of the benchmark's exact-cone grasps, and most of them then
-    converge.  A grasp that stopped on a capacity is not (``redo_overflowed`` is its redo).
+    rotation walk finding no horizon crossing, a force-closure verdict its certificate cannot keep, a
+    polytope rounding broke before the iteration budget ran out, or its seed simplex came out
+    rank-deficient with a bound above the floor, as on wrench sets thin across their torques) is computed
+    again in float64 when ``redo_float64``, and its bracket rounded outward to float32 (``redone_float64``
+    marks them).  That happens to 0.15 to 0.2 % (m = 3) and 6.4 to 6.5 % (m = 5) of the benchmark's
+    exact-cone grasps, and most of them then converge.  A grasp that stopped on a capacity is not
+    (``redo_overflowed`` is its redo).
 
     ``emulate_warp`` (``backend="c"``): run the CUDA warp driver's code on the host instead, its lanes
     emulated by one (tests of that driver on machines without a GPU; slower than the thread driver).
