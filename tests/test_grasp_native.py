@@ -281,8 +281,13 @@ class _FakeArray(np.ndarray):
     def get(self, stream=None, out=None):
         if out is None:
             return np.asarray(self).copy()
+        assert out.shape == self.shape and out.dtype == self.dtype and out.flags.c_contiguous
         out[...] = self
         return out
+
+    def set(self, arr, stream=None):
+        assert arr.shape == self.shape and arr.dtype == self.dtype and arr.flags.c_contiguous
+        self[...] = arr
 
 
 def _fake_cupy():
@@ -359,9 +364,17 @@ def _fake_cupy():
             pass
 
     runtime = types.SimpleNamespace(getDeviceProperties=lambda i: {"multiProcessorCount": 132})
+    pinned = []  # the sizes of the page-locked buffers handed out
+
+    def alloc_pinned_memory(size):
+        pinned.append(size)
+        return bytearray(size)
+
     cuda = types.SimpleNamespace(
         Event=Event,
         Stream=Stream,
+        alloc_pinned_memory=alloc_pinned_memory,
+        pinned=pinned,
         get_elapsed_time=lambda a, b: 1.0,
         runtime=runtime,
         Device=lambda: types.SimpleNamespace(id=0),
@@ -435,6 +448,36 @@ def test_cuda_glue_against_the_host_build(monkeypatch, launch, chunk):
             grasp_quality(fake.asarray(p), fake.asarray(late), mu=0.5, rho=T.RHO, backend="cuda")
     finally:
         native._cuda_function.cache_clear()
+
+
+def test_cuda_launches_copy_through_page_locked_buffers(monkeypatch):
+    """Host points and normals go to the GPU, and the outputs come back, through page-locked buffers of
+    each stream's largest launch (asynchronous copies; ``native._pinned``), reused launch after launch;
+    where the host has no page-locked memory the copies are the pageable ones, with the same results."""
+    import sys
+
+    p, n = _grasps(72, 230, 3)
+    host = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="c")
+    fake = _fake_cupy()
+    monkeypatch.setitem(sys.modules, "cupy", fake)
+    monkeypatch.setenv("PATCHTREE_CUDA_CHUNK", "40")  # 6 launches over the two streams
+    native._cuda_function.cache_clear()
+
+    def refused(size):
+        raise MemoryError("no page-locked memory")
+
+    try:
+        staged = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="cuda")
+        sizes = list(fake.cuda.pinned)
+        fake.cuda.alloc_pinned_memory = refused
+        pageable = grasp_quality(p, n, mu=0.5, rho=T.RHO, return_info=True, backend="cuda")
+    finally:
+        native._cuda_function.cache_clear()
+    # Per stream: points and normals (float64, 40 x 3 x 3), lower and upper (float32), ints (40 x 8).
+    assert sorted(sizes) == sorted(2 * [40 * 9 * 8, 40 * 9 * 8, 40 * 4, 40 * 4, 40 * 8 * 4])
+    for field in ("force_closure", "quality", "upper", "converged", "iterations"):
+        np.testing.assert_array_equal(getattr(staged, field), getattr(host, field))
+        np.testing.assert_array_equal(getattr(pageable, field), getattr(host, field))
 
 
 def test_cuda_float64_redo_inside_the_stream(monkeypatch):

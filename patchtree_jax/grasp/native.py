@@ -699,6 +699,17 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
             return cupy.ascontiguousarray(a, dtype)
         return cupy.asarray(np.ascontiguousarray(a, dtype))
 
+    def upload(a, s0: int, s1: int, staged: np.ndarray | None, stream):
+        """Launch rows ``a[s0:s1]`` on the GPU: through the slot's page-locked buffer (an asynchronous
+        copy on ``stream``) where there is one, else as ``to_gpu``."""
+        if staged is None:
+            return to_gpu(a[s0:s1])
+        buf = staged[: s1 - s0]
+        np.copyto(buf, a[s0:s1])  # the buffer's last copy is done: fetch synchronised the stream
+        dev = cupy.empty(buf.shape, buf.dtype)
+        dev.set(buf, stream=stream)
+        return dev
+
     lower = np.empty(batch, dtype)
     upper = np.empty(batch, dtype)
     ints = np.empty((batch, 8), np.int32)
@@ -712,7 +723,12 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
     for stream in streams:
         with stream:  # one scratch area a warp of the largest launch's grid
             slots.append({"ok": cupy.ones((), bool), "pending": None,
-                          "scratch": kern.scratch(cupy, largest)})  # fmt: skip
+                          "scratch": kern.scratch(cupy, largest),
+                          "in": [_pinned(cupy, (largest, *a.shape[1:]), a.dtype)
+                                 if isinstance(a, np.ndarray) and a.dtype in (np.float32, np.float64)
+                                 else None for a in (points, normals)],
+                          "out": [_pinned(cupy, (largest,), dtype), _pinned(cupy, (largest,), dtype),
+                                  _pinned(cupy, (largest, 8), np.int32)]})  # fmt: skip
     marks = []  # (start, stop) events of every launch, for timings
     coordinate_max = []  # each launch's largest |coordinate|, on the GPU (read once, at the end)
     suspect = []  # each launch's inverted brackets, found on the host while the GPU runs the next
@@ -737,11 +753,14 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
 
     def fetch(slot: dict, stream) -> None:  # the slot's pending outputs, into the host arrays
         if slot["pending"] is not None:
-            s0, s1, lower_d, upper_d, ints_d = slot["pending"]
-            lower_d.get(stream=stream, out=lower[s0:s1])
-            upper_d.get(stream=stream, out=upper[s0:s1])
-            ints_d.get(stream=stream, out=ints[s0:s1])
+            s0, s1, *outputs = slot["pending"]
+            targets = (lower[s0:s1], upper[s0:s1], ints[s0:s1])
+            for dev, target, staged in zip(outputs, targets, slot["out"], strict=True):
+                dev.get(stream=stream, out=target if staged is None else staged[: s1 - s0])
             stream.synchronize()
+            for target, staged in zip(targets, slot["out"], strict=True):
+                if staged is not None:
+                    np.copyto(target, staged[: s1 - s0])
             slot["pending"] = None
             for name, bit in _FLAG_BITS:  # host work while the other stream's kernel runs
                 np.not_equal(ints[s0:s1, 0] & bit, 0, out=bools[name][s0:s1])
@@ -754,7 +773,8 @@ def _run_cuda(points, normals, mu, rho, call: _Call, dtype: np.dtype, timings: d
         stream, slot = streams[i % 2], slots[i % 2]
         with stream:
             fetch(slot, stream)  # waits for this stream's previous launch; the other one keeps running
-            p, n = to_gpu(points[s0:s1]), to_gpu(normals[s0:s1])
+            p, n = (upload(a, s0, s1, staged, stream)
+                    for a, staged in zip((points, normals), slot["in"], strict=True))  # fmt: skip
             if check_values:
                 good = quality.good_grasps(p, n, cupy)
                 slot["ok"] &= good.all()
@@ -823,6 +843,20 @@ def _merge_redo(idx, lo64, up64, ints64, lower, upper, ints, redone) -> None:
 
 
 _STREAMS: dict = {}
+
+
+def _pinned(cupy, shape: tuple, dtype) -> np.ndarray | None:
+    """A page-locked host array of ``shape`` from CuPy's pinned pool, or None where none can be had.
+    Copies between such memory and the GPU run asynchronously at the bus's speed; copies from pageable
+    memory are staged by the driver on the calling thread, which on some hosts took longer than the
+    launch's kernel (the H200 of the twenty-fourth session: 9.0e6 grasps/s from host arrays, 1.08e7
+    from arrays already on the GPU, BENCHMARKS.md)."""
+    count = int(np.prod(shape))
+    try:
+        mem = cupy.cuda.alloc_pinned_memory(max(count, 1) * np.dtype(dtype).itemsize)
+    except Exception:  # no page-locked memory (limits of the host or container): pageable copies
+        return None
+    return np.frombuffer(mem, dtype, count).reshape(shape)
 
 
 def _streams(cupy) -> tuple:
