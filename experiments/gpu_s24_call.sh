@@ -14,9 +14,10 @@ if [ "$1" = check ]; then
   step 110 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
   ab 85 m3_1 "${bench[@]}"
   step 60 m5_new python3 experiments/bench_quality.py --backends cuda --ms 5 --cones exact --max-batch 1000000 --repeats 3
-elif [ "$1" = staged-min ]; then  # what the last device minutes held: the check and bench_e2e_cuda
-  step 90 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
-  STEP_TAIL=14 step 100 e2e python3 experiments/bench_e2e_cuda.py --batch 10000000
+elif [ "$1" = staged-min ]; then  # what the last device minutes held, most needed first
+  step 50 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
+  step 80 m3_new "${bench[@]}"
+  STEP_TAIL=14 step 75 e2e python3 experiments/bench_e2e_cuda.py --batch 10000000
 elif [ "$1" = staged ]; then
   step 110 check python3 experiments/check_backends.py --batch 20000 --platforms cuda+cuda,cpu+c
   STEP_TAIL=14 step 120 e2e python3 experiments/bench_e2e_cuda.py --batch 10000000
