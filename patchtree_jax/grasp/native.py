@@ -848,9 +848,10 @@ _STREAMS: dict = {}
 def _pinned(cupy, shape: tuple, dtype) -> np.ndarray | None:
     """A page-locked host array of ``shape`` from CuPy's pinned pool, or None where none can be had.
     Copies between such memory and the GPU run asynchronously at the bus's speed; copies from pageable
-    memory are staged by the driver on the calling thread, which on some hosts took longer than the
-    launch's kernel (the H200 of the twenty-fourth session: 9.0e6 grasps/s from host arrays, 1.08e7
-    from arrays already on the GPU, BENCHMARKS.md)."""
+    memory are staged by the driver on the calling thread.  On the twenty-fourth session's H200 the
+    host's part of a streamed launch took longer than its kernel (9.0e6 grasps/s from host arrays,
+    1.08e7 from arrays already on the GPU), and those copies are its largest part by bytes
+    (BENCHMARKS.md)."""
     count = int(np.prod(shape))
     try:
         mem = cupy.cuda.alloc_pinned_memory(max(count, 1) * np.dtype(dtype).itemsize)
