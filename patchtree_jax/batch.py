@@ -136,6 +136,7 @@ class BatchOptions:
     shake_quick: bool = True
     scale: float | None = None
     feature_scale: float | None = FEATURE_SCALE_M
+    refine: str | None = "auto"
     exclude_creases: bool = True
     crease_margin: float = CREASE_MARGIN_M
     gauss_frame: str = "principal"
@@ -147,7 +148,12 @@ class BatchOptions:
 
 
 #: Options that lines of older versions do not record, with the behaviour those versions had.
-OPTIONS_BEFORE_RECORDED = {"exclude_creases": False, "crease_margin": 0.0, "gauss_frame": "file"}
+OPTIONS_BEFORE_RECORDED = {
+    "exclude_creases": False,
+    "crease_margin": 0.0,
+    "gauss_frame": "file",
+    "refine": "auto",
+}
 
 
 def result_options(options: BatchOptions) -> dict[str, Any]:
@@ -160,7 +166,7 @@ def discover_meshes(folder: str | os.PathLike[str], *, recursive: bool = False) 
     """Mesh files in ``folder`` (by suffix), sorted by path for a stable order."""
     root = Path(folder)
     if not root.is_dir():
-        raise ParameterError(f"{root}: not a folder")
+        raise ParameterError(f"{root}: {'not a folder' if root.exists() else 'no such folder'}")
     pattern = "**/*" if recursive else "*"
     return sorted(p for p in root.glob(pattern) if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
 
@@ -229,7 +235,9 @@ def process_object(path: str, key: str, options: BatchOptions) -> dict[str, Any]
         from patchtree_jax.mesh import load_mesh
         from patchtree_jax.search import plan
 
-        mesh = load_mesh(path, scale=options.scale, feature_scale=options.feature_scale)
+        mesh = load_mesh(
+            path, scale=options.scale, feature_scale=options.feature_scale, refine=options.refine
+        )
         extra: dict[str, Any] = {}
         if options.devices is not None:
             extra["devices"] = options.devices

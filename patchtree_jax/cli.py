@@ -34,15 +34,28 @@ def add_common_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
 
 
-def add_feature_scale_flag(parser: argparse.ArgumentParser) -> None:
-    """--feature-scale, for the commands that load a mesh (``load_mesh(feature_scale=...)``)."""
+def add_surface_flags(parser: argparse.ArgumentParser) -> None:
+    """--feature-scale and --no-refine, for the commands that load a mesh (``load_mesh``'s
+    ``feature_scale`` and ``refine``: ``refine_option(args)``)."""
+    from patchtree_jax.commands.arg_types import nonnegative_float
+
     parser.add_argument(
         "--feature-scale",
-        type=float,
+        type=nonnegative_float,
         default=FEATURE_SCALE_M,
         help="m: on meshes with shorter mean edges, normals and curvature are averaged over this radius "
         f"(default {FEATURE_SCALE_M:g}; 0: as measured)",
     )
+    parser.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="keep the file's surface: no Loop subdivision of coarse meshes before curvature",
+    )
+
+
+def refine_option(args: argparse.Namespace) -> str | None:
+    """``load_mesh``'s ``refine`` for these arguments (``--no-refine``: None)."""
+    return None if args.no_refine else "auto"
 
 
 def add_crease_flag(parser: argparse.ArgumentParser, *, planner: bool) -> None:

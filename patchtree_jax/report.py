@@ -188,13 +188,15 @@ def write_report(
     exclude_creases: bool = True,
     scale: float | None = None,
     feature_scale: float | None = FEATURE_SCALE_M,
+    refine: str | int | float | bool | None = "auto",
     squeeze: float | None = None,
     grip_force: float | None = None,
 ) -> dict[str, Any]:
     """Run plan (with the Shadow Hand) and the shake tests on one object; write the report folder.
     ``hand_candidates``: best force-closure grasps the hand IK checks; ``kernel``: the quality kernel's
-    backend; ``exclude_creases``: no contacts on sharp edges and corners; ``scale``, ``feature_scale``:
-    as in ``plan``; ``squeeze``, ``grip_force``: the grip of the shake tests (``simulate_grasps``).
+    backend; ``exclude_creases``: no contacts on sharp edges and corners; ``scale``, ``feature_scale``,
+    ``refine``: as in ``plan``; ``squeeze``, ``grip_force``: the grip of the shake tests
+    (``simulate_grasps``).
 
     Returns a dict with the folder, the files written and the headline numbers.
     """
@@ -222,6 +224,7 @@ def write_report(
         exclude_creases=exclude_creases,
         scale=scale,
         feature_scale=feature_scale,
+        refine=refine,
         squeeze=squeeze,
         grip_force=grip_force,
     )

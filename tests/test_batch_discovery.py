@@ -52,3 +52,14 @@ def test_a_folder_with_no_meshes_anywhere_gives_no_hint(tmp_path: Path) -> None:
     assert "--recursive" not in str(caught.value)
     with pytest.raises(ParameterError, match=r"no mesh files \(\.obj"):  # recursive: nothing to hint at
         run_batch(tmp_path / "empty", tmp_path / "x.jsonl", recursive=True, process_fn=hang_if_slow)
+
+
+def test_a_folder_that_does_not_exist_or_is_a_file_is_named_so(tmp_path: Path, capsys) -> None:
+    mesh = tmp_path / "a.obj"
+    mesh.write_text("v 0 0 0\n")
+    for folder, says in ((tmp_path / "absent", "no such folder"), (mesh, "not a folder")):
+        out = tmp_path / "r.jsonl"
+        assert main(["batch", str(folder), "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"{folder}: {says}" in err[0], err
+        assert not out.exists()

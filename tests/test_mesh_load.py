@@ -258,6 +258,14 @@ def _bad_files(tmp: Path) -> dict[str, Path]:
     trimesh.creation.icosphere(2, radius=0.04).export(tmp / "sphere.ply")
     (tmp / "ply_named.stl").write_bytes((tmp / "sphere.ply").read_bytes())
     files["other_format"] = tmp / "ply_named.stl"
+    (tmp / "ascii_garbage.stl").write_text("solid part\nthis is no list of triangles\n")
+    files["ascii_garbage"] = tmp / "ascii_garbage.stl"
+    corners = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\n"
+    (tmp / "zero_index.obj").write_text(corners + "f 1 3 2\nf 1 2 4\nf 0 4 3\nf 2 3 4\n")
+    files["zero_index"] = tmp / "zero_index.obj"
+    header = "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nend_header\n"
+    (tmp / "header_only.ply").write_text(header + "0\n1\n2\n3\n")
+    files["incomplete_ply"] = tmp / "header_only.ply"
     return files
 
 
@@ -273,6 +281,9 @@ EXPECTED = {
     "degenerate": "degenerate",
     "no_volume": "no volume",
     "missing": "not found",
+    "ascii_garbage": "not a readable ASCII STL: it begins with 'solid' but no 'facet' follows",
+    "zero_index": r"line 7: a face names vertex 0 \(OBJ counts vertices from 1\)",
+    "incomplete_ply": "no 'y' field",
 }
 
 
@@ -450,3 +461,32 @@ def test_an_obj_face_past_the_vertices_is_named_as_the_file_counts(tmp_path: Pat
     path.write_text(corners + "f 1 2 3\nf 1 2 4\nf 1 3 99\nf 2 3 4\n")
     with pytest.raises(MeshError, match=r"badidx\.obj.*names vertex 99, counting from 1 .* of 4 vertices"):
         load_mesh(path)
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        (b"f 0 1 2\n", 1),
+        (b"v 0 0 0\nvn 0 0 1\nf 1 2 3\nf 1 0 2\n", 4),
+        (b"f 10 1 2\nf 1/0/3 2 3\n", None),  # 10; a texture index 0 is no vertex
+        (b"f 1 2 0/4/5\n", 1),
+        (b"f 1 2 00", 1),
+        (b"f 1 2 3 0\r\n", 1),
+        (b"  f\t1\t-0\t3", 1),
+        (b"f -1 -2 -3\nvn 0 0 1\n", None),
+        (b"f 1 2 3 # 0 \n", None),
+        (b"fo 0 1\n", None),
+    ],
+)
+def test_obj_zero_index_line(text: bytes, line: int | None) -> None:
+    from patchtree_jax.mesh.load import obj_zero_index_line
+
+    assert obj_zero_index_line(text) == line
+
+
+def test_an_explicit_scale_below_a_fingertip_is_reported(tmp_path: Path) -> None:
+    path = tmp_path / "ball.stl"
+    trimesh.creation.icosphere(3, radius=0.04).export(path)
+    mesh = load_mesh(path, scale=0.05)  # 4 mm across
+    assert any("smaller than a fingertip" in note for note in mesh.repairs)
+    assert not any("fingertip" in note for note in load_mesh(path).repairs)

@@ -45,24 +45,123 @@ def test_tree_command_json_png_glb_npz(tmp_path, capsys):
     assert PatchTree.load(npz).n_leaves == out["n_leaves"]
 
 
+def _exit_code(argv: list[str]) -> int:
+    """``main``'s code, or argparse's exit code for an argument it refuses."""
+    try:
+        return main(argv)
+    except SystemExit as done:
+        return int(done.code)
+
+
 @pytest.mark.parametrize(
-    "args",
+    ("args", "option"),
     [
-        ["--delta-g", "0"],
-        ["--delta-tau", "-0.01"],
-        ["--solid", "cube"],
-        ["--kappa-max", "50"],
+        (["--delta-g", "0"], "--delta-g"),
+        (["--delta-g", "pi/0"], "--delta-g"),
+        (["--delta-g", "nan"], "--delta-g"),
+        (["--delta-tau", "-0.01"], "--delta-tau"),
+        (["--solid", "cube"], "--solid"),
+        (["--kappa-max", "50"], "--kappa-max"),
+        (["--zero-band", "-1"], "--zero-band"),
+        (["--min-patch-area", "2"], "--min-patch-area"),
+        (["--min-region-vertices", "0"], "--min-region-vertices"),
+        (["--feature-scale", "-1"], "--feature-scale"),
     ],
 )
-def test_tree_command_bad_parameters_write_nothing(tmp_path, capsys, args):
+def test_tree_command_bad_parameters_write_nothing(tmp_path, capsys, monkeypatch, args, option):
+    """Refused when the arguments are parsed: one line naming the option, before any mesh is read."""
+    import patchtree_jax.mesh
+
+    def no_loading(*_args, **_kwargs):
+        raise AssertionError("the mesh was loaded before the options were checked")
+
+    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", no_loading)
     png = tmp_path / "t.png"
-    rc = main(["tree", "sphere", *args, "--png", str(png)])
+    rc = _exit_code(["tree", "sphere", *args, "--png", str(png)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "error" in err[0]
+    assert rc == 2 and len(err) == 1 and "error" in err[0] and option in err[0], err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_tree_command_writes_all_of_its_files_or_none(tmp_path, capsys, monkeypatch):
+    """--save, --png and --glb together: a picture that fails after the tree was saved leaves no new
+    file and the old file at the --save path as it was (the outputs are moved in place together)."""
+    import patchtree_jax.viz.patch_plot as patch_plot
+
+    npz, png, glb = tmp_path / "t.npz", tmp_path / "t.png", tmp_path / "t.glb"
+    npz.write_bytes(b"an earlier tree")
+
+    def failing_picture(*_args, **_kwargs):
+        raise RuntimeError("the picture failed")
+
+    monkeypatch.setattr(patch_plot, "plot_patch_tree", failing_picture)
+    argv = ["tree", "sphere", "--save", str(npz), "--png", str(png), "--glb", str(glb), "--quiet"]
+    assert main(argv) == 1
+    assert "the picture failed" in capsys.readouterr().err
+    assert npz.read_bytes() == b"an earlier tree"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.npz"]  # no picture, no temporary files
+
+
+def test_tree_command_output_beside_a_file_is_refused_before_any_work(tmp_path, capsys):
+    not_a_folder = tmp_path / "mesh.obj"
+    not_a_folder.write_text("v 0 0 0\n")
+    rc = main(["tree", "sphere", "--png", str(not_a_folder / "t.png")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and f"output folder {not_a_folder} is not a folder" in err[0], err
 
 
 def test_tree_command_missing_mesh(capsys, tmp_path):
     rc = main(["tree", str(tmp_path / "missing.obj")])
     assert rc == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_an_output_folder_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    """The folder is probed with a temporary file when the command starts (simulated refusal: root, who
+    runs these tests, is not stopped by permission bits)."""
+    import tempfile
+
+    import patchtree_jax.mesh
+
+    def refusing(*_args, **_kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    def no_loading(*_args, **_kwargs):
+        raise AssertionError("the mesh was loaded before the output folder was checked")
+
+    monkeypatch.setattr(tempfile, "TemporaryFile", refusing)
+    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", no_loading)
+    target = tmp_path / "t.png"
+    rc = main(["tree", "sphere", "--png", str(target)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and f"{target}: cannot write in {tmp_path} (Permission denied)" in err[0]
+
+
+@pytest.mark.parametrize("command", ["inspect", "tree", "plan", "shake", "report", "batch"])
+def test_every_command_that_reads_a_mesh_takes_no_refine(command, monkeypatch, capsys, tmp_path):
+    """--no-refine reaches load_mesh as refine=None (the default: "auto") on every such command."""
+    import patchtree_jax.mesh
+    from patchtree_jax.errors import MeshError
+
+    seen = []
+
+    def recording(path, **kwargs):
+        seen.append(kwargs.get("refine", "auto"))
+        raise MeshError("stopped after the options", str(path))
+
+    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", recording)
+    import patchtree_jax.batch
+
+    monkeypatch.setattr(patchtree_jax.batch, "load_mesh", recording, raising=False)
+    folder = tmp_path / "objects"
+    folder.mkdir()
+    (folder / "a.obj").write_text("v 0 0 0\n")
+    mesh = str(folder) if command == "batch" else "sphere"
+    for run, extra in enumerate(([], ["--no-refine"])):
+        target = {
+            "report": ["--out", str(tmp_path / f"rep{run}")],
+            "batch": ["--out", str(tmp_path / f"{run}.jsonl")],
+        }
+        main([command, mesh, *target.get(command, []), *extra, "--quiet"])
+    capsys.readouterr()
+    assert seen == ["auto", None], seen

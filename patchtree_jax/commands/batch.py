@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 from patchtree_jax.batch import BatchInterrupted, BatchOptions, run_batch, summary_dict
-from patchtree_jax.cli import add_feature_scale_flag
+from patchtree_jax.cli import add_surface_flags, refine_option
 from patchtree_jax.commands.plan import add_search_options
 from patchtree_jax.errors import ParameterError
 
@@ -38,7 +38,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.add_argument("--cone", default="exact", help="'exact' or the number of cone edges k")
     parser.add_argument("--scale", type=float, default=None, help="scale applied to every mesh")
-    add_feature_scale_flag(parser)
+    add_surface_flags(parser)
     parser.add_argument("--shake", action="store_true", help="also run the (quick) shake test per object")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         shake=args.shake,
         scale=args.scale,
         feature_scale=args.feature_scale,
+        refine=refine_option(args),
         exclude_creases=args.exclude_creases,
         seed=args.seed,
         devices=args.devices,

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from patchtree_jax.cli import add_feature_scale_flag
+from patchtree_jax.cli import add_surface_flags, refine_option
 from patchtree_jax.errors import MeshError
 
 
@@ -25,8 +25,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("mesh", help="mesh file, or a bundled object name (pebble, mug, ...)")
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
     parser.add_argument("--no-repair", action="store_true", help="take the file's triangles as they are")
-    parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
-    add_feature_scale_flag(parser)
+    add_surface_flags(parser)
     parser.add_argument("--density", type=float, default=1000.0, help="kg/m^3 (default 1000)")
     parser.add_argument("--png", default=None, help="save a picture coloured by K and H")
     return parser
@@ -87,7 +86,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         scale=args.scale,
         repair=not args.no_repair,
         density=args.density,
-        refine=None if args.no_refine else "auto",
+        refine=refine_option(args),
         feature_scale=args.feature_scale,
     )
     bodies = int(face_components(mesh.faces, mesh.n_vertices).max()) + 1

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
-from patchtree_jax.cli import add_crease_flag, add_feature_scale_flag
-from patchtree_jax.commands.tree import _float_expr
+from patchtree_jax.cli import add_crease_flag, add_surface_flags
+from patchtree_jax.commands.arg_types import negative_expr, positive_expr, positive_int
+from patchtree_jax.sphere.solids import SOLIDS
 
 
 def _cone(text: str) -> str | int:
@@ -22,16 +24,6 @@ def _cone(text: str) -> str | int:
     if k < 3:
         raise argparse.ArgumentTypeError(f"a linearised cone needs at least 3 edges, got {k}")
     return k
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {value}")
-    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -56,26 +48,29 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="'shadow' (default): only grasps the Shadow Hand reaches (batched IK, best first); "
         "'none': any force-closure grasp (kernels only, much faster)",
     )
-    parser.add_argument("--delta-g", type=_float_expr, default=None, help="tree threshold, sr (default pi/5)")
+    parser.add_argument(
+        "--delta-g", type=positive_expr, default=None, help="tree threshold, sr (default pi/5)"
+    )
     parser.add_argument(
         "--delta-tau",
-        type=_float_expr,
+        type=positive_expr,
         default=None,
         help="tree threshold, m of torque (default: c*rho, auto)",
     )
     parser.add_argument(
         "--solid",
         default=None,
+        choices=SOLIDS,
         help="tetrahedron, octahedron or icosahedron (default: the icosahedron, or a coarser solid where "
         "its trees exceed the leaf budget)",
     )
-    parser.add_argument("--kappa-max", type=_float_expr, default=None, help="fingertip curvature, 1/m, < 0")
+    parser.add_argument("--kappa-max", type=negative_expr, default=None, help="fingertip curvature, 1/m, < 0")
     parser.add_argument("--cone", type=_cone, default="exact", help="'exact' (default) or an edge count")
     parser.add_argument(
         "--seed", type=int, default=0, help="seed of the local moves' finger order (default 0)"
     )
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
-    add_feature_scale_flag(parser)
+    add_surface_flags(parser)
     parser.add_argument(
         "--rejection",
         choices=("paper", "friction", "none"),
@@ -83,10 +78,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="quick test: the paper's (default), the friction-aware conservative one, or none",
     )
     parser.add_argument(
-        "--leaf-budget", type=_positive_int, default=None, help="leaves the default thresholds aim at"
+        "--leaf-budget", type=positive_int, default=None, help="leaves the default thresholds aim at"
     )
     parser.add_argument(
-        "--max-evaluations", type=_positive_int, default=None, help="stop after this many leaf tuples"
+        "--max-evaluations", type=positive_int, default=None, help="stop after this many leaf tuples"
     )
     parser.add_argument(
         "--png",
@@ -111,7 +106,7 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--hand-candidates",
-        type=_positive_int,
+        type=positive_int,
         default=256,
         help="best force-closure grasps the Shadow Hand IK checks, best first (default 256; more for "
         "objects whose best grasps are out of the hand's reach)",
@@ -119,15 +114,13 @@ def add_search_options(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from patchtree_jax._io import atomic_output, check_output_path
-    from patchtree_jax.cli import to_jsonable
+    from patchtree_jax._io import check_output_path, staged_outputs
+    from patchtree_jax.cli import refine_option, to_jsonable
     from patchtree_jax.search import plan
 
     check_output_path(args.png, ".png")  # before the planning, and before any file is written
     check_output_path(args.out, inputs=(args.mesh,))
     if args.out and args.png:  # the JSON would silently replace the picture (or the hand's contacts one)
-        from pathlib import Path
-
         from patchtree_jax.errors import ParameterError
 
         png = Path(args.png).resolve()
@@ -150,6 +143,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         seed=args.seed,
         scale=args.scale,
         feature_scale=args.feature_scale,
+        refine=refine_option(args),
         rejection=args.rejection,
         leaf_budget=args.leaf_budget,
         max_evaluations=args.max_evaluations,
@@ -158,40 +152,44 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         progress=not getattr(args, "quiet", False),
     )
     out = result.to_json()
-    if args.png:
-        from pathlib import Path
-
-        from patchtree_jax.viz.contacts_plot import plot_grasp
-
-        png = Path(args.png)
-        written = []
-        contacts_png = png
-        if result.hand is not None:
-            # the hand holding the object (issue 6) goes to --png, the contacts picture beside it; when
-            # offscreen GL is unavailable the contacts picture takes --png and the reason is reported
-            try:
-                from patchtree_jax.viz.hand_render import render_hand_grasp
-
-                render_hand_grasp(
-                    result.hand, result.mesh.vertices, result.mesh.faces, png, contacts=result.contact_point
-                )
-                written.append(str(png))
-                contacts_png = png.with_name(f"{png.stem}_contacts{png.suffix or '.png'}")
-            except Exception as exc:  # GL backends fail in many ways (import, context, driver)
-                out["hand_png_error"] = f"{type(exc).__name__}: {exc}"
-        plot_grasp(
-            result.mesh,
-            result.tree,
-            result.contact_point,
-            result.contact_normal,
-            result.mu,
-            contacts_png,
-            title=f"G*: d = {result.quality_gstar:.4f} ({result.fingers} fingers)",
-        )
-        written.append(str(contacts_png))
-        out["png"] = written
-    if args.out:
-        with atomic_output(args.out) as tmp:
-            tmp.write_text(json.dumps(to_jsonable(out), indent=1))
-        out["out"] = str(args.out)
+    with staged_outputs() as stage:  # the pictures and the plan JSON, all or none
+        if args.png:
+            out["png"] = _write_pictures(result, Path(args.png), stage, out)
+        if args.out:
+            stage.path(args.out).write_text(json.dumps(to_jsonable(out), indent=1))
+            out["out"] = str(args.out)
     return out
+
+
+def _write_pictures(result, png: Path, stage, out: dict[str, Any]) -> list[str]:
+    """The hand holding the object at ``png`` and the contacts picture beside it (when offscreen GL is
+    unavailable the contacts picture takes ``png`` and ``out["hand_png_error"]`` says why), written
+    through ``stage``; returns the paths."""
+    from patchtree_jax.viz.contacts_plot import plot_grasp
+
+    written = []
+    contacts_png = png
+    if result.hand is not None:
+        hand_tmp = stage.path(png)
+        try:
+            from patchtree_jax.viz.hand_render import render_hand_grasp
+
+            render_hand_grasp(
+                result.hand, result.mesh.vertices, result.mesh.faces, hand_tmp, contacts=result.contact_point
+            )
+            written.append(str(png))
+            contacts_png = png.with_name(f"{png.stem}_contacts{png.suffix or '.png'}")
+        except Exception as exc:  # GL backends fail in many ways (import, context, driver)
+            stage.drop(hand_tmp)
+            out["hand_png_error"] = f"{type(exc).__name__}: {exc}"
+    plot_grasp(
+        result.mesh,
+        result.tree,
+        result.contact_point,
+        result.contact_normal,
+        result.mu,
+        stage.path(contacts_png),
+        title=f"G*: d = {result.quality_gstar:.4f} ({result.fingers} fingers)",
+    )
+    written.append(str(contacts_png))
+    return written

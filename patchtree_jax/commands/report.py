@@ -39,6 +39,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    from patchtree_jax.cli import refine_option
     from patchtree_jax.report import write_report
 
     check_sim_options(args)
@@ -55,6 +56,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         exclude_creases=args.exclude_creases,
         scale=args.scale,
         feature_scale=args.feature_scale,
+        refine=refine_option(args),
         squeeze=args.squeeze,
         grip_force=args.grip_force,
         progress=not args.quiet,

@@ -58,10 +58,10 @@ def register(subparsers) -> argparse.ArgumentParser:
 def add_sim_options(parser: argparse.ArgumentParser) -> None:
     """The mesh's ``--scale`` and ``--feature-scale`` and the grip (``--grip-force``, ``--squeeze``) of
     the simulated grasps (shake and report share them)."""
-    from patchtree_jax.cli import add_feature_scale_flag
+    from patchtree_jax.cli import add_surface_flags
 
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
-    add_feature_scale_flag(parser)
+    add_surface_flags(parser)
     grip = parser.add_mutually_exclusive_group()
     grip.add_argument(
         "--grip-force",
@@ -211,19 +211,16 @@ def _check_contacts_on_mesh(grasp_path: str, mesh_name: str, points: np.ndarray,
     if len(off) and off[worst] > 2e-3:
         raise ParameterError(
             f"{grasp_path}: contact {worst} lies at least {off[worst] * 1e3:.3g} mm off the surface of "
-            f"{mesh_name}: the plan was made for another mesh (or another --scale)"
+            f"{mesh_name}: the plan was made for another mesh (or another --scale or --no-refine)"
         )
 
 
 def run(args) -> dict:
     from patchtree_jax._io import check_output_path
+    from patchtree_jax.cli import refine_option
     from patchtree_jax.sim.rollout import import_mjx
 
-    check_output_path(args.png, ".png")
-    if args.png:
-        from patchtree_jax._io import check_writable_folder
-
-        check_writable_folder(Path(args.png).parent, args.png)
+    check_output_path(args.png, ".png")  # its folder must exist and be writable
 
     import_mjx()  # mujoco.mjx prints optional-backend notices on stdout at import: send them to stderr
     from patchtree_jax.sim.protocols import ProtocolConfig
@@ -238,7 +235,12 @@ def run(args) -> dict:
         from patchtree_jax.mesh import load_mesh
         from patchtree_jax.search.planner import resolve_mesh_path
 
-        mesh = load_mesh(resolve_mesh_path(args.mesh), scale=args.scale, feature_scale=args.feature_scale)
+        mesh = load_mesh(
+            resolve_mesh_path(args.mesh),
+            scale=args.scale,
+            feature_scale=args.feature_scale,
+            refine=refine_option(args),
+        )
         optimal, mu = _optimal_from_json(args.grasp)
         _check_contacts_on_mesh(args.grasp, args.mesh, optimal.points, mesh)
         if args.fingers is not None and args.fingers != len(optimal.points):
@@ -271,6 +273,7 @@ def run(args) -> dict:
         exclude_creases=args.exclude_creases,
         scale=args.scale,
         feature_scale=args.feature_scale,
+        refine=refine_option(args),
     )
     out = dict(sim.result)
     out["mesh"] = str(args.mesh)

@@ -4,33 +4,19 @@ from __future__ import annotations
 
 import argparse
 import math
-import re
 import time
 from typing import Any
 
-from patchtree_jax.cli import add_crease_flag, add_feature_scale_flag
-from patchtree_jax.errors import ParameterError
-
-_PI_FORM = re.compile(
-    r"^(?:(?P<a>[0-9.]+(?:e[+-]?[0-9]+)?)\s*\*?\s*)?pi(?:\s*/\s*(?P<b>[0-9.]+(?:e[+-]?[0-9]+)?))?$"
+from patchtree_jax.cli import add_crease_flag, add_surface_flags, refine_option
+from patchtree_jax.commands.arg_types import (
+    fraction,
+    negative_expr,
+    nonnegative_float,
+    positive_expr,
+    positive_int,
 )
-
-
-def _float_expr(text: str) -> float:
-    """A number, or a multiple of pi written ``pi``, ``pi/5``, ``0.2*pi``, ``2pi/25``."""
-    cleaned = text.strip().lower().replace("π", "pi").replace(" ", "")
-    try:
-        return float(cleaned)
-    except ValueError:
-        pass
-    match = _PI_FORM.match(cleaned)
-    if match is None:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r} (use e.g. 0.1, pi/5, 0.2*pi)")
-    a = float(match.group("a")) if match.group("a") else 1.0
-    b = float(match.group("b")) if match.group("b") else 1.0
-    if b == 0.0:
-        raise argparse.ArgumentTypeError(f"division by zero in {text!r}")
-    return a * math.pi / b
+from patchtree_jax.errors import ParameterError
+from patchtree_jax.sphere.solids import SOLIDS
 
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -47,22 +33,25 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument("mesh", help="mesh file, or a bundled object name (pebble, mug, ...)")
     parser.add_argument(
         "--delta-g",
-        type=_float_expr,
+        type=positive_expr,
         default=math.pi / 5,
         help="threshold on a patch's total Gaussian curvature, sr (default pi/5; 'pi/25' works)",
     )
     parser.add_argument(
         "--delta-tau",
-        type=_float_expr,
+        type=positive_expr,
         default=0.01,
         help="threshold on a patch's torque variation, m (default 0.01)",
     )
     parser.add_argument(
-        "--solid", default="icosahedron", help="tetrahedron, octahedron or icosahedron (default)"
+        "--solid",
+        default="icosahedron",
+        choices=SOLIDS,
+        help="tetrahedron, octahedron or icosahedron (default)",
     )
     parser.add_argument(
         "--kappa-max",
-        type=_float_expr,
+        type=negative_expr,
         default=None,
         help="fingertip's largest principal curvature, 1/m, negative (-1/r): excludes "
         "points with a principal curvature above -kappa_max (footnote 3)",
@@ -76,23 +65,22 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "or the file's axes",
     )
     parser.add_argument("--scale", type=float, default=None, help="factor applied to the file's coordinates")
-    parser.add_argument("--no-refine", action="store_true", help="do not subdivide coarse meshes")
-    add_feature_scale_flag(parser)
+    add_surface_flags(parser)
     parser.add_argument(
         "--zero-band",
-        type=float,
+        type=nonnegative_float,
         default=0.05,
         help="K is zero where |K| <= band*(H^2 + 1/rho^2) (default 0.05)",
     )
     parser.add_argument(
         "--min-patch-area",
-        type=float,
+        type=fraction,
         default=0.002,
         help="monotone patches below this fraction of the area merge into a neighbour",
     )
     parser.add_argument(
         "--min-region-vertices",
-        type=int,
+        type=positive_int,
         default=3,
         help="detached split fragments with fewer vertices merge into a sibling (1: never)",
     )
@@ -109,7 +97,7 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from patchtree_jax._io import check_output_path
+    from patchtree_jax._io import check_output_path, staged_outputs
     from patchtree_jax.commands.inspect import resolve_mesh_argument
     from patchtree_jax.mesh import load_mesh
     from patchtree_jax.tree import build_tree
@@ -121,9 +109,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise ParameterError(f"--scale must be positive, got {args.scale}")
     path = resolve_mesh_argument(args.mesh)
     t0 = time.perf_counter()
-    mesh = load_mesh(
-        path, scale=args.scale, refine=None if args.no_refine else "auto", feature_scale=args.feature_scale
-    )
+    mesh = load_mesh(path, scale=args.scale, refine=refine_option(args), feature_scale=args.feature_scale)
     t1 = time.perf_counter()
     tree = build_tree(
         mesh,
@@ -158,17 +144,18 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "unsplittable_leaves": summary["unsplittable_leaves"],
         "params": tree.params,
     }
-    if args.save:
-        tree.save(args.save)
-        result["save"] = args.save
-    if args.png:
-        from patchtree_jax.viz.patch_plot import plot_patch_tree
+    with staged_outputs() as stage:  # all of --save, --png and --glb, or none
+        if args.save:
+            tree.save(stage.path(args.save))
+            result["save"] = args.save
+        if args.png:
+            from patchtree_jax.viz.patch_plot import plot_patch_tree
 
-        plot_patch_tree(mesh, tree, args.png)
-        result["png"] = args.png
-    if args.glb:
-        from patchtree_jax.viz.patch_plot import export_glb
+            plot_patch_tree(mesh, tree, stage.path(args.png))
+            result["png"] = args.png
+        if args.glb:
+            from patchtree_jax.viz.patch_plot import export_glb
 
-        export_glb(mesh, tree, args.glb)
-        result["glb"] = args.glb
+            export_glb(mesh, tree, stage.path(args.glb))
+            result["glb"] = args.glb
     return result

@@ -62,6 +62,9 @@ MAX_METRES = 2.0
 LARGE_METRES = 0.5
 """Objects larger than this (m) are reported as unusually large for a hand-held object."""
 
+SMALL_METRES = 0.005
+"""Objects scaled (``scale=``) to less than this (m) are reported as too small for a hand's fingertips."""
+
 REFINE_VOLUME_WARN_PERCENT = 3.0
 """A refinement that changes the enclosed volume by more than this (percent) is warned about: the mass,
 centre of mass and rho then follow a surface noticeably other than the file's."""
@@ -94,17 +97,53 @@ def _check_stl_size(path: Path, name: str) -> None:
     size = path.stat().st_size
     with open(path, "rb") as handle:
         head = handle.read(1024)
-    if head.lstrip().lower().startswith(b"solid") and b"facet" in head.lower():
+    ascii_start = head.lstrip().lower().startswith(b"solid")
+    if ascii_start and b"facet" in head.lower():
         return  # ASCII STL (a binary header may also begin with "solid": then the size decides)
+    count = int(np.frombuffer(head[80:84], dtype="<u4")[0]) if size >= 84 else -1
+    if ascii_start and b"\0" not in head and size != 84 + 50 * count:
+        raise MeshError("not a readable ASCII STL: it begins with 'solid' but no 'facet' follows", name)
     if size < 84:
         raise MeshError(f"not an STL file: {size} bytes, shorter than a binary STL's 84-byte header", name)
-    count = int(np.frombuffer(head[80:84], dtype="<u4")[0])
     if size != 84 + 50 * count:
         raise MeshError(
             f"not a whole binary STL: its header announces {count} triangles ({84 + 50 * count} bytes), the "
             f"file has {size} bytes (truncated, or another format named .stl)",
             name,
         )
+
+
+_OBJ_ZERO_FACE = re.compile(rb"[ \t]*f[ \t](?:[^\n#]*?[ \t])?[+-]?0+(?=[/ \t\r\n]|$)")
+"""An OBJ face line (from its start) with a vertex index 0: OBJ counts from 1, and from -1 backwards."""
+
+
+def obj_zero_index_line(data: bytes) -> int | None:
+    """The line (counting from 1) of the first face of OBJ text ``data`` that names vertex 0, or None.
+    Vectorised: only the lines with a ``0`` token and a face's or a blank's first byte reach the regex."""
+    a = np.frombuffer(data + b"\n", dtype=np.uint8)
+    zero = np.flatnonzero(a[1:] == ord("0")) + 1
+    after = np.isin(a[np.minimum(zero + 1, a.size - 1)], np.frombuffer(b"/ \t\r\n", np.uint8))
+    before = np.isin(a[zero - 1], np.frombuffer(b" \t0+-", np.uint8))
+    zero = zero[after & before]
+    if zero.size == 0:
+        return None
+    newlines = np.flatnonzero(a == ord("\n"))
+    lines = np.unique(np.searchsorted(newlines, zero))  # 0-based lines holding a candidate
+    starts = np.where(lines > 0, newlines[np.maximum(lines - 1, 0)] + 1, 0)
+    first = a[starts]
+    keep = (first == ord("f")) | (first == ord(" ")) | (first == ord("\t"))
+    for line, start in zip(lines[keep], starts[keep], strict=True):
+        if _OBJ_ZERO_FACE.match(data[start : newlines[line]]):
+            return int(line) + 1
+    return None
+
+
+def _check_obj_indices(path: Path, name: str) -> None:
+    """MeshError for an OBJ face that names vertex 0, which OBJ does not have (readers take it for the
+    last vertex, or the one before the first)."""
+    line = obj_zero_index_line(path.read_bytes())
+    if line is not None:
+        raise MeshError(f"line {line}: a face names vertex 0 (OBJ counts vertices from 1)", name)
 
 
 def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -128,6 +167,8 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
         raise MeshError(f"cannot read the file ({error.strerror or error})", name) from None
     if p.suffix.lower() == ".stl":
         _check_stl_size(p, name)
+    if p.suffix.lower() == ".obj":
+        _check_obj_indices(p, name)
     notes: list[str] = []
     trimesh_log = logging.getLogger("trimesh")
     level = trimesh_log.level
@@ -137,6 +178,9 @@ def read_mesh_file(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray
     except IndexError as error:  # trimesh indexes the vertex array with the faces as read
         raise MeshError(f"faces refer to vertices the file does not have ({_index_error_text(error, p)})",
                         name) from None  # fmt: skip
+    except KeyError as error:  # a header without the data it announces (a PLY's vertex elements)
+        what = f"no {error} field (incomplete header or data)"
+        raise MeshError(f"cannot read the file as a mesh: {what}", name) from None
     except Exception as error:  # trimesh raises many types on bad files
         raise MeshError(f"cannot read the file as a mesh ({type(error).__name__}: {error})", name) from None
     finally:
@@ -218,6 +262,8 @@ def _index_error_text(error: IndexError, path: Path) -> str:
     index, size = int(found.group(1)), int(found.group(2))
     if path.suffix.lower() == ".obj" and index >= 0:
         return f"a face names vertex {index + 1}, counting from 1 as OBJ does, of {size} vertices"
+    if path.suffix.lower() == ".obj":
+        return f"a face names vertex {index}, counting back from the last one, of {size} vertices"
     return f"a face names vertex {index}, counting from 0, of {size} vertices"
 
 
@@ -250,6 +296,12 @@ def load_mesh(
     if not Path(path).exists() and str(path) in ASSET_NAMES:
         path = asset_path(str(path))
     name = str(path)
+    if feature_scale is not None and not (
+        isinstance(feature_scale, int | float | np.integer | np.floating)
+        and np.isfinite(feature_scale)
+        and feature_scale >= 0
+    ):
+        raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
     unit_note = None
     vertices, faces, notes = read_mesh_file(path)
     vertices, faces = validate_arrays(vertices, faces, name)
@@ -328,6 +380,11 @@ def load_mesh(
         if size > LARGE_METRES:
             unit_note = f"largest extent {size:.3g} m (scale {factor:g}) is large for a hand-held object"
             notes.append(unit_note)
+        elif size < SMALL_METRES:
+            unit_note = (
+                f"largest extent {size:.3g} m (scale {factor:g}) is smaller than a fingertip: check the scale"
+            )
+            notes.append(unit_note)
     file_edge = mean_edge_length(vertices, faces)  # the file's own sampling, where any noise is
     vertices, faces, refine_notes, steps = _refine(vertices, faces, refine, name)
     notes.extend(refine_notes)
@@ -338,8 +395,6 @@ def load_mesh(
         hollow = cavity[0]
         for _ in range(steps):  # refined as the outer surface was, so that the shell's volume is consistent
             hollow = loop_subdivide(*hollow)
-    if feature_scale is not None and not (np.isfinite(feature_scale) and feature_scale >= 0):
-        raise MeshError(f"feature_scale must be a non-negative length in metres, got {feature_scale!r}", name)
     mesh = ObjectMesh.from_arrays(
         vertices, faces, density=density, repairs=notes, source=name, scale=factor, cavity=hollow
     )

@@ -408,6 +408,7 @@ def plan(
     tree=None,
     scale: float | None = None,
     feature_scale: float | None = FEATURE_SCALE_M,
+    refine: str | int | float | bool | None = "auto",
     rejection: str = "paper",
     batch_size: int = 4096,
     hand_candidates: int = 256,
@@ -449,7 +450,7 @@ def plan(
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bars on stderr during the search and the quality pass in bound order.
         tree: a prebuilt PatchTree of this mesh (skips the tree stage).
-        scale, feature_scale: passed to ``load_mesh`` when a path is given.
+        scale, feature_scale, refine: passed to ``load_mesh`` when a path is given.
         rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
         batch_size: kernel batch size. hand_candidates / hand_batch: how many best force-closure
             candidates are kept for the hand, and how many are checked per IK batch.
@@ -485,7 +486,9 @@ def plan(
             f"{type(mesh_or_path).__name__} (arrays: ObjectMesh.from_arrays(vertices, faces))"
         )
     else:
-        mesh = load_mesh(resolve_mesh_path(mesh_or_path), scale=scale, feature_scale=feature_scale)
+        mesh = load_mesh(
+            resolve_mesh_path(mesh_or_path), scale=scale, feature_scale=feature_scale, refine=refine
+        )
     timings["load"] = time.perf_counter() - t0
     from patchtree_jax.mesh.repair import face_components
 

@@ -195,11 +195,12 @@ def plan_and_simulate(
     exclude_creases: bool = True,
     scale: float | None = None,
     feature_scale: float | None = FEATURE_SCALE_M,
+    refine: str | int | float | bool | None = "auto",
 ):
     """Plan the optimal grasp with the Shadow Hand (unless ``optimal`` is given with its ``mesh``),
     pick an ordinary grasp, and simulate both (``simulate_grasps``: ``squeeze``, ``grip_force``).
-    ``hand_candidates``, ``kernel``, ``exclude_creases``, ``scale``, ``feature_scale``: passed to
-    ``plan``.
+    ``hand_candidates``, ``kernel``, ``exclude_creases``, ``scale``, ``feature_scale``, ``refine``: passed
+    to ``plan``.
     Returns ``(SimulationRun, PlanResult or None)``."""
     plan_result = None
     if optimal is None:
@@ -217,6 +218,7 @@ def plan_and_simulate(
             exclude_creases=exclude_creases,
             scale=scale,
             feature_scale=feature_scale,
+            refine=refine,
         )
         if plan_result.hand is None or not plan_result.hand.feasible:
             raise SimulationError(
