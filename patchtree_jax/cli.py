@@ -166,10 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as error:  # an internal failure: still one line unless --debug
         if args.debug:
             traceback.print_exc()
-        print(
-            f"patchtree {args.command}: internal error: {type(error).__name__}: {error} (rerun with --debug)",
-            file=sys.stderr,
-        )
+        hint = "" if args.debug else " (rerun with --debug)"
+        message = f"internal error: {type(error).__name__}: {error}{hint}"
+        print(f"patchtree {args.command}: {message}", file=sys.stderr)
         return 1
     try:
         if args.json:
