@@ -275,6 +275,14 @@ def test_degenerate_inputs():
         grasp_quality(p, n, cone=2)
     with pytest.raises(ParameterError, match="mu must be a number"):
         grasp_quality(p, n, mu="0.5")  # was taken as 0.5
+    for backend in ("jax", "c") if compiler_available() else ("jax",):
+        # tol >= 1 closed every bracket at the first query: the C++ build then called force-closure
+        # grasps not force closure (lower 0, converged), the XLA kernel certified them
+        for tol in (1.0, 10.0, -0.1, float("nan")):
+            with pytest.raises(ParameterError, match=r"tol must be in \[0, 1\)"):
+                grasp_quality(p, n, tol=tol, backend=backend)
+        with pytest.raises(ParameterError, match="max_iter must be an integer"):
+            grasp_quality(p, n, max_iter=2.5, backend=backend)  # was taken as 2
     with pytest.raises(ParameterError, match=r"rho must be a scalar or a \[B\] array, got shape \(8, 1\)"):
         grasp_quality(p, n, rho=np.full((len(p), 1), RHO))
     # inside a jitted kernel the same inputs give quality 0, not force closure (no exception possible)

@@ -69,6 +69,14 @@ def test_from_arrays_keeps_duplicates_and_order() -> None:
             "no volume",
         ),
         (np.ones((4, 2)), np.array([[0, 1, 2]]), "shape"),
+        (np.eye(3), np.array([[0, 1, 1]]), "all 1 faces are degenerate"),  # mass was the hull's
+        (np.eye(3), np.array([[True, False, True]]), "arrays of numbers, got float64 and bool"),
+        (np.eye(3).astype(str), np.array([[0, 1, 2]]), "arrays of numbers, got <U"),
+        (  # a Qhull error is cut to its first line
+            np.array([[-0.021, 0.034, 0.0], [0.021, 0.034, 0.0], [-0.021, -0.034, 0.0]]),
+            np.array([[0, 1, 2]]),
+            r"^[^\n]*no volume \(convex hull failed: QH\d+[^\n]*$",
+        ),
     ],
 )
 def test_from_arrays_rejects_bad_arrays(vertices, faces, message) -> None:

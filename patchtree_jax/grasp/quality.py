@@ -331,10 +331,17 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
         if isinstance(cone, bool) or not isinstance(cone, (int, np.integer)) or cone < 3:
             raise ParameterError(f'cone must be "exact" or an integer number of edges >= 3, got {cone!r}')
         cone = int(cone)
-    if not (np.isfinite(tol) and tol >= 0):
-        raise ParameterError(f"tol must be a finite non-negative number, got {tol}")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"tol must be a number in [0, 1), got {tol!r}")
+    if not (np.isfinite(tol) and 0 <= tol < 1):
+        raise ParameterError(
+            f"tol must be in [0, 1), got {tol} (a relative gap of 1 or more closes every bracket at once, "
+            "before it has certified anything)"
+        )
     if max_iter is None:
         max_iter = default_max_iter(m, cone)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)):
+        raise ParameterError(f"max_iter must be an integer, got {max_iter!r}")
     if not 1 <= int(max_iter) <= MAX_VERTICES - 7:
         raise ParameterError(f"max_iter must be between 1 and {MAX_VERTICES - 7}, got {max_iter}")
     n_devices = 1 if devices is None else int(devices)
@@ -484,11 +491,12 @@ def grasp_quality(
 ):
     """Force closure and Ferrari–Canny quality of a batch of grasps, with a certified bracket.
 
-    ``points [B, m, 3]``: contact points in metres in the centre-of-mass frame; ``normals [B, m, 3]``:
-    outward normals (normalised here; zero or non-finite entries raise ``ParameterError``); ``mu``:
-    friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres (torque is divided by it;
-    scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges (DESIGN.md frame);
-    ``tol``: relative gap at which the bracket counts as closed, ``upper - lower <= tol * upper + atol``,
+    ``points [B, m, 3]``: contact points in metres in the centre-of-mass frame, m = 2 to 8 contacts;
+    ``normals [B, m, 3]``: outward normals (normalised here; zero or non-finite entries raise
+    ``ParameterError``); ``mu``: friction coefficient (scalar or ``[B]``); ``rho``: torque scale in metres
+    (torque is divided by it; scalar or ``[B]``); ``cone``: ``"exact"`` circular cones or ``k`` edges
+    (DESIGN.md frame); ``tol`` (in [0, 1)): relative gap at which the bracket counts as closed,
+    ``upper - lower <= tol * upper + atol``,
     where ``atol = 256 eps`` times the largest wrench norm is the floor the dtype resolves (about 3e-5
     (1 + mu) in float32 for contacts near the centre of mass, 6e-14 in float64; qualities near it have a
     larger relative gap; a grasp whose float32 floor would exceed 2e-4 (1 + mu), contacts beyond about

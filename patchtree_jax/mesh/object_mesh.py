@@ -111,13 +111,16 @@ class ObjectMesh:
                 the enclosed bodies of a file wound against their encloser.
 
         Raises:
-            MeshError: empty, wrongly shaped, non-finite, out-of-range indices, no volume.
+            MeshError: empty, wrongly shaped, not numbers, non-finite, out-of-range indices, every face
+                degenerate, no volume.
         """
         from patchtree_jax.mesh.creases import crease_vertices
         from patchtree_jax.mesh.curvature import vertex_curvature
         from patchtree_jax.mesh.mass import is_closed, mass_properties
 
         v, f = validate_arrays(vertices, faces, source)
+        if not np.any(face_areas(v, f) > (1e-10 * float(np.ptp(v, axis=0).max())) ** 2):
+            raise MeshError(f"all {len(f)} faces are degenerate (zero area)", source)
         seams = unshared_seam_edges(v, f)
         if seams:
             raise MeshError(
@@ -180,10 +183,13 @@ def validate_arrays(
         MeshError: naming ``path`` and the problem.
     """
     try:
-        v = np.asarray(vertices, dtype=np.float64)
+        v = np.asarray(vertices)
         f = np.asarray(faces)
     except (TypeError, ValueError) as error:
         raise MeshError(f"vertices/faces are not numeric arrays ({error})", path) from None
+    if v.dtype.kind not in "fiu" or f.dtype.kind not in "fiu":
+        raise MeshError(f"vertices and faces must be arrays of numbers, got {v.dtype} and {f.dtype}", path)
+    v = v.astype(np.float64)
     if v.ndim != 2 or v.shape[1] != 3:
         raise MeshError(f"vertices must have shape [n, 3], got {list(v.shape)}", path)
     if len(v) == 0:
@@ -204,6 +210,12 @@ def validate_arrays(
         which = "1 vertex has" if count == 1 else f"{count} vertices have"
         raise MeshError(f"{which} NaN or infinite coordinates", path)
     return v, f
+
+
+def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``[f]`` areas (m²) of the triangles ``faces [f, 3]`` of ``vertices [n, 3]``."""
+    p = vertices[faces]
+    return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
 
 
 def mesh_label(mesh) -> str:
