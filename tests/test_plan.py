@@ -309,7 +309,11 @@ def test_plan_refuses_a_tree_of_a_mesh_with_the_same_vertex_count(small_mesh, sm
     ],
 )
 def test_cli_bad_input_one_line_exit_2(argv, capsys):
-    assert main(argv) == 2
+    try:
+        code = main(argv)
+    except SystemExit as done:  # refused when the arguments are parsed
+        code = done.code
+    assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "error" in err[0]
 
