@@ -165,3 +165,11 @@ def test_every_command_that_reads_a_mesh_takes_no_refine(command, monkeypatch, c
         main([command, mesh, *target.get(command, []), *extra, "--quiet"])
     capsys.readouterr()
     assert seen == ["auto", None], seen
+
+
+def test_an_unknown_option_is_named_with_its_command(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["tree", "sphere", "--frobnicate"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["patchtree tree: error: unrecognized arguments: --frobnicate (see patchtree tree --help)"]
