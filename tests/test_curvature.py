@@ -195,9 +195,17 @@ def test_agrees_with_libigl_on_real_meshes(shared_meshes, refine) -> None:
         defect = igl.gaussian_curvature(v, f)
         ours = mesh.gaussian_curvature * mesh.vertex_area
         assert np.allclose(ours[interior], defect[interior], atol=1e-10), path.name
-        # mixed Voronoi area: igl.massmatrix(VORONOI)
+        # mixed Voronoi area: igl.massmatrix(VORONOI). libigl takes a triangle's area from its edge
+        # lengths, which loses digits on slivers (corners of 1e-4 deg on the refined milk carton: 1.4e-5
+        # relative at 36 of 7,746 vertices); where it differs, the same rule in extended precision,
+        # with areas from cross products, says which one rounding moved.
         area = igl.massmatrix(v, f, igl.MASSMATRIX_TYPE_VORONOI).diagonal()
-        assert np.allclose(mesh.vertex_area, area, rtol=1e-9, atol=1e-18), path.name
+        area_ext = _mixed_area_extended(v, f)
+        area_tol = 1e-12 if np.finfo(np.longdouble).eps < 1e-18 else 1e-9
+        assert np.allclose(mesh.vertex_area, area_ext, rtol=area_tol, atol=1e-18), path.name
+        igl_area_rounded = ~np.isclose(area, area_ext, rtol=1e-9, atol=1e-18)
+        assert igl_area_rounded.mean() < 0.01, path.name
+        assert np.allclose(mesh.vertex_area[~igl_area_rounded], area[~igl_area_rounded], rtol=1e-9), path.name
         # mean curvature normal: M^-1 L V, H = (Delta x . n) / 2
         lap = igl.cotmatrix(v, f)
         hn = (lap @ v) / area[:, None]
@@ -214,6 +222,29 @@ def test_agrees_with_libigl_on_real_meshes(shared_meshes, refine) -> None:
         assert igl_rounded.mean() < 0.01, path.name
         keep = interior & ~igl_rounded
         assert np.allclose(mesh.mean_curvature[keep], h_igl[keep], rtol=1e-5, atol=atol), path.name
+
+
+def _mixed_area_extended(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Meyer's mixed Voronoi area in np.longdouble: in a triangle with no obtuse corner each vertex gets
+    (|e_ij|^2 cot k + |e_ik|^2 cot j) / 8, in an obtuse one area / 2 at the obtuse corner and area / 4 at
+    the others (area = |a x b| / 2, cot = a.b / |a x b|)."""
+    x = v.astype(np.longdouble)
+    p = x[f]
+    double_area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    cot = np.empty((len(f), 3), np.longdouble)
+    for k in range(3):
+        a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        cot[:, k] = np.einsum("ij,ij->i", a, b) / double_area
+    obtuse = cot < 0
+    out = np.zeros(len(v), np.longdouble)
+    for k in range(3):
+        j, l = (k + 1) % 3, (k + 2) % 3
+        e_kj = np.sum((p[:, j] - p[:, k]) ** 2, axis=1)
+        e_kl = np.sum((p[:, l] - p[:, k]) ** 2, axis=1)
+        voronoi = (e_kj * cot[:, l] + e_kl * cot[:, j]) / 8
+        mixed = np.where(obtuse[:, k], double_area / 4, double_area / 8)
+        np.add.at(out, f[:, k], np.where(obtuse.any(axis=1), mixed, voronoi))
+    return out.astype(np.float64)
 
 
 def _mean_curvature_extended(

@@ -222,6 +222,28 @@ def test_loop_refinement_keeps_cube_creases_and_converges_on_sphere() -> None:
     assert np.allclose(np.sort(np.linalg.norm(ours, axis=1)), np.sort(np.linalg.norm(ref, axis=1)))
 
 
+def test_loop_refinement_of_a_fan_over_a_concave_cap_keeps_every_triangle() -> None:
+    """An L-shaped prism whose caps are fans from a convex corner: Loop's edge mask put the edge point
+    of the diagonal to the concave corner on the line of the next crease, so refinement made 512
+    zero-area faces whose vertex normals were noise (a contact there scored 40 % too high). Coplanar
+    regions are now split 1-to-4 (midpoints, vertices kept): the analytic volume, no sliver, no fold."""
+    from trimesh.creation import extrude_triangulation
+
+    from patchtree_jax.mesh.refine import refine_mesh
+
+    outline = np.array([[0, 0], [0.08, 0], [0.08, 0.02], [0.02, 0.02], [0.02, 0.06], [0, 0.06]])
+    prism = extrude_triangulation(outline, np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]]), 0.03)
+    prism.merge_vertices()
+    v, f, steps = refine_mesh(np.asarray(prism.vertices), np.asarray(prism.faces), min_vertices=3000)
+    assert steps == 5
+    refined = trimesh.Trimesh(v, f, process=False)
+    assert refined.volume == pytest.approx((0.08 * 0.02 + 0.02 * 0.04) * 0.03, rel=1e-12)
+    area = refined.area_faces
+    assert area.min() > 0.1 * np.median(area)
+    bottom = np.all(np.abs(v[f][:, :, 2]) < 1e-12, axis=1)  # faces of the cap at z = 0
+    assert bottom.sum() > 100 and np.all(refined.face_normals[bottom] @ [0, 0, -1] > 1 - 1e-9)
+
+
 def test_refine_arguments(tmp_path: Path) -> None:
     s = trimesh.creation.icosphere(2, radius=0.05)
     s.export(tmp_path / "s.ply")
@@ -498,3 +520,25 @@ def test_an_explicit_scale_below_a_fingertip_is_reported(tmp_path: Path) -> None
     mesh = load_mesh(path, scale=0.05)  # 4 mm across
     assert any("smaller than a fingertip" in note for note in mesh.repairs)
     assert not any("fingertip" in note for note in load_mesh(path).repairs)
+
+
+def test_an_open_surface_is_warned_about_where_it_is_loaded(tmp_path: Path, caplog) -> None:
+    """An open cylinder plans without a word on stderr unless load_mesh says it: its mass is that of
+    the surface with the holes capped, and contacts may fall on the rims."""
+    tube = trimesh.creation.cylinder(0.03, 0.1, sections=64)
+    tube = trimesh.Trimesh(tube.vertices, tube.faces[np.abs(tube.face_normals[:, 2]) < 0.5])
+    tube.export(tmp_path / "tube.stl")
+    with caplog.at_level("WARNING"):
+        mesh = load_mesh(tmp_path / "tube.stl")
+    assert not mesh.is_watertight
+    assert any("open surface" in r.getMessage() and "open rims" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level("WARNING"):
+        load_mesh(trimesh_sphere_path(tmp_path))
+    assert not any("open surface" in r.getMessage() for r in caplog.records)
+
+
+def trimesh_sphere_path(folder: Path) -> Path:
+    path = folder / "ball.stl"
+    trimesh.creation.icosphere(3, radius=0.04).export(path)
+    return path

@@ -421,3 +421,14 @@ def test_flat_faces_do_not_depend_on_the_last_bits_of_their_normals(tmp_path):
         tree = build_tree(mesh, delta_g=np.pi / 5, delta_tau=mesh.rho)
         sizes.append(np.sort(np.diff(tree.region_ptr)[tree.is_leaf]))
     np.testing.assert_array_equal(sizes[0], sizes[1])
+
+
+def test_a_vertex_without_surface_around_it_gets_no_patch(ellipsoid_mesh):
+    """A vertex whose faces have no area (as a degenerate refinement can leave) has a normal that is
+    noise: it is left out of the tree like an unused vertex, and the others keep theirs."""
+    area = np.array(ellipsoid_mesh.vertex_area)
+    area[7] = 0.0
+    mesh = dataclasses.replace(ellipsoid_mesh, vertex_area=area)
+    tree = build_tree(mesh, delta_g=np.pi / 5, delta_tau=0.01)
+    assert tree.leaf_of_vertex[7] == -1
+    assert np.count_nonzero(tree.leaf_of_vertex < 0) == 1

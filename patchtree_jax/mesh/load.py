@@ -413,6 +413,9 @@ def load_mesh(
             log.warning("%s: %s", name, line)
     if unit_note:
         log.warning("%s: %s", name, unit_note)
+    if not mesh.is_watertight:  # said where a plan is made, not only in inspect's repairs
+        opened = next((note for note in mesh.repairs if note.startswith("open surface")), "open surface")
+        log.warning("%s: %s; contacts may fall on its open rims", name, opened)
     return mesh
 
 

@@ -45,24 +45,34 @@ def _edges(faces: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return edges, inverse.reshape(-1, 3), counts
 
 
-def crease_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle_deg: float) -> np.ndarray:
-    """``[e]`` bool over :func:`_edges` order: boundary, non-manifold or dihedral above the angle."""
+COPLANAR_COS = 1.0 - 1e-12
+"""Two faces whose unit normals have a dot product above this (about 1.4e-6 rad apart) are coplanar."""
+
+
+def _dihedral_cos(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``[e]`` over :func:`_edges` order: the dot product of the unit normals of an edge's two faces
+    (-2 where the edge has other than two faces, or a face has no normal)."""
     n = len(vertices)
     edges, side_edge, counts = _edges(faces, n)
     p = vertices[faces]
     normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.where(length > 0, normal / np.maximum(length, 1e-300), np.nan)
     flat_edge = side_edge.ravel()
     face_of = np.repeat(np.arange(len(faces)), 3)
     order = np.argsort(flat_edge, kind="stable")
     starts = np.searchsorted(flat_edge[order], np.arange(len(edges)))
-    crease = counts != 2
+    cos = np.full(len(edges), -2.0)
     two = np.nonzero(counts == 2)[0]
     f0 = face_of[order[starts[two]]]
     f1 = face_of[order[starts[two] + 1]]
-    cos = np.einsum("ij,ij->i", normal[f0], normal[f1])
-    crease[two] = cos < np.cos(np.radians(crease_angle_deg))
-    return crease
+    cos[two] = np.nan_to_num(np.einsum("ij,ij->i", normal[f0], normal[f1]), nan=-2.0)
+    return cos
+
+
+def crease_edges(vertices: np.ndarray, faces: np.ndarray, crease_angle_deg: float) -> np.ndarray:
+    """``[e]`` bool over :func:`_edges` order: boundary, non-manifold or dihedral above the angle."""
+    return _dihedral_cos(vertices, faces) < np.cos(np.radians(crease_angle_deg))
 
 
 def angle_defects(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -124,15 +134,21 @@ def loop_subdivide(
     """
     n = len(vertices)
     edges, side_edge, counts = _edges(faces, n)
-    crease = crease_edges(vertices, faces, crease_angle_deg)
+    cos = _dihedral_cos(vertices, faces)
+    crease = cos < np.cos(np.radians(crease_angle_deg))
+    # Where the faces are coplanar, Loop's masks only slide points within the plane, and on a coarse
+    # flat region with a concave boundary that can fold or flatten triangles (a fan over an L-shaped cap
+    # put an edge point on the line of the next crease: zero-area faces whose vertex normals were
+    # noise). There the step is the plain 1-to-4 split: edge midpoints, vertices kept.
+    planar_edge = cos > COPLANAR_COS
     e = len(edges)
     # --- edge points
     opposite = faces[:, [2, 0, 1]]  # corner opposite side k
     rows, cols, vals = [], [], []
-    smooth_side = ~crease[side_edge]
+    smooth_side = ~(crease | planar_edge)[side_edge]
     er = np.arange(e)
-    # endpoints: 3/8 each for smooth edges, 1/2 for creases
-    w_end = np.where(crease, 0.5, 3.0 / 8.0)
+    # endpoints: 3/8 each for smooth edges, 1/2 for creases and coplanar edges
+    w_end = np.where(crease | planar_edge, 0.5, 3.0 / 8.0)
     rows += [n + er, n + er]
     cols += [edges[:, 0], edges[:, 1]]
     vals += [w_end, w_end]
@@ -145,7 +161,9 @@ def loop_subdivide(
     k = np.maximum(valence, 1).astype(np.float64)
     beta = (5.0 / 8.0 - (3.0 / 8.0 + 0.25 * np.cos(2.0 * np.pi / k)) ** 2) / k
     corner = _corners(vertices, faces, crease_degree, corner_defect_rad)
-    smooth_vertex = (crease_degree < 2) & ~corner
+    # a vertex whose every edge joins coplanar faces has a flat one-ring: it stays
+    flat_ring = np.bincount(edges[~planar_edge].ravel(), minlength=n) == 0
+    smooth_vertex = (crease_degree < 2) & ~corner & ~flat_ring
     crease_vertex = crease_degree == 2
     self_w = np.where(smooth_vertex, 1.0 - k * beta, np.where(crease_vertex, 0.75, 1.0))
     rows.append(np.arange(n))

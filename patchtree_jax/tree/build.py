@@ -187,6 +187,10 @@ def _validate(mesh: Any, delta_g: Any, delta_tau: Any, solid: Any, kappa_max: An
                 "non-finite entries on used vertices",
                 source,
             )
+    # A vertex whose faces all have (next to) no area has no surface around it: its normal and
+    # curvature are noise, so it is left out like an unused one (no patch, no contact).
+    if np.any(used):
+        used &= area > 1e-9 * float(np.median(area[used]))
     norm = np.linalg.norm(normals, axis=1)
     if np.any(norm[used] < 1e-12):
         raise MeshError("some used vertices have zero normals", source)
@@ -398,8 +402,9 @@ def build_tree(
         excluded = excluded | near
         if np.all(excluded):
             raise ParameterError(
-                "every vertex lies on a sharp crease (a mesh this coarse has no face interiors: load it with "
-                "load_mesh, which refines it, or keep the creases as contacts with exclude_creases=False)"
+                "every vertex lies on a sharp crease (a mesh this coarse has no face interiors: let "
+                "load_mesh refine it, i.e. leave out --no-refine / refine=None, or keep the creases as "
+                "contacts with --crease-contacts / exclude_creases=False)"
             )
 
     # --- monotone decomposition (depth 1)
