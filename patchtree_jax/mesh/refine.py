@@ -4,8 +4,10 @@ Coarse meshes (tens to a few thousand vertices) give poor pointwise curvature. O
 step splits every triangle in four and smooths with the Loop masks; edges whose dihedral
 angle exceeds ``crease_angle_deg`` and open-boundary edges are creases (cubic B-spline
 rules along them, corners where three or more creases meet stay fixed), so flat faces and
-sharp edges of, e.g., a carton stay flat and sharp. Every step is one sparse matrix
-``S [n + e, n]`` applied to the vertices.
+sharp edges of, e.g., a carton stay flat and sharp. Where an edge's two faces are coplanar the edge point
+is its midpoint, and a vertex whose faces are all coplanar stays: Loop's masks would only slide points
+within the plane, and on a coarse flat region with a concave boundary that can flatten or fold
+triangles. Every step is one sparse matrix ``S [n + e, n]`` applied to the vertices.
 
 A vertex without creases whose angle defect (2π minus the sum of its faces' angles) exceeds
 :data:`CORNER_DEFECT_RAD` is a corner too, e.g. the apex of a cone: its side faces meet at small
