@@ -126,7 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    parser.set_defaults(_parsers={})
+    parser.command_parsers = sub.choices  # name -> the command's parser (its own error line)
     for name in COMMANDS:
         module_name = f"patchtree_jax.commands.{name}"
         if importlib.util.find_spec(module_name) is None:
@@ -135,7 +135,6 @@ def build_parser() -> argparse.ArgumentParser:
         command_parser = module.register(sub)
         add_common_flags(command_parser)
         command_parser.set_defaults(_run=module.run)
-        parser.get_default("_parsers")[name] = command_parser
     return parser
 
 
@@ -146,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # said by the command's parser: "patchtree plan: error: ... (see patchtree plan --help)"
-        args._parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
+        parser.command_parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     if gl_note() and not args.quiet:  # a MUJOCO_GL whose library does not load: said once, on stderr
         print(f"patchtree {args.command}: note: {gl_note()}", file=sys.stderr)
     from patchtree_jax._jax_config import enable_persistent_cache

@@ -533,12 +533,7 @@ def test_an_open_surface_is_warned_about_where_it_is_loaded(tmp_path: Path, capl
     assert not mesh.is_watertight
     assert any("open surface" in r.getMessage() and "open rims" in r.getMessage() for r in caplog.records)
     caplog.clear()
+    trimesh.creation.icosphere(3, radius=0.04).export(tmp_path / "ball.stl")
     with caplog.at_level("WARNING"):
-        load_mesh(trimesh_sphere_path(tmp_path))
+        load_mesh(tmp_path / "ball.stl")
     assert not any("open surface" in r.getMessage() for r in caplog.records)
-
-
-def trimesh_sphere_path(folder: Path) -> Path:
-    path = folder / "ball.stl"
-    trimesh.creation.icosphere(3, radius=0.04).export(path)
-    return path

@@ -149,10 +149,7 @@ def test_every_command_that_reads_a_mesh_takes_no_refine(command, monkeypatch, c
         seen.append(kwargs.get("refine", "auto"))
         raise MeshError("stopped after the options", str(path))
 
-    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", recording)
-    import patchtree_jax.batch
-
-    monkeypatch.setattr(patchtree_jax.batch, "load_mesh", recording, raising=False)
+    monkeypatch.setattr(patchtree_jax.mesh, "load_mesh", recording)  # every command imports it from there
     folder = tmp_path / "objects"
     folder.mkdir()
     (folder / "a.obj").write_text("v 0 0 0\n")

@@ -20,8 +20,8 @@ def float_expr(text: str) -> float:
         return float(cleaned)
     except ValueError:
         pass
-    sign = -1.0 if cleaned.startswith("-") else 1.0
-    match = _PI_FORM.match(cleaned.lstrip("+-") if cleaned[:1] in "+-" else cleaned)
+    sign, body = (-1.0, cleaned[1:]) if cleaned.startswith("-") else (1.0, cleaned.removeprefix("+"))
+    match = _PI_FORM.match(body)
     if match is None:
         raise argparse.ArgumentTypeError(f"not a number: {text!r} (use e.g. 0.1, pi/5, 0.2*pi)")
     a = float(match.group("a")) if match.group("a") else 1.0

@@ -53,13 +53,12 @@ COPLANAR_COS = 1.0 - 1e-12
 
 def _dihedral_cos(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``[e]`` over :func:`_edges` order: the dot product of the unit normals of an edge's two faces
-    (-2 where the edge has other than two faces, or a face has no normal)."""
+    (-2 where the edge has other than two faces; 0 beside a face without area)."""
     n = len(vertices)
     edges, side_edge, counts = _edges(faces, n)
     p = vertices[faces]
     normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    length = np.linalg.norm(normal, axis=1, keepdims=True)
-    normal = np.where(length > 0, normal / np.maximum(length, 1e-300), np.nan)
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
     flat_edge = side_edge.ravel()
     face_of = np.repeat(np.arange(len(faces)), 3)
     order = np.argsort(flat_edge, kind="stable")
@@ -68,7 +67,7 @@ def _dihedral_cos(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     two = np.nonzero(counts == 2)[0]
     f0 = face_of[order[starts[two]]]
     f1 = face_of[order[starts[two] + 1]]
-    cos[two] = np.nan_to_num(np.einsum("ij,ij->i", normal[f0], normal[f1]), nan=-2.0)
+    cos[two] = np.einsum("ij,ij->i", normal[f0], normal[f1])
     return cos
 
 

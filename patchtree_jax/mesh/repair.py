@@ -18,6 +18,7 @@ from patchtree_jax.mesh.mass import (
     signed_volume,
     unique_sorted,
 )
+from patchtree_jax.mesh.object_mesh import face_areas
 
 Notes = list[str]
 
@@ -64,8 +65,7 @@ def remove_degenerate_faces(
         faces = faces[~repeated]
         notes.append(f"removed {int(repeated.sum())} degenerate faces (repeated vertex)")
 
-    p = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    area = face_areas(vertices, faces)
     pending = [int(i) for i in np.nonzero(area <= area_tolerance)[0]]
     if not pending:
         return vertices, faces, notes
@@ -302,8 +302,7 @@ def select_bodies(
     no_cavity = np.zeros((0, 3), dtype=np.int64)
     if len(bodies) == 1:
         return vertices, faces, [], 1, no_cavity
-    p = vertices[faces]
-    face_area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    face_area = face_areas(vertices, faces)
     total = face_area.sum()
     extent = float(np.ptp(vertices, axis=0).max())
     body_area = np.bincount(labels, weights=face_area, minlength=len(bodies))
