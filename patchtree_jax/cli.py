@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from patchtree_jax.commands.arg_types import float_expr, negative_expr, positive_expr
 from patchtree_jax.errors import PatchTreeError
 from patchtree_jax.plan_options import FEATURE_SCALE_M
 
@@ -138,12 +139,42 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _attach_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``argv`` with ``--opt -pi/5`` written ``--opt=-pi/5`` for the options that take an expression
+    (argparse reads a separate ``-pi/5`` as an option, and only plain numbers as negative values; a
+    positive-only option then says that the value must be positive)."""
+    signed = {
+        option
+        for command_parser in parser.command_parsers.values()
+        for action in command_parser._actions
+        if action.type in (float_expr, negative_expr, positive_expr) and action.nargs is None
+        for option in action.option_strings
+    }
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token in signed and i + 1 < len(argv) and argv[i + 1].startswith("-"):
+            try:
+                float_expr(argv[i + 1])
+            except argparse.ArgumentTypeError:
+                pass
+            else:
+                out.append(f"{token}={argv[i + 1]}")
+                i += 2
+                continue
+        out.append(token)
+        i += 1
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from patchtree_jax._gl import choose_offscreen_gl, gl_note
 
     choose_offscreen_gl()  # before any command imports mujoco
     parser = build_parser()
-    args, unknown = parser.parse_known_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args, unknown = parser.parse_known_args(_attach_negative_values(parser, argv))
     if unknown:  # said by the command's parser: "patchtree plan: error: ... (see patchtree plan --help)"
         parser.command_parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     if gl_note() and not args.quiet:  # a MUJOCO_GL whose library does not load: said once, on stderr

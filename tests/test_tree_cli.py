@@ -62,6 +62,7 @@ def _exit_code(argv: list[str]) -> int:
         (["--delta-tau", "-0.01"], "--delta-tau"),
         (["--solid", "cube"], "--solid"),
         (["--kappa-max", "50"], "--kappa-max"),
+        (["--delta-g", "-pi/5"], "--delta-g"),  # said to be negative, not taken for an option
         (["--zero-band", "-1"], "--zero-band"),
         (["--min-patch-area", "2"], "--min-patch-area"),
         (["--min-region-vertices", "0"], "--min-region-vertices"),
@@ -81,6 +82,18 @@ def test_tree_command_bad_parameters_write_nothing(tmp_path, capsys, monkeypatch
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "error" in err[0] and option in err[0], err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["tree", "plan"])
+def test_a_negative_expression_can_follow_its_option(command):
+    """``--kappa-max -pi/5`` as two arguments: argparse alone reads "-pi/5" as an unknown option."""
+    from patchtree_jax.cli import _attach_negative_values, build_parser
+
+    parser = build_parser()
+    argv = [command, "sphere", "--kappa-max", "-pi/5", "--quiet"]
+    args = parser.parse_args(_attach_negative_values(parser, argv))
+    assert args.kappa_max == pytest.approx(-np.pi / 5, rel=1e-15)
+    assert args.quiet
 
 
 def test_tree_command_writes_all_of_its_files_or_none(tmp_path, capsys, monkeypatch):
