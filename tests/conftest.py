@@ -25,6 +25,14 @@ from patchtree_jax.grasp.native import compiler_available  # noqa: E402  (after 
 #: Skips a test of the fused C++ kernel (``backend="c"``) where no C++ compiler is on PATH.
 requires_cxx = pytest.mark.skipif(not compiler_available(), reason="no C++ compiler on PATH")
 
+
+def pytest_xdist_auto_num_workers(config) -> int:
+    """``-n auto`` (pyproject's addopts): one worker a core, at most 4 (each worker compiles and holds
+    its own kernels; the suite's time is mostly single-threaded compilation)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+    return max(1, min(4, cores))
+
+
 REPO = Path(__file__).resolve().parents[1]
 ASSETS = REPO / "assets"
 SHARED_MESHES = REPO.parent / "shared" / "meshes"
