@@ -83,6 +83,9 @@ def _summary_rows(plan: dict[str, Any], shake: dict[str, Any]) -> list[tuple[str
     for grasp in shake.get("grasps", []):
         axes = "; ".join(
             f"{a['axis']}: held {a['max_held_accel'][0]:.2f} / {a['max_held_accel'][1]:.2f} m/s²"
+            # the held extremes are the ramp's peaks passed before the slip: grasps that slip between
+            # the same two peaks share them, and the acceleration at the slip tells them apart
+            + (f", slipped at {a['accel_at_slip']:.2f}" if a.get("accel_at_slip") is not None else "")
             + (" (dropped)" if a["dropped"] else "")
             for a in grasp["axes"]
         )

@@ -121,3 +121,34 @@ def test_summary_names_why_a_grasp_was_not_executed_as_planned():
     assert _not_as_planned(grasp) == "NOT as planned (slid over the 5 mm slip distance)"
     grasp["unloaded_fingers"] = ["ffdistal", "thdistal"]
     assert "slid over" in _not_as_planned(grasp) and "ffdistal, thdistal carry" in _not_as_planned(grasp)
+
+
+def test_summary_gives_the_acceleration_at_the_slip_beside_the_held_peaks():
+    """Two grasps that slip between the same two peaks of the shake ramp share their held extremes (the
+    potato's report: [-6.59, 4.72] m/s² on y for d = 0.357 and d = 0.055); the acceleration at the slip
+    tells them apart.  A grasp held to the end has none."""
+    from patchtree_jax.report import _summary_rows
+
+    plan = {"contacts": [{}] * 3, "n_leaves": 1, "tuples_total": 1, "tuples_tested": 1}
+    plan |= {"fraction_tested": 1.0, "quality_g0": 0.3, "quality_gstar": 0.357}
+    peaks = [-6.589, 4.725]
+    shake = {
+        "grasps": [
+            {
+                "label": label,
+                "quality": quality,
+                "axes": [
+                    {"axis": "y", "max_held_accel": peaks, "dropped": dropped, "accel_at_slip": at_slip}
+                ],
+            }
+            for label, quality, dropped, at_slip in [
+                ("optimal", 0.357, False, 3.396),
+                ("ordinary", 0.055, True, -3.766),
+                ("held", 0.4, False, None),
+            ]
+        ]
+    }
+    rows = dict(_summary_rows(plan, shake))
+    assert rows["optimal grasp (d = 0.3570)"] == "y: held -6.59 / 4.72 m/s², slipped at 3.40"
+    assert rows["ordinary grasp (d = 0.0550)"] == "y: held -6.59 / 4.72 m/s², slipped at -3.77 (dropped)"
+    assert rows["held grasp (d = 0.4000)"] == "y: held -6.59 / 4.72 m/s²"
