@@ -704,7 +704,8 @@ def plan(
                         chosen = s + r
                         hand_solution = sol
                         break
-                if chosen is not None:
+                if chosen is not None:  # the rest are not tried: the bar stops short, and says why
+                    bar.set_postfix_str(f"feasible: candidate {chosen + 1}", refresh=True)
                     break
         timings["hand"] = time.perf_counter() - t0
         if chosen is None and offered:
