@@ -43,7 +43,12 @@ from patchtree_jax.errors import MeshError
 from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.creases import spread_crease_vertices
-from patchtree_jax.mesh.object_mesh import ObjectMesh, face_areas, validate_arrays
+from patchtree_jax.mesh.object_mesh import (
+    ObjectMesh,
+    degenerate_area,
+    require_face_area,
+    validate_arrays,
+)
 from patchtree_jax.mesh.refine import loop_subdivide, refine_mesh
 from patchtree_jax.mesh.smoothing import mean_edge_length, smooth_vertex_fields, smoothing_steps
 from patchtree_jax.plan_options import FEATURE_SCALE_M
@@ -308,10 +313,8 @@ def load_mesh(
     extent = float(np.ptp(vertices, axis=0).max())
     if not extent > 0:
         raise MeshError("all vertices coincide (zero extent)", name)
-    face_area = face_areas(vertices, faces)
-    area_tol = (1e-10 * extent) ** 2
-    if not np.any(face_area > area_tol):
-        raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", name)
+    area_tol = degenerate_area(extent)
+    require_face_area(vertices, faces, area_tol, name)
     if scale is not None:
         try:
             factor = float(scale)

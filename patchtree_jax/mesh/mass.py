@@ -169,7 +169,8 @@ def mass_properties(
                 with np.errstate(all="ignore"):
                     hull = trimesh.convex.convex_hull(vertices)
             except Exception as error:  # Qhull fails on flat or tiny input
-                first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+                message = str(error).strip()
+                first = message.splitlines()[0] if message else type(error).__name__
                 raise MeshError(f"the mesh bounds no volume (convex hull failed: {first})", path) from None
             v, f = np.asarray(hull.vertices), np.asarray(hull.faces)
             note = "open surface: mass properties of the convex hull of the vertices"

@@ -119,8 +119,7 @@ class ObjectMesh:
         from patchtree_jax.mesh.mass import is_closed, mass_properties
 
         v, f = validate_arrays(vertices, faces, source)
-        if not np.any(face_areas(v, f) > (1e-10 * float(np.ptp(v, axis=0).max())) ** 2):
-            raise MeshError(f"all {len(f)} faces are degenerate (zero area)", source)
+        require_face_area(v, f, degenerate_area(float(np.ptp(v, axis=0).max())), source)
         seams = unshared_seam_edges(v, f)
         if seams:
             raise MeshError(
@@ -216,6 +215,18 @@ def face_areas(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``[f]`` areas (m²) of the triangles ``faces [f, 3]`` of ``vertices [n, 3]``."""
     p = vertices[faces]
     return 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+
+
+def degenerate_area(extent: float) -> float:
+    """The area (in the units of ``extent`` squared) at or below which a face of a mesh ``extent``
+    across counts as degenerate: ``(1e-10 extent)²``."""
+    return (1e-10 * extent) ** 2
+
+
+def require_face_area(vertices: np.ndarray, faces: np.ndarray, area_tol: float, path: str | None) -> None:
+    """MeshError naming ``path`` unless some face of ``faces [f, 3]`` has an area above ``area_tol``."""
+    if not np.any(face_areas(vertices, faces) > area_tol):
+        raise MeshError(f"all {len(faces)} faces are degenerate (zero area)", path)
 
 
 def mesh_label(mesh) -> str:
