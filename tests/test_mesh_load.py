@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -532,8 +533,27 @@ def test_an_open_surface_is_warned_about_where_it_is_loaded(tmp_path: Path, capl
         mesh = load_mesh(tmp_path / "tube.stl")
     assert not mesh.is_watertight
     assert any("open surface" in r.getMessage() and "open rims" in r.getMessage() for r in caplog.records)
+    # 64 sections: 128 rim edges (two loops), multiplied by the refinement's edge splits
+    assert any(re.search(r"open surface \(\d+ boundary edges\)", r.getMessage()) for r in caplog.records)
     caplog.clear()
     trimesh.creation.icosphere(3, radius=0.04).export(tmp_path / "ball.stl")
     with caplog.at_level("WARNING"):
         load_mesh(tmp_path / "ball.stl")
     assert not any("open surface" in r.getMessage() for r in caplog.records)
+
+
+def test_bodies_touching_along_an_edge_are_called_closed_but_not_a_manifold(tmp_path: Path, caplog) -> None:
+    """Two cubes sharing an edge (used by four faces) bound a volume and have no rim: the warning names
+    the shared edges, not open rims."""
+    a = trimesh.creation.box(extents=[0.04] * 3)
+    b = trimesh.creation.box(extents=[0.04] * 3)
+    b.apply_translation([0.04, 0.04, 0.0])
+    trimesh.util.concatenate([a, b]).export(tmp_path / "cubes.stl")
+    with caplog.at_level("WARNING"):
+        mesh = load_mesh(tmp_path / "cubes.stl", refine=None)
+    assert not mesh.is_watertight
+    messages = [r.getMessage() for r in caplog.records]
+    assert not any("open rims" in m for m in messages), messages
+    # the shared edge is one edge of each cube's 12-triangle surface: a single edge used by 4 faces
+    assert any("not a manifold (1 edge shared by more than two faces)" in m for m in messages), messages
+    assert mesh.mass > 0

@@ -43,6 +43,7 @@ from patchtree_jax.errors import MeshError
 from patchtree_jax.mesh import repair as rp
 from patchtree_jax.mesh.assets import ASSET_NAMES, asset_path
 from patchtree_jax.mesh.creases import spread_crease_vertices
+from patchtree_jax.mesh.mass import cap_boundary_loops, signed_volume, surface_defects
 from patchtree_jax.mesh.object_mesh import (
     ObjectMesh,
     degenerate_area,
@@ -417,9 +418,19 @@ def load_mesh(
     if unit_note:
         log.warning("%s: %s", name, unit_note)
     if not mesh.is_watertight:  # said where a plan is made, not only in inspect's repairs
-        opened = next((note for note in mesh.repairs if note.startswith("open surface")), "open surface")
-        log.warning("%s: %s; contacts may fall on its open rims", name, opened)
+        log.warning("%s: %s", name, _not_closed_warning(mesh))
     return mesh
+
+
+def _not_closed_warning(mesh: ObjectMesh) -> str:
+    """The stderr line for a surface that is not closed: open rims, or a closed surface that is not a
+    manifold (bodies touching along edges, where a contact has no single normal)."""
+    defects = surface_defects(mesh.faces, len(mesh.vertices))
+    if "boundary edges" in defects:
+        opened = next((note for note in mesh.repairs if note.startswith("open surface")), "open surface")
+        opened = opened.replace("open surface", f"open surface ({defects})", 1)
+        return f"{opened}; contacts may fall on its open rims"
+    return f"closed, but not a manifold ({defects}); contacts on those edges have no single normal"
 
 
 def at_feature_scale(
@@ -514,7 +525,5 @@ def _refine(
 
 
 def _volume(vertices: np.ndarray, faces: np.ndarray) -> float:
-    from patchtree_jax.mesh.mass import cap_boundary_loops, signed_volume
-
     v, f, _ = cap_boundary_loops(vertices, faces)
     return signed_volume(v, f)

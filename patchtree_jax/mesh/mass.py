@@ -71,6 +71,23 @@ def is_closed(faces: np.ndarray, n_vertices: int) -> bool:
     return len(unique_sorted(key)) == len(key)
 
 
+def surface_defects(faces: np.ndarray, n_vertices: int) -> str:
+    """What keeps a surface from being :func:`is_closed`, in words ("" when it is): its boundary edges
+    (used by one face), edges shared by more than two faces (bodies touching along an edge), and edges
+    whose two faces are wound the same way."""
+    if len(faces) == 0:
+        return "no faces"
+    _, counts = edge_use_counts(faces, n_vertices)
+    parts = []
+    if (n_open := int(np.sum(counts == 1))) > 0:
+        parts.append(f"{n_open} boundary edge{'s' if n_open > 1 else ''}")
+    if (n_shared := int(np.sum(counts > 2))) > 0:
+        parts.append(f"{n_shared} edge{'s' if n_shared > 1 else ''} shared by more than two faces")
+    if not parts and not is_closed(faces, n_vertices):
+        parts.append("faces wound against their neighbours")
+    return ", ".join(parts)
+
+
 def boundary_cancels(faces: np.ndarray, n_vertices: int) -> bool:
     """Every directed edge ``(a, b)`` is used as often as its reverse ``(b, a)``: the oriented boundary of
     the surface is zero, so the divergence theorem gives the enclosed solid's integrals exactly, also
