@@ -48,7 +48,7 @@ from typing import Any
 from patchtree_jax._io import check_writable_folder
 from patchtree_jax.errors import ParameterError, PatchTreeError
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M
-from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
+from patchtree_jax.plan_options import FEATURE_SCALE_M, check_devices, check_plan_params
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
@@ -672,6 +672,7 @@ def run_batch(
     """
     options = options or BatchOptions()
     check_plan_params(options.fingers, options.mu, options.hand, options.cone)  # before anything is written
+    check_devices(options.devices, options.kernel)
     if options.shake and options.hand != "shadow":
         raise ParameterError(
             "the shake test needs the Shadow Hand's grasp: use hand='shadow' (--hand shadow)"

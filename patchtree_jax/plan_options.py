@@ -33,3 +33,17 @@ def check_plan_params(fingers: int, mu: float, hand: str, cone: str | int) -> No
         raise ParameterError(f"hand must be one of {HANDS} (got {hand!r})")
     if not (cone == "exact" or (isinstance(cone, Integral) and int(cone) >= 3)):
         raise ParameterError(f"cone must be 'exact' or an edge count >= 3 (got {cone!r})")
+
+
+def check_devices(devices: int | None, kernel: str) -> None:
+    """Raise ``ParameterError`` unless ``devices`` is None or a positive integer, and is None or 1 for a
+    kernel other than "jax" (only the XLA kernels shard their batches over JAX devices).  Whether that
+    many devices exist is checked where JAX is loaded (``plan``, ``grasp_quality``)."""
+    if devices is None:
+        return
+    if isinstance(devices, bool) or not isinstance(devices, Integral) or devices < 1:
+        raise ParameterError(f"devices must be a positive number of JAX devices (got {devices!r})")
+    if kernel != "jax" and devices != 1:
+        raise ParameterError(
+            f"devices={devices} splits the XLA kernels' batches only: use kernel 'jax', not {kernel!r}"
+        )

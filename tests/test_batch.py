@@ -91,8 +91,13 @@ def test_batch_kernel_option_reaches_the_planner(folder: Path, tmp_path: Path) -
     plans = {}
     for kernel in ("jax", "c"):
         out = tmp_path / f"{kernel}.jsonl"
-        run_batch(folder, out, replace(FAST, kernel=kernel), workers=1)
-        plans[kernel] = {r["object"]: r for r in _lines(out)}["pebble.ply"]["plan"]
+        # devices=1 (--devices 1) reaches the planner's evaluator too: it once stopped every object with
+        # a TypeError, plan() having no such argument
+        devices = 1 if kernel == "jax" else None
+        run_batch(folder, out, replace(FAST, kernel=kernel, devices=devices), workers=1)
+        record = {r["object"]: r for r in _lines(out)}["pebble.ply"]
+        assert record["status"] == "ok", record.get("error")
+        plans[kernel] = record["plan"]
         assert plans[kernel]["params"]["kernel"] == kernel
     jax_plan, c_plan = plans["jax"], plans["c"]
     assert [c["vertex"] for c in c_plan["contacts"]] == [c["vertex"] for c in jax_plan["contacts"]]
@@ -457,6 +462,8 @@ def test_bad_options_are_refused_before_anything_is_written(slow_folder: Path, t
         (BatchOptions(mu=0.0), "mu must be a positive"),
         (BatchOptions(cone=2), "cone must be"),
         (BatchOptions(shake=True), "needs the Shadow Hand"),  # hand="none" has no grasp to shake
+        (BatchOptions(devices=0), "devices must be a positive"),
+        (BatchOptions(devices=2, kernel="c"), "XLA kernels' batches only"),
     ):
         with pytest.raises(ParameterError, match=message):
             run_batch(slow_folder, out, options, workers=1, process_fn=hang_if_slow)

@@ -271,9 +271,15 @@ def test_plan_bad_parameters(small_mesh):
     with pytest.raises(MeshError):
         plan("/nonexistent/thing.obj")
     for bad in (dict(rejection="bogus"), dict(batch_size=0), dict(leaf_budget=0), dict(hand_candidates=0),
-                dict(max_evaluations=0), dict(seed=-1), dict(seed=0.5)):  # fmt: skip
+                dict(max_evaluations=0), dict(seed=-1), dict(seed=0.5), dict(devices=0)):  # fmt: skip
         with pytest.raises(ParameterError, match=next(iter(bad))):
             plan(small_mesh, hand="none", **bad)
+    import jax
+
+    with pytest.raises(ParameterError, match=f"only {jax.device_count()} JAX devices"):
+        plan(small_mesh, hand="none", devices=jax.device_count() + 1)
+    with pytest.raises(ParameterError, match="XLA kernels' batches only"):
+        plan(small_mesh, hand="none", devices=2, kernel="c")
     for not_a_mesh in (trimesh.creation.box(), (small_mesh.vertices, small_mesh.faces)):
         with pytest.raises(ParameterError, match="from_arrays"):
             plan(not_a_mesh, hand="none")

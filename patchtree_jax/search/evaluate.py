@@ -27,6 +27,8 @@ class QualityEvaluator:
             larger ones (grasp_quality's option; on by default here: the best grasps are the ones that
             outgrow them most, and a bracket left open ranks a grasp by its lower bound).
         batch: rows per kernel call (the kernels pad to power-of-two buckets themselves).
+        devices: JAX devices each kernel call's batch is split over (``grasp_quality``'s option; None:
+            one; backend "jax" only).
         evaluations: grasps evaluated so far; force_closure_evaluations / quality_evaluations: rows
         through each kernel; seconds: time spent in the kernels.
     """
@@ -37,6 +39,7 @@ class QualityEvaluator:
     batch: int = 4096
     backend: str = "jax"
     redo_overflow: bool = True
+    devices: int | None = None
     evaluations: int = 0
     force_closure_evaluations: int = 0
     quality_evaluations: int = 0
@@ -76,6 +79,7 @@ class QualityEvaluator:
                     cone=self.cone,
                     backend=self.backend,
                     redo_overflow=self.redo_overflow,
+                    devices=self.devices,
                 ),
                 dtype=bool,
             )
@@ -109,7 +113,8 @@ class QualityEvaluator:
         from patchtree_jax.grasp import grasp_quality
 
         return grasp_quality(points, normals, mu=self.mu, rho=self.rho, cone=self.cone, backend=self.backend,
-                             redo_overflow=self.redo_overflow, return_info=True)  # fmt: skip
+                             redo_overflow=self.redo_overflow, devices=self.devices,
+                             return_info=True)  # fmt: skip
 
     def bracket(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(lower [B], upper [B], converged [B])`` of the quality kernel for ``points, normals [B, m,

@@ -39,7 +39,7 @@ from patchtree_jax.errors import MeshError, ParameterError
 from patchtree_jax.grasp.native import BACKENDS
 from patchtree_jax.mesh.creases import CREASE_MARGIN_M
 from patchtree_jax.mesh.object_mesh import fingerprint_mismatch, mesh_label
-from patchtree_jax.plan_options import FEATURE_SCALE_M, check_plan_params
+from patchtree_jax.plan_options import FEATURE_SCALE_M, check_devices, check_plan_params
 from patchtree_jax.search.evaluate import QualityEvaluator, TopK, bounded_best, support_upper_bound
 from patchtree_jax.search.frontier import FrontierSearch
 from patchtree_jax.search.local_opt import local_optimise, vertex_neighbours
@@ -419,6 +419,7 @@ def plan(
     bound: bool = True,
     count_force_closure: bool = False,
     kernel: str = "jax",
+    devices: int | None = None,
 ) -> PlanResult:
     """Plan the best m-finger grasp of a mesh (paper Section V).
 
@@ -446,6 +447,8 @@ def plan(
             report ``tuples_force_closure`` (costs one kernel pass over all of them; G0 is the same).
         kernel: backend of the default evaluator's quality kernels: "jax" (XLA, default), "c" (the fused
             per-grasp C++ build, compiled at first use) or "cuda" (the same on an NVIDIA GPU via CuPy).
+        devices: JAX devices the default evaluator's XLA kernel batches are split over (``grasp_quality``'s
+            option; None: one; kernel "jax" only; the result does not depend on it).
         cone: "exact" circular friction cones or an edge count.
         seed: seeds the local optimisation's finger order (and the hand's IK starts).
         progress: tqdm bars on stderr during the search and the quality pass in bound order.
@@ -463,6 +466,12 @@ def plan(
     check_plan_params(fingers, mu, hand, cone)
     if kernel not in BACKENDS:
         raise ParameterError(f"kernel must be one of {', '.join(BACKENDS)} (got {kernel!r})")
+    check_devices(devices, kernel)
+    if devices is not None:
+        import jax
+
+        if devices > jax.device_count():
+            raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
     if rejection not in ("paper", "friction", "none"):
         raise ParameterError(f'rejection must be "paper", "friction" or "none" (got {rejection!r})')
     for name, value, least in (("batch_size", batch_size, 1), ("hand_candidates", hand_candidates, 1),
@@ -532,7 +541,12 @@ def plan(
     kernel_used = kernel if evaluator is None else "custom"  # recorded in params
     if evaluator is None:
         evaluator = QualityEvaluator(
-            mu=float(mu), rho=float(mesh.rho), cone=cone, batch=int(batch_size), backend=kernel
+            mu=float(mu),
+            rho=float(mesh.rho),
+            cone=cone,
+            batch=int(batch_size),
+            backend=kernel,
+            devices=devices,
         )
     evaluator = _Counted(evaluator)
     bounded = (
