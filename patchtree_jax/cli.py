@@ -68,8 +68,8 @@ def add_crease_flag(parser: argparse.ArgumentParser, *, planner: bool) -> None:
             "--crease-contacts",
             dest="exclude_creases",
             action="store_false",
-            help="allow contacts on sharp edges and corners, whose vertex normal is an average of faces "
-            "more than 50 deg apart (default: excluded)",
+            help="allow contacts on sharp edges and corners (crease vertices: a face there is more than 25 "
+            "deg from the vertex normal, an average of faces far apart; default: excluded)",
         )
     else:
         parser.add_argument(

@@ -223,6 +223,11 @@ def test_plan_json_fields(small_mesh, small_plan):
     assert set(g0.tolist()) <= set(result.tree.innermost_vertex[result.tree.leaves].tolist())
     for stage in ("load", "tree", "search", "kernels", "optimise", "total"):
         assert out["timings"][stage] >= 0
+    # the options that decide the result are recorded (defaults included), so that a plan can be rerun
+    params = out["params"]
+    assert (params["leaf_budget"], params["max_evaluations"], params["hand_candidates"]) == (200, None, None)
+    assert (params["cone"], params["seed"], params["hand"]) == ("exact", 0, "none")
+    assert params["kernel"] == "custom"  # small_plan's own evaluator
 
 
 @pytest.mark.parametrize("m", [4, 5])

@@ -360,3 +360,36 @@ def test_six_direction_test_falls_freely_without_carrying_the_weight(scene, gras
     ref = int(np.searchsorted(trace.time, config.settle_time - 1e-9))
     drift = np.linalg.norm(pos[:, ref:] - pos[:, ref : ref + 1], axis=-1).max(axis=1)
     assert np.all(drift < 1e-3), drift  # metres; before: several mm, the object pushed up
+
+
+def test_ordinary_grasp_puts_no_contact_on_a_crease(monkeypatch):
+    """The ordinary grasp of Fig. 6 samples off the creases, as the planner's contacts are: on a cube,
+    whose edges and corners are crease vertices (their normals lie between faces 90 deg apart), every
+    force-closure candidate handed to the hand lies on a face; without the exclusion, some do not."""
+    from types import SimpleNamespace
+
+    import patchtree_jax.hand as hand_module
+    from patchtree_jax.mesh import load_mesh
+    from patchtree_jax.sim.ordinary import ordinary_grasp
+
+    mesh = load_mesh("cube")
+    crease = np.asarray(mesh.crease_vertex, dtype=bool)
+    assert 0 < crease.sum() < mesh.n_vertices
+    handed: list[np.ndarray] = []
+
+    def check_grasps(mesh, points, normals, seed=0):  # the hand accepts nothing: every candidate is seen
+        handed.append(np.asarray(points))
+        return [SimpleNamespace(feasible=False) for _ in points]
+
+    monkeypatch.setattr(hand_module, "check_grasps", check_grasps)
+    on_crease = {}
+    for exclude in (True, False):
+        handed.clear()
+        with pytest.raises(SimulationError, match="feasible for the Shadow Hand"):
+            ordinary_grasp(mesh, seed=1, n_samples=512, max_checked=64, exclude_creases=exclude)
+        points = np.concatenate(handed).reshape(-1, 3)
+        # a vertex's index from its position: the cube's vertices are distinct points
+        index = np.argmin(np.linalg.norm(mesh.vertices[None] - points[:, None], axis=-1), axis=1)
+        on_crease[exclude] = int(crease[index].sum())
+    assert on_crease[True] == 0
+    assert on_crease[False] > 0

@@ -49,7 +49,10 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "'none': any force-closure grasp (kernels only, much faster)",
     )
     parser.add_argument(
-        "--delta-g", type=positive_expr, default=None, help="tree threshold, sr (default pi/5)"
+        "--delta-g",
+        type=positive_expr,
+        default=None,
+        help="tree threshold, sr (default pi/5, coarser where no --delta-tau fits the leaf budget)",
     )
     parser.add_argument(
         "--delta-tau",

@@ -26,8 +26,9 @@ def register(subparsers) -> argparse.ArgumentParser:
         description=(
             "Plan the best grasp with the Shadow Hand (or read it from --grasp plan.json), pick an ordinary "
             "force-closure grasp the hand reaches (seeded), and simulate both in MuJoCo (C or MJX): the "
-            "largest force each resists in 6 directions, shakes along y and z with growing acceleration, "
-            "and the six-direction test. Both grasps get the same total normal force (--grip-force)."
+            "largest force each resists in 26 directions (6 with --quick), shakes along y and z with "
+            "growing acceleration, and the six-direction test. Both grasps get the same total normal force "
+            "(--grip-force)."
         ),
     )
     parser.add_argument("mesh", help="mesh file or bundled asset name")

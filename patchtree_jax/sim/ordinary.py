@@ -1,10 +1,10 @@
 """The "ordinary" grasp of Fig. 6: a random feasible force-closure grasp on the same object.
 
 The paper tests each object with its optimal grasp and an "arbitrarily picked" one. Here: sample
-``n_samples`` vertex m-tuples uniformly (seeded), keep those in force closure
-(``grasp_quality``, same mu and rho as the planner), visit them in a random order and return the
-first that the Shadow Hand can reach (``check_grasps``): a uniformly random pick among the
-feasible force-closure grasps, reproducible from the seed.
+``n_samples`` vertex m-tuples uniformly (seeded; off the creases, as the planner's contacts are), keep
+those in force closure (``grasp_quality``, same mu and rho as the planner), visit them in a random
+order and return the first that the Shadow Hand can reach (``check_grasps``): a uniformly random
+pick among the feasible force-closure grasps, reproducible from the seed.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ def ordinary_grasp(
     hand_batch: int = 16,
     max_checked: int = 128,
     exclude_quality_above: float | None = None,
+    exclude_creases: bool = True,
 ) -> OrdinaryGrasp:
     """Pick a random feasible force-closure grasp (see module docstring).
 
@@ -54,6 +55,9 @@ def ordinary_grasp(
         n_samples: vertex tuples sampled.
         hand_batch: candidates per ``check_grasps`` call; max_checked: give up after this many.
         exclude_quality_above: skip candidates whose quality exceeds this (e.g. the optimum's).
+        exclude_creases: sample no crease vertex (``mesh.crease_vertex``), as the planner places no
+            contact there (its normal is a mean of faces far apart); on a mesh without creases the
+            draws are those of sampling every vertex.
     """
     from patchtree_jax.grasp import grasp_quality
     from patchtree_jax.hand import check_grasps
@@ -62,7 +66,14 @@ def ordinary_grasp(
     n = mesh.n_vertices
     if n < fingers:
         raise SimulationError(f"the mesh has {n} vertices, fewer than {fingers} fingers")
-    vertex = rng.integers(0, n, size=(n_samples, fingers))
+    allowed = np.arange(n)
+    if exclude_creases and mesh.crease_vertex is not None:
+        allowed = np.flatnonzero(~np.asarray(mesh.crease_vertex, dtype=bool))
+        if allowed.size < fingers:
+            raise SimulationError(
+                f"the mesh has {allowed.size} vertices off its creases, fewer than {fingers} fingers"
+            )
+    vertex = allowed[rng.integers(0, allowed.size, size=(n_samples, fingers))]
     distinct = np.all(np.diff(np.sort(vertex, axis=1), axis=1) > 0, axis=1)
     vertex = vertex[distinct]
     points = mesh.vertices[vertex]

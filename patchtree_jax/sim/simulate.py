@@ -242,8 +242,9 @@ def plan_and_simulate(
 
         try:
             pick = ordinary_grasp(
-                mesh, fingers=len(optimal.points), mu=mu, seed=seed, exclude_quality_above=optimal.quality
-            )
+                mesh, fingers=len(optimal.points), mu=mu, seed=seed, exclude_quality_above=optimal.quality,
+                exclude_creases=exclude_creases,
+            )  # fmt: skip
             grasps.append(GraspToTest("ordinary", pick.quality, pick.points, pick.normals, pick.hand))
         except SimulationError as exc:  # the optimal grasp is still tested; the reason is reported
             ordinary_error = str(exc)
