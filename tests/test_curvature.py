@@ -169,12 +169,15 @@ def test_gauss_bonnet_on_closed_meshes(name: str, vertices: np.ndarray, faces: n
 
 
 def test_gauss_bonnet_on_loaded_real_meshes(shared_meshes) -> None:
+    checked = 0
     for path in shared_meshes:
         mesh = load_mesh(path)
         if not mesh.is_watertight:
             continue
         defect = (mesh.gaussian_curvature * mesh.vertex_area).sum()
         assert defect == pytest.approx(2 * np.pi * mesh.euler, abs=1e-7), path.name
+        checked += 1
+    assert checked >= 3, f"only {checked} closed meshes among {len(shared_meshes)}"
 
 
 # ---------------------------------------------------------------------------------------- libigl

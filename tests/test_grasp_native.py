@@ -78,10 +78,13 @@ def test_c_backend_exact_cone_between_pyramids(k):
 def test_c_backend_force_closure_agrees_with_lp():
     p, n = _grasps(30, 200, 3)
     verdict = force_closure(p, n, mu=0.5, rho=T.RHO, cone=8, backend="c")
+    compared = {True: 0, False: 0}
     for i in range(len(p)):
         fc_ref, t = T.reference_lp_force_closure(p[i], n[i], 0.5, T.RHO, 8)
         if abs(t) > 1e-4:  # clear-cut cases only (t* near 0 is on the boundary)
             assert verdict[i] == fc_ref, (i, t)
+            compared[bool(fc_ref)] += 1
+    assert min(compared.values()) >= 20, compared  # both verdicts, many times
 
 
 def test_c_backend_near_the_force_cone_half_space_boundary():

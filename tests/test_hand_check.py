@@ -105,6 +105,8 @@ def test_to_json_fields(solved):
     assert len(out["object_pose"]["quat"]) == 4
     assert abs(np.linalg.norm(out["object_pose"]["quat"]) - 1.0) < 1e-9
     assert len(out["fingers"]) == len(out["fingertip_error_mm"]) == 3
+    # the thumb and two fingers skipping at most one (ff-mf, ff-rf, mf-rf, mf-lf, rf-lf: 5 pairs), the
+    # thumb on each of the 3 contacts, the pair in both orders: 5 * 3 * 2
     assert out["assignments_tried"] == 30
     assert len(out["qpos"]) == 24 and all(isinstance(v, float) for v in out["qpos"].values())
     json.dumps(out)

@@ -33,7 +33,9 @@ def test_render_hand_grasp_writes_png(tmp_path):
         render_hand_grasp(
             sol, sphere.vertices, sphere.faces, path, contacts=sphere.vertices[:3], width=160, height=120
         )
-    except HandError as exc:
+    except HandError as exc:  # only a missing GL library skips: a scene that cannot be built fails
+        if not str(exc).startswith("offscreen rendering unavailable"):
+            raise
         pytest.skip(str(exc))
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (120, 3 * 160)

@@ -110,8 +110,12 @@ def test_duck_seams_merged_missing_material_and_units(shared_meshes) -> None:
     text = " | ".join(mesh.repairs)
     assert "duck.mtl not found" in text
     assert "10 bodies in the file" in text
-    assert "merged 169 duplicate vertices" in text
-    assert mesh.is_watertight and mesh.euler == 2 and mesh.n_vertices == 2108
+    # the file's own vertex list: 2,277 entries at 2,108 distinct positions (seams store a corner twice)
+    raw = trimesh.load(duck, force="mesh", process=False)
+    distinct = len(np.unique(np.asarray(raw.vertices), axis=0))
+    assert (len(raw.vertices), distinct) == (2277, 2108)
+    assert f"merged {len(raw.vertices) - distinct} duplicate vertices" in text
+    assert mesh.is_watertight and mesh.euler == 2 and mesh.n_vertices == distinct
     assert "large for a hand-held object" in text
 
 
@@ -122,7 +126,8 @@ def test_bunny_unit_report_and_scale(shared_meshes) -> None:
     scaled = load_mesh(bunny, scale=0.075, refine=None)
     assert scaled.scale == 0.075
     assert any("scaled by 0.075" in r for r in scaled.repairs)
-    assert np.ptp(scaled.vertices, axis=0).max() == pytest.approx(0.075 * 1.974674, rel=1e-5)
+    raw_extent = np.ptp(trimesh.load(bunny, force="mesh", process=False).vertices, axis=0).max()  # 1.974674
+    assert np.ptp(scaled.vertices, axis=0).max() == pytest.approx(0.075 * raw_extent, rel=1e-5)
     assert scaled.mass == pytest.approx(mesh.mass * 0.075**3, rel=1e-9)
     assert scaled.rho == pytest.approx(mesh.rho * 0.075, rel=1e-9)
 

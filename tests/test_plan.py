@@ -221,8 +221,8 @@ def test_plan_json_fields(small_mesh, small_plan):
     # G0 lies on the innermost vertices of distinct leaves
     g0 = np.array(out["g0_vertices"])
     assert set(g0.tolist()) <= set(result.tree.innermost_vertex[result.tree.leaves].tolist())
-    for stage in ("load", "tree", "search", "kernels", "optimise", "total"):
-        assert out["timings"][stage] >= 0
+    for stage in ("load", "tree", "search", "kernels", "optimise"):  # stages of the run, inside its total
+        assert 0 <= out["timings"][stage] <= out["timings"]["total"]
     # the options that decide the result are recorded (defaults included), so that a plan can be rerun
     params = out["params"]
     assert (params["leaf_budget"], params["max_evaluations"], params["hand_candidates"]) == (200, None, None)
@@ -392,9 +392,9 @@ def test_cli_plan_json_with_kernels(tmp_path, capsys):
     assert len(saved["contacts"]) == 3
 
 
-@pytest.mark.slow
 def test_plan_with_shadow_hand_keeps_feasibility(small_mesh, small_tree):
-    """hand="shadow": G0 and G* are feasible; re-check G* independently with a fresh check_grasps call."""
+    """hand="shadow" (plan's default): G0 and G* are feasible; re-check G* independently with a fresh
+    check_grasps call.  In the default run (about 35 s on a 2-core CPU), as the quick start plans so."""
     from patchtree_jax.hand import check_grasps
 
     ev = QhullQuality(0.5, small_mesh.rho)

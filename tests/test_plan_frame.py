@@ -13,7 +13,7 @@ from test_plan import QhullQuality
 from test_sim_cli import demo_plan_json
 
 from patchtree_jax.commands.shake import _optimal_from_json
-from patchtree_jax.mesh import ObjectMesh, load_mesh
+from patchtree_jax.mesh import ObjectMesh, asset_path, load_mesh
 from patchtree_jax.search import auto_tree, plan
 from patchtree_jax.search.planner import object_frame_json
 from patchtree_jax.sim.demo_grasp import closed_hand_sphere_grasp, sphere_scene
@@ -85,6 +85,11 @@ def test_object_frame_of_arrays_and_of_a_bundled_object():
     assert frame["asset"] == "pebble" and frame["file"].endswith("pebble.ply")
     assert frame["scale"] == pebble.scale
     np.testing.assert_allclose(np.asarray(frame["com_in_file"]) * frame["scale"], pebble.com)
+    # and the centre of mass of the file's own solid, by trimesh (pebble.ply is closed, in metres)
+    raw = trimesh.load(asset_path("pebble"), process=False)
+    assert raw.is_watertight and frame["scale"] == 1.0
+    size = np.ptp(raw.vertices, axis=0).max()
+    np.testing.assert_allclose(frame["com_in_file"], raw.center_mass, atol=2e-4 * size)
 
 
 @pytest.mark.parametrize("new_keys", [False, True])

@@ -110,7 +110,13 @@ def test_paper_test_can_prune_force_closure_but_friction_variant_does_not():
     normals = np.array([[[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0]]])
     assert half_space_rejects(normals)[0]
     assert not cone_cap_rejects(normals, mu=0.5)[0]
-    assert cone_cap_rejects(normals, mu=0.0)[0] or True  # mu = 0: boundary case, either is allowed
+    # mu = 0 is the half-space test without its boundary case: the faces above lie in a closed half-space
+    # only (either verdict is allowed there); tilted 1 deg towards +y they lie in an open one, so mu = 0
+    # rejects them, while mu = 0.5's cones still leave no half-space (the two are nearly opposed)
+    tilt = np.radians(1.0)
+    tilted = np.array([[[np.cos(tilt), np.sin(tilt), 0], [-np.cos(tilt), np.sin(tilt), 0], [0, 1.0, 0]]])
+    assert cone_cap_rejects(tilted, mu=0.0)[0]
+    assert not cone_cap_rejects(tilted, mu=0.5)[0]
 
 
 # ---------------------------------------------------------------- synthetic patch trees (independent builder)

@@ -68,7 +68,27 @@ def test_non_convex_object_is_decomposed(tmp_path, monkeypatch):
     assert not is_convex_solid(solid.vertices, solid.faces)
     pieces = object_collision_pieces(solid.vertices, solid.faces, max_pieces=4)
     assert 2 <= len(pieces) <= 4
+    # the pieces' hulls cover the solid (points well inside either box lie in some piece) and are not
+    # its hull: together about the L's 4.0e-5 m^3, not the hull's 5.6e-5
+    from scipy.spatial import ConvexHull, Delaunay
+
+    rng = np.random.default_rng(0)
+    in_a = rng.uniform([-0.027, -0.009, -0.009], [0.027, 0.009, 0.009], (500, 3))
+    in_b = rng.uniform([-0.029, -0.009, 0.012], [-0.011, 0.009, 0.048], (500, 3))
+    inside = np.concatenate([in_a, in_b])
+    covered = np.zeros(len(inside), dtype=bool)
+    for piece in pieces:
+        covered |= Delaunay(piece).find_simplex(inside) >= 0
+    assert covered.all(), f"{(~covered).sum()} of {len(inside)} inner points outside every piece"
+    volume = sum(ConvexHull(piece).volume for piece in pieces)
+    assert 0.95 * 4.0e-5 < volume < 1.15 * 4.0e-5, volume
     assert list(tmp_path.rglob("*.npz")), "decomposition is cached on disk"
+    import coacd
+
+    def no_coacd(*args, **kwargs):
+        raise AssertionError("CoACD ran again: the cache was not used")
+
+    monkeypatch.setattr(coacd, "run_coacd", no_coacd)
     again = object_collision_pieces(solid.vertices, solid.faces, max_pieces=4)
     assert all(np.array_equal(p, q) for p, q in zip(pieces, again, strict=True))
     v, f = sphere_arrays(0.02)
@@ -164,11 +184,22 @@ def test_weight_ramp_carries_the_weight_at_first_then_fades(scene, grasp):
 
 
 def test_directions():
+    """26: the cube's 6 face, 12 edge and 8 corner directions; 6: the axes; otherwise spread evenly
+    (a Fibonacci sphere: mean near 0, no two directions close, none far from every other)."""
     d = sphere_directions(26)
-    assert d.shape == (26, 3) and np.allclose(np.linalg.norm(d, axis=1), 1.0)
-    assert len(np.unique(np.round(d, 6), axis=0)) == 26
+    cube = {(x, y, z) for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)} - {(0, 0, 0)}
+    expected = np.array(sorted(tuple(np.array(c) / np.linalg.norm(c)) for c in cube))
+    assert d.shape == (26, 3)
+    np.testing.assert_allclose(np.array(sorted(map(tuple, d))), expected, atol=1e-12)
+    six = sphere_directions(6)
+    np.testing.assert_allclose(np.abs(six).sum(axis=1), 1.0)
+    np.testing.assert_allclose(six.sum(axis=0), 0.0, atol=1e-12)
     f = sphere_directions(40)
     assert f.shape == (40, 3) and np.allclose(np.linalg.norm(f, axis=1), 1.0)
+    assert np.linalg.norm(f.mean(axis=0)) < 0.05
+    angle = np.degrees(np.arccos(np.clip(f @ f.T, -1, 1))) + np.diag(np.full(40, 360.0))
+    # 40 equal caps packed hexagonally: neighbours sqrt(8 pi / (sqrt(3) 40)) = 0.60 rad = 34.5 deg apart
+    assert 20 < angle.min(axis=1).min() and angle.min(axis=1).max() < 50
 
 
 def test_grasp_holds_and_open_hand_drops(scene, grasp):
