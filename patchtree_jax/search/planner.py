@@ -51,6 +51,11 @@ DEFAULT_DELTA_G = math.pi / 5
 DELTA_TAU_LADDER_PER_RHO = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0)
 DELTA_G_LADDER = (math.pi / 5, 2 * math.pi / 5, 4 * math.pi / 5, 8 * math.pi / 5)
 LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
+HAND_BATCH_CPU = 4
+"""Candidates per hand-IK call on a CPU, best first, until one is feasible: the batched IK's time there
+grows with the batch (1.5 s for 4 potato candidates, 12 s for 32, warm), and single grasps of the local
+moves are padded to 4 anyway, so no other program is compiled (BENCHMARKS.md, twenty-seventh session)."""
+HAND_BATCH_ACCELERATOR = 32
 SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
 MAX_LEAF_TUPLES = 10**10
 """Above this many leaf tuples C(t, m) ``plan`` refuses: the bunny's 2.2e7 took 3 minutes here."""
@@ -412,7 +417,7 @@ def plan(
     rejection: str = "paper",
     batch_size: int = 4096,
     hand_candidates: int = 256,
-    hand_batch: int = 32,
+    hand_batch: int | None = None,
     max_evaluations: int | None = None,
     leaf_budget: int | None = None,
     evaluator=None,
@@ -456,7 +461,8 @@ def plan(
         scale, feature_scale, refine: passed to ``load_mesh`` when a path is given.
         rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
         batch_size: kernel batch size. hand_candidates / hand_batch: how many best force-closure
-            candidates are kept for the hand, and how many are checked per IK batch.
+            candidates are kept for the hand, and how many are checked per IK batch (default
+            ``HAND_BATCH_CPU`` = 4 on a CPU, ``HAND_BATCH_ACCELERATOR`` = 32 on a GPU).
         max_evaluations: stop evaluating after this many surviving tuples (None: all; the result then
             says ``truncated`` in ``params``).
 
@@ -707,6 +713,10 @@ def plan(
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         offered = cand_rows.shape[0]
         chosen = None
+        if hand_batch is None:  # CPU: the IK's time grows with the batch, so stop early in small steps
+            import jax
+
+            hand_batch = HAND_BATCH_CPU if jax.default_backend() == "cpu" else HAND_BATCH_ACCELERATOR
         from tqdm import tqdm
 
         with tqdm(total=offered, desc="hand IK, best first", unit="grasp", disable=not progress) as bar:
