@@ -57,6 +57,8 @@ def test_shake_json_with_given_grasp(sphere_plan, capsys):
         "--quick",
         "--backend",
         "mujoco",
+        "--devices",
+        "1",  # one device is any backend's (more are refused below: MJX only)
     ]
     code = main([*argv, "--json", "--png", str(png)])
     out = json.loads(capsys.readouterr().out)
@@ -98,6 +100,7 @@ def test_shake_bad_input(sphere_plan, tmp_path, capsys):
         (["--grip-force", "0"], "--grip-force must be"),
         (["--scale", "-2"], "--scale must be"),
         (["--devices", "2"], "needs --backend mjx"),
+        (["--devices", "0"], "--devices must be a positive"),
     ]
     for extra, says in refusals:
         assert main(["shake", str(mesh_path), "--grasp", str(plan_path), "--quick", *extra, "--json"]) == 2

@@ -228,8 +228,15 @@ def run(args) -> dict:
     from patchtree_jax.sim.simulate import picture_data, plan_and_simulate
 
     check_sim_options(args)
-    if args.devices is not None and args.backend != "mjx":
-        raise ParameterError("--devices shards MJX rollouts: it needs --backend mjx")
+    from patchtree_jax.sim.rollout import resolve_backend
+
+    if args.devices is not None and args.devices < 1:
+        raise ParameterError(f"--devices must be a positive number of devices (got {args.devices})")
+    if args.devices not in (None, 1) and resolve_backend(args.backend) != "mjx":  # "auto" is MJX on a GPU
+        raise ParameterError(
+            f"--devices shards MJX rollouts: it needs --backend mjx (--backend {args.backend} runs MuJoCo C "
+            "here, on threads)"
+        )
     progress = not getattr(args, "quiet", False)
     mu, optimal, mesh = 0.5 if args.mu is None else args.mu, None, None
     if args.grasp:
