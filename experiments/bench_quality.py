@@ -67,16 +67,18 @@ def make_grasps(rng: np.random.Generator, batch: int, m: int) -> tuple[np.ndarra
     return p, n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def qhull_quality(p: np.ndarray, n: np.ndarray, k: int = 8, mu: float = MU, on_error: float = 0.0) -> float:
+def qhull_quality(
+    p: np.ndarray, n: np.ndarray, k: int = 8, mu: float = MU, on_error: float = 0.0, rho: float = RHO
+) -> float:
     """Per-grasp reference loop body: k-edge wrenches, Qhull, least facet offset (``on_error`` when
-    Qhull fails)."""
+    Qhull fails); ``p, n [m, 3]`` in the centre-of-mass frame, unit normals, torque scale ``rho``."""
     a = np.where((np.abs(n[:, 0]) >= 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
     s = np.cross(n, a)
     s /= np.linalg.norm(s, axis=-1, keepdims=True)
     t = np.cross(n, s)
     th = 2 * np.pi * np.arange(k) / k
     f = n[:, None] + mu * (np.cos(th)[:, None] * s[:, None] + np.sin(th)[:, None] * t[:, None])
-    w = np.concatenate([f, np.cross(p[:, None], f) / RHO], -1).reshape(-1, 6)
+    w = np.concatenate([f, np.cross(p[:, None], f) / rho], -1).reshape(-1, 6)
     try:
         off = -ConvexHull(w).equations[:, -1]
     except QhullError:

@@ -5,9 +5,10 @@ quads, OFF, GLB scenes): thin, long, concave, coarse, open, non-manifold, wound 
 millimetres, noisy, with duplicate and degenerate faces; and files that must be refused (empty, a point
 cloud, a flat square, a NaN vertex, text that is no mesh). Plans each with ``plan(hand="none")`` and
 prints what happened: the warnings ``load_mesh`` and ``plan`` gave, the tree, G*'s certified bracket, and
-whether that bracket agrees with a float64 Qhull bracket of the same contacts: the inscribed k-edge
-pyramids give Q_k(mu) <= d and the circumscribed ones d <= Q_k(mu / cos(pi / k)), so the kernel's
-``lower`` must not exceed the second nor its ``upper`` fall below the first.
+whether that bracket agrees with a float64 Qhull bracket of the same contacts (bench_quality's Qhull loop
+body, the reference the benchmarks compare against): the inscribed k-edge pyramids give Q_k(mu) <= d and
+the circumscribed ones d <= Q_k(mu / cos(pi / k)), so the kernel's ``lower`` must not exceed the second
+nor its ``upper`` fall below the first.
 
     python experiments/odd_meshes.py [--k 32] [--kernel jax|c] [--out experiments/results/odd_meshes.txt]
 
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull
+from bench_quality import qhull_quality
 
 from patchtree_jax.errors import PatchTreeError
 from patchtree_jax.search import plan
@@ -150,27 +151,14 @@ def write_meshes(folder: Path, seed: int = 3) -> dict[str, Path]:
     return paths
 
 
-def qhull_bracket(
-    points: np.ndarray, normals: np.ndarray, mu: float, rho: float, k: int
-) -> tuple[float, float]:
+def qhull_bracket(points: np.ndarray, normals: np.ndarray, mu: float, rho: float, k: int) -> tuple:
     """Float64 ``(Q_k(mu), Q_k(mu / cos(pi / k)))`` of contacts ``[m, 3]`` (COM frame, unit outward
-    normals): the inscribed and circumscribed k-edge pyramids' least facet offsets (DESIGN.md frame;
-    written here from the definition, not taken from the package)."""
-    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    a = np.where((np.abs(n[:, 0]) >= 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
-    s = np.cross(n, a)
-    s /= np.linalg.norm(s, axis=1, keepdims=True)
-    t = np.cross(n, s)
-    theta = 2 * np.pi * np.arange(k) / k
-
-    def least_offset(friction: float) -> float:
-        f = n[:, None] + friction * (
-            np.cos(theta)[:, None] * s[:, None] + np.sin(theta)[:, None] * t[:, None]
-        )
-        w = np.concatenate([f, np.cross(points[:, None], f) / rho], axis=-1).reshape(-1, 6)
-        return max(float((-ConvexHull(w).equations[:, -1]).min()), 0.0)
-
-    return least_offset(mu), least_offset(mu / np.cos(np.pi / k))
+    normals): the inscribed and circumscribed k-edge pyramids' least facet offsets, by bench_quality's
+    per-grasp Qhull loop body (NaN where Qhull fails, so that the check fails)."""
+    return tuple(
+        qhull_quality(points, normals, k, friction, on_error=np.nan, rho=rho)
+        for friction in (mu, mu / np.cos(np.pi / k))
+    )
 
 
 class _Notes(logging.Handler):

@@ -18,8 +18,8 @@ def enable_persistent_cache(min_compile_seconds: float = 0.0) -> str | None:
 
     Every program is kept (``min_compile_seconds`` 0; JAX's default keeps only those that took over a
     second): a plan compiles dozens of small ones (the compaction gathers, dtype conversions, result
-    packing, a quarter second each on a CPU), and with them cached a warm ``patchtree plan`` ran 1.6 to
-    1.75x faster on a 2-core CPU (BENCHMARKS.md, twenty-seventh session), for 40 % more disk."""
+    packing; a quarter second each on a CPU), and with them cached a warm ``patchtree plan`` ran 1.6 to
+    1.75x faster on a 2-core CPU (BENCHMARKS.md, twenty-seventh session), for 30 to 40 % more disk."""
     setting = os.environ.get("PATCHTREE_JAX_CACHE", "")
     if setting.lower() in {"off", "0", "none"} or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
         return None

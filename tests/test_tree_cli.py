@@ -62,7 +62,7 @@ def _exit_code(argv: list[str]) -> int:
         (["--delta-tau", "-0.01"], "--delta-tau"),
         (["--solid", "cube"], "--solid"),
         (["--kappa-max", "50"], "--kappa-max"),
-        (["--delta-g", "-pi/5"], "--delta-g"),  # said to be negative, not taken for an option
+        (["--delta-g", "-pi/5"], "--delta-g: must be a positive"),  # not "expected one argument"
         (["--zero-band", "-1"], "--zero-band"),
         (["--min-patch-area", "2"], "--min-patch-area"),
         (["--min-region-vertices", "0"], "--min-region-vertices"),

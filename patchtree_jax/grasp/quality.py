@@ -347,9 +347,14 @@ def _validate(points, normals, mu, rho, cone, tol, max_iter, devices, values: bo
     n_devices = 1 if devices is None else int(devices)
     if n_devices < 1:
         raise ParameterError(f"devices must be a positive number of JAX devices, got {devices}")
-    if n_devices > jax.device_count():
-        raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
+    check_device_count(n_devices)
     return points, normals, mu, rho, cone, float(tol), int(max_iter), n_devices
+
+
+def check_device_count(devices: int) -> None:
+    """``ParameterError`` if JAX has fewer than ``devices`` devices."""
+    if devices > jax.device_count():
+        raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
 
 
 def evaluate(

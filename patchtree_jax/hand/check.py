@@ -30,6 +30,19 @@ from patchtree_jax.hand.kinematics import forward_kinematics
 from patchtree_jax.hand.model import DISTAL_BODIES, WRIST_JOINTS, hand_info, load_shadow_hand
 from patchtree_jax.hand.penetration import hand_surface_samples, object_distance, penetration_depth
 
+HAND_BATCH_CPU = 4
+"""Candidates a caller hands ``check_grasps`` at a time, best first, until one is feasible, on a CPU:
+the batched IK's time there grows with the batch (1.5 s for 4 random potato vertex triples, 12 s for
+32, warm), and smaller calls are padded to 4 anyway, so no other program is compiled (BENCHMARKS.md,
+twenty-seventh session)."""
+HAND_BATCH_ACCELERATOR = 32  # on a GPU a batch runs in parallel
+
+
+def default_hand_batch() -> int:
+    """``HAND_BATCH_CPU`` on a CPU, ``HAND_BATCH_ACCELERATOR`` on an accelerator."""
+    return HAND_BATCH_CPU if jax.default_backend() == "cpu" else HAND_BATCH_ACCELERATOR
+
+
 POSITION_TOL_M = 0.002
 NORMAL_TOL_DEG = 20.0
 PENETRATION_TOL_M = 0.002

@@ -426,7 +426,7 @@ def _not_closed_warning(mesh: ObjectMesh) -> str:
     """The stderr line for a surface that is not closed: open rims, or a closed surface that is not a
     manifold (bodies touching along edges, where a contact has no single normal)."""
     defects = surface_defects(mesh.faces, len(mesh.vertices))
-    if "boundary edges" in defects:
+    if defects.boundary_edges:
         opened = next((note for note in mesh.repairs if note.startswith("open surface")), "open surface")
         opened = opened.replace("open surface", f"open surface ({defects})", 1)
         return f"{opened}; contacts may fall on its open rims"

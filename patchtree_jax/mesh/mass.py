@@ -71,21 +71,32 @@ def is_closed(faces: np.ndarray, n_vertices: int) -> bool:
     return len(unique_sorted(key)) == len(key)
 
 
-def surface_defects(faces: np.ndarray, n_vertices: int) -> str:
-    """What keeps a surface from being :func:`is_closed`, in words ("" when it is): its boundary edges
-    (used by one face), edges shared by more than two faces (bodies touching along an edge), and edges
-    whose two faces are wound the same way."""
-    if len(faces) == 0:
-        return "no faces"
+class SurfaceDefects(NamedTuple):
+    """What keeps a surface from being :func:`is_closed`: its boundary edges (used by one face), edges
+    shared by more than two faces (bodies touching along an edge), and whether, with neither, some
+    edge's two faces are wound the same way.  ``str()`` says it in words ("" for a closed surface)."""
+
+    boundary_edges: int
+    shared_edges: int
+    misoriented: bool
+
+    def __str__(self) -> str:
+        parts = []
+        if self.boundary_edges:
+            parts.append(f"{self.boundary_edges} boundary edge{'s' if self.boundary_edges > 1 else ''}")
+        if self.shared_edges:
+            plural = "s" if self.shared_edges > 1 else ""
+            parts.append(f"{self.shared_edges} edge{plural} shared by more than two faces")
+        if self.misoriented:
+            parts.append("faces wound against their neighbours")
+        return ", ".join(parts)
+
+
+def surface_defects(faces: np.ndarray, n_vertices: int) -> SurfaceDefects:
+    """The :class:`SurfaceDefects` of ``faces [f, 3]`` (at least one face)."""
     _, counts = edge_use_counts(faces, n_vertices)
-    parts = []
-    if (n_open := int(np.sum(counts == 1))) > 0:
-        parts.append(f"{n_open} boundary edge{'s' if n_open > 1 else ''}")
-    if (n_shared := int(np.sum(counts > 2))) > 0:
-        parts.append(f"{n_shared} edge{'s' if n_shared > 1 else ''} shared by more than two faces")
-    if not parts and not is_closed(faces, n_vertices):
-        parts.append("faces wound against their neighbours")
-    return ", ".join(parts)
+    n_open, n_shared = int(np.sum(counts == 1)), int(np.sum(counts > 2))
+    return SurfaceDefects(n_open, n_shared, not (n_open or n_shared) and not is_closed(faces, n_vertices))
 
 
 def boundary_cancels(faces: np.ndarray, n_vertices: int) -> bool:

@@ -51,11 +51,6 @@ DEFAULT_DELTA_G = math.pi / 5
 DELTA_TAU_LADDER_PER_RHO = (0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0)
 DELTA_G_LADDER = (math.pi / 5, 2 * math.pi / 5, 4 * math.pi / 5, 8 * math.pi / 5)
 LEAF_BUDGET = {3: 200, 4: 80, 5: 45}
-HAND_BATCH_CPU = 4
-"""Candidates per hand-IK call on a CPU, best first, until one is feasible: the batched IK's time there
-grows with the batch (1.5 s for 4 potato candidates, 12 s for 32, warm), and single grasps of the local
-moves are padded to 4 anyway, so no other program is compiled (BENCHMARKS.md, twenty-seventh session)."""
-HAND_BATCH_ACCELERATOR = 32
 SOLID_LADDER = ("icosahedron", "octahedron", "tetrahedron")  # finest first
 MAX_LEAF_TUPLES = 10**10
 """Above this many leaf tuples C(t, m) ``plan`` refuses: the bunny's 2.2e7 took 3 minutes here."""
@@ -103,6 +98,11 @@ def _each_warning_once(logger: logging.Logger) -> Iterator[None]:
         logger.removeFilter(first_time)
 
 
+def _leaf_budget(fingers: int, leaf_budget: int | None) -> int:
+    """The leaf budget a plan aims at: the given one, else ``LEAF_BUDGET[fingers]``."""
+    return int(leaf_budget if leaf_budget is not None else LEAF_BUDGET.get(int(fingers), 200))
+
+
 def auto_tree(
     mesh,
     fingers: int,
@@ -131,7 +131,7 @@ def auto_tree(
     """
     from patchtree_jax.tree import build_tree
 
-    budget = int(leaf_budget if leaf_budget is not None else LEAF_BUDGET.get(int(fingers), 200))
+    budget = _leaf_budget(fingers, leaf_budget)
     solids = SOLID_LADDER if solid is None else (solid,)
     g_ladder = (float(delta_g),) if delta_g is not None else DELTA_G_LADDER
     t_ladder = (
@@ -462,7 +462,7 @@ def plan(
         rejection: quick test: "paper" (default), "friction" (conservative, friction-aware) or "none".
         batch_size: kernel batch size. hand_candidates / hand_batch: how many best force-closure
             candidates are kept for the hand, and how many are checked per IK batch (default
-            ``HAND_BATCH_CPU`` = 4 on a CPU, ``HAND_BATCH_ACCELERATOR`` = 32 on a GPU).
+            ``hand.check.default_hand_batch()``: 4 on a CPU, 32 on a GPU).
         max_evaluations: stop evaluating after this many surviving tuples (None: all; the result then
             says ``truncated`` in ``params``).
 
@@ -474,10 +474,9 @@ def plan(
         raise ParameterError(f"kernel must be one of {', '.join(BACKENDS)} (got {kernel!r})")
     check_devices(devices, kernel)
     if devices is not None:
-        import jax
+        from patchtree_jax.grasp.quality import check_device_count
 
-        if devices > jax.device_count():
-            raise ParameterError(f"devices={devices}: only {jax.device_count()} JAX devices are available")
+        check_device_count(devices)
     if rejection not in ("paper", "friction", "none"):
         raise ParameterError(f'rejection must be "paper", "friction" or "none" (got {rejection!r})')
     for name, value, least in (("batch_size", batch_size, 1), ("hand_candidates", hand_candidates, 1),
@@ -697,7 +696,7 @@ def plan(
     check = None
     if hand == "shadow":
         from patchtree_jax.hand import check_grasps
-        from patchtree_jax.hand.check import within_reach
+        from patchtree_jax.hand.check import default_hand_batch, within_reach
 
         def check(vid_rows: np.ndarray, show: bool = False) -> list:
             return check_grasps(mesh, vertices[vid_rows], normals[vid_rows], seed=seed, progress=show)
@@ -713,10 +712,8 @@ def plan(
         cand_rows, cand_q = cand_rows[reach], cand_q[reach]  # out of reach: infeasible without IK
         offered = cand_rows.shape[0]
         chosen = None
-        if hand_batch is None:  # CPU: the IK's time grows with the batch, so stop early in small steps
-            import jax
-
-            hand_batch = HAND_BATCH_CPU if jax.default_backend() == "cpu" else HAND_BATCH_ACCELERATOR
+        if hand_batch is None:
+            hand_batch = default_hand_batch()
         from tqdm import tqdm
 
         with tqdm(total=offered, desc="hand IK, best first", unit="grasp", disable=not progress) as bar:
@@ -825,7 +822,7 @@ def plan(
             "rejection_requested": rejection,
             "hand": hand,
             "hand_candidates": int(hand_candidates) if hand == "shadow" else None,
-            "leaf_budget": int(leaf_budget if leaf_budget is not None else LEAF_BUDGET.get(fingers, 200)),
+            "leaf_budget": _leaf_budget(fingers, leaf_budget),
             "max_evaluations": max_evaluations,
             "kernel": kernel_used,
             "truncated": truncated,

@@ -53,8 +53,9 @@ def ordinary_grasp(
         mesh: ``ObjectMesh``.
         fingers: m; mu: friction coefficient; seed: seeds the sampling and the order.
         n_samples: vertex tuples sampled.
-        hand_batch: candidates per ``check_grasps`` call (default: the planner's, 4 on a CPU and 32 on a
-            GPU; the pick does not depend on it); max_checked: give up after this many.
+        hand_batch: candidates per ``check_grasps`` call (default ``default_hand_batch()``, as the
+            planner's: 4 on a CPU, 32 on a GPU; the pick does not depend on it).
+        max_checked: give up after this many.
         exclude_quality_above: skip candidates whose quality exceeds this (e.g. the optimum's).
         exclude_creases: sample no crease vertex (``mesh.crease_vertex``), as the planner places no
             contact there (its normal is a mean of faces far apart); on a mesh without creases the
@@ -62,6 +63,7 @@ def ordinary_grasp(
     """
     from patchtree_jax.grasp import grasp_quality
     from patchtree_jax.hand import check_grasps
+    from patchtree_jax.hand.check import default_hand_batch
 
     rng = np.random.default_rng(seed)
     n = mesh.n_vertices
@@ -91,11 +93,7 @@ def ordinary_grasp(
         raise SimulationError(f"no force-closure grasp among {len(vertex)} random vertex {fingers}-tuples")
     checked = 0
     if hand_batch is None:
-        import jax
-
-        from patchtree_jax.search.planner import HAND_BATCH_ACCELERATOR, HAND_BATCH_CPU
-
-        hand_batch = HAND_BATCH_CPU if jax.default_backend() == "cpu" else HAND_BATCH_ACCELERATOR
+        hand_batch = default_hand_batch()
     for start in range(0, len(order), hand_batch):
         rows = order[start : start + hand_batch]
         sols = check_grasps(mesh, points[rows], normals[rows], seed=seed)
