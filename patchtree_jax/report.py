@@ -41,7 +41,7 @@ def _quality_text(plan: dict[str, Any], name: str) -> str:
     text = _fmt(plan[f"quality_{name}"])
     upper = plan.get(f"quality_{name}_upper")
     if plan.get(f"quality_{name}_converged") is False and upper is not None:
-        text += f" (certified lower bound; the kernel's bracket stayed open, d ≤ {upper:.4f})"
+        text += f" (certified lower bound; its bracket stayed open, d ≤ {upper:.4f})"
     return text
 
 

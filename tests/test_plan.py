@@ -629,11 +629,13 @@ def test_plan_progress_shows_the_quick_test_at_work(small_mesh, small_tree, caps
 
 
 @requires_cxx
-def test_plan_json_gives_the_bracket_of_a_grasp_whose_bracket_stays_open(tmp_path):
+def test_plan_closes_the_bracket_the_kernel_leaves_open_on_a_well_balanced_grasp(tmp_path):
     """A thin disc's best three-finger grasp is well balanced (h(u) nearly flat around its minimum): the
-    kernel's bracket stays wider than its tolerance even after the float64 redo. The plan says so, with
-    the upper end, and the bracket holds the float64 Qhull qualities of the inscribed and circumscribed
-    32-edge pyramids; the report says the quality is a lower bound."""
+    kernel's bracket stays wider than its tolerance even after the float64 redo. The plan closes it
+    further in float64 (grasp.refine), and the bracket it reports holds the float64 Qhull qualities of
+    the inscribed and circumscribed 32-edge pyramids. Where a bracket stays open, the report says the
+    quality is a lower bound."""
+    from patchtree_jax.grasp import grasp_quality
     from patchtree_jax.mesh import load_mesh
     from patchtree_jax.report import _summary_rows
 
@@ -643,12 +645,19 @@ def test_plan_json_gives_the_bracket_of_a_grasp_whose_bracket_stays_open(tmp_pat
     p = np.array([c["point"] for c in out["contacts"]])
     n = np.array([c["normal"] for c in out["contacts"]])
     mu, rho = out["mu"], out["rho"]
+    kernel = grasp_quality(p[None], n[None], mu=mu, rho=rho, backend="c", return_info=True)
+    assert not kernel.converged[0]  # the kernel alone leaves it open
     inscribed = QhullQuality(mu, rho, edges=32)(p[None], n[None])[1][0]
     circumscribed = QhullQuality(mu / math.cos(math.pi / 32), rho, edges=32)(p[None], n[None])[1][0]
     lower, upper = out["quality_gstar"], out["quality_gstar_upper"]
     assert 0 < inscribed <= circumscribed
     assert lower <= circumscribed * (1 + 1e-6) and upper >= inscribed * (1 - 1e-6)
-    assert out["quality_gstar_converged"] is False and upper - lower > 1e-4 * upper
-    assert out["quality_g0_upper"] >= out["quality_g0"] and isinstance(out["quality_g0_converged"], bool)
+    assert out["quality_gstar_converged"] is True and upper - lower <= 1e-4 * upper
+    assert kernel.lower[0] <= lower <= upper <= kernel.upper[0] + 1e-7
+    assert out["quality_g0_upper"] >= out["quality_g0"] and out["quality_g0_converged"] is True
+    assert lower >= out["quality_g0"]
     rows = dict(_summary_rows({**out, "mesh": "disc.ply"}, {}))
+    assert "lower bound" not in rows["d(G*)"]
+    still_open = {**out, "mesh": "disc.ply", "quality_gstar_converged": False}
+    rows = dict(_summary_rows(still_open, {}))
     assert "certified lower bound" in rows["d(G*)"] and f"{upper:.4f}" in rows["d(G*)"]

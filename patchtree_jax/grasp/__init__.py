@@ -8,6 +8,7 @@ from patchtree_jax.grasp.quality import (
     grasp_quality,
     quality_kernel,
 )
+from patchtree_jax.grasp.refine import RefinedBracket, refine_bracket
 from patchtree_jax.grasp.wrench import (
     contact_wrench_disks,
     disk_boundary_points,
@@ -20,6 +21,7 @@ __all__ = [
     "Capacities",
     "HullResult",
     "QualityInfo",
+    "RefinedBracket",
     "capacity_tiers",
     "contact_wrench_disks",
     "disk_boundary_points",
@@ -27,6 +29,7 @@ __all__ = [
     "grasp_matrix",
     "grasp_quality",
     "quality_kernel",
+    "refine_bracket",
     "tangent_frame",
     "unit_normals",
 ]

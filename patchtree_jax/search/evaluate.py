@@ -116,13 +116,30 @@ class QualityEvaluator:
                              redo_overflow=self.redo_overflow, devices=self.devices,
                              return_info=True)  # fmt: skip
 
-    def bracket(self, points: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def bracket(
+        self, points: np.ndarray, normals: np.ndarray, *, refine_open: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(lower [B], upper [B], converged [B])`` of the quality kernel for ``points, normals [B, m,
         3]``: the certified bracket ``lower <= d <= upper`` (float64; ``upper`` is negative or 0 for a
-        grasp that is not force closure) and whether it closed to the kernel's tolerance."""
-        info = self._info(np.asarray(points, dtype=np.float64), np.asarray(normals, dtype=np.float64))
-        return (np.asarray(info.lower, dtype=np.float64), np.asarray(info.upper, dtype=np.float64),
-                np.asarray(info.converged, dtype=bool))  # fmt: skip
+        grasp that is not force closure) and whether it closed to the kernel's tolerance.
+
+        ``refine_open``: brackets the kernel left open are closed further in float64 without its
+        capacities (``grasp.refine.refine_bracket``: a Qhull polytope per grasp, up to a second or two
+        each), for the few grasps a plan reports."""
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        info = self._info(points, normals)
+        lower = np.asarray(info.lower, dtype=np.float64).copy()
+        upper = np.asarray(info.upper, dtype=np.float64).copy()
+        converged = np.asarray(info.converged, dtype=bool).copy()
+        rows = np.flatnonzero(~converged & (upper > 0)) if refine_open else np.zeros(0, np.int64)
+        if rows.size:
+            from patchtree_jax.grasp.refine import refine_bracket
+
+            out = refine_bracket(points[rows], normals[rows], mu=self.mu, rho=self.rho, cone=self.cone,
+                                 lower=lower[rows], upper=upper[rows])  # fmt: skip
+            lower[rows], upper[rows], converged[rows] = out.lower, out.upper, out.converged
+        return lower, upper, converged
 
 
 @lru_cache(maxsize=8)
@@ -200,14 +217,10 @@ def support_upper_bound(
     inv = inv.reshape(rows.shape)
     p = np.asarray(points, dtype=np.float64)[uniq]
     n = np.asarray(normals, dtype=np.float64)[uniq]
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
-    a = np.where(np.abs(n[:, :1]) >= 0.9, np.array([[0.0, 1.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))
-    s = np.cross(n, a)
-    s /= np.linalg.norm(s, axis=1, keepdims=True)
-    t = np.cross(n, s)
-    c = np.concatenate([n, np.cross(p, n) / rho], axis=1)
-    a0 = np.concatenate([s, np.cross(p, s) / rho], axis=1)
-    a1 = np.concatenate([t, np.cross(p, t) / rho], axis=1)
+    from patchtree_jax.grasp.refine import wrench_disks_f64
+
+    c, axes = wrench_disks_f64(p, n, rho)  # normals rescaled to unit length there
+    a0, a1 = axes[..., 0], axes[..., 1]
     rand = np.random.default_rng(seed).normal(size=(int(n_directions), 6))
     u = np.concatenate([np.eye(6), -np.eye(6), rand / np.linalg.norm(rand, axis=1, keepdims=True)])
     h = c @ u.T + mu * np.sqrt((a0 @ u.T) ** 2 + (a1 @ u.T) ** 2)  # [unique vertices, D]

@@ -261,11 +261,13 @@ class PlanResult:
         tuples_force_closure: tested tuples that are force closure; ``None`` unless counted
             (``plan(count_force_closure=True)``, or a custom evaluator, which decides every tuple).
         quality_g0, quality_gstar: d(G0), d(G*) (newtons per unit total normal force, torque / rho):
-            the certified lower bounds of the quality kernel.
-        bracket_g0, bracket_gstar: ``(upper, converged)`` of those kernel brackets, ``lower <= d <=
-            upper``: ``converged`` False where the bracket stayed wider than the kernel's tolerance
-            (well-balanced grasps, whose h(u) is nearly flat around its minimum, can outgrow the
-            kernel's 64 support points); ``None`` with a custom evaluator or no grasp.
+            the certified lower ends of their brackets.
+        bracket_g0, bracket_gstar: ``(upper, converged)`` of those brackets, ``lower <= d <= upper``.
+            The quality kernel's; where it left one open (well-balanced grasps, whose h(u) is nearly
+            flat around its minimum, can outgrow its 64 support points and its facet capacity), closed
+            further in float64 without capacities (``grasp.refine.refine_bracket``, up to 320 points).
+            ``converged`` False where it is still wider than the tolerance; ``None`` with a custom
+            evaluator or no grasp. If G0's refined lower end beats G*'s, G* is G0.
         contact_vertex ``[m]``, contact_point ``[m, 3]`` (m), contact_normal ``[m, 3]`` (unit outward),
         contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
         hand: HandSolution of G* (hand="shadow"), else None.
@@ -769,12 +771,20 @@ def plan(
             start_hand=hand_solution,
             upper_bound=upper_bound if bounded else None,
         )
+        g0_hand = hand_solution
         gstar, qstar = opt.vertices, opt.quality
         hand_solution = opt.hand
         optimisation = {"rounds": opt.rounds, "moves": opt.moves, "evaluations": opt.evaluations}
-        if hasattr(evaluator.inner, "bracket"):  # the kernel's brackets of the two grasps reported
+        if hasattr(evaluator.inner, "bracket"):  # the brackets of the two grasps reported
             rows = np.stack([g0, gstar])
-            _, upper, converged = evaluator.inner.bracket(vertices[rows], normals[rows])
+            # Where the kernel's bracket stayed open (its capacities, on well-balanced grasps), it is
+            # closed further in float64 (grasp.refine): its lower end is the quality reported.
+            lower, upper, converged = evaluator.inner.bracket(vertices[rows], normals[rows], refine_open=True)
+            q0, qstar = max(q0, float(lower[0])), max(qstar, float(lower[1]))
+            if q0 > qstar:  # the refined G0 beats the grasp the local moves ranked above it
+                log.info("%s: G0's refined bracket is above G*'s: G* is G0", mesh_label(mesh))
+                gstar, qstar, hand_solution = g0, q0, g0_hand
+                lower, upper, converged = lower[[0, 0]], upper[[0, 0]], converged[[0, 0]]
             bracket_g0, bracket_gstar = ((float(u), bool(c)) for u, c in zip(upper, converged, strict=True))
     else:
         g0 = gstar = np.zeros(0, dtype=np.int64)
