@@ -556,7 +556,8 @@ def _warn_unconverged(converged, force_closure, redo_overflow: bool) -> None:
         warnings.warn(
             f"grasp_quality: {count} of {open_bracket.size} force-closure grasps did not close their "
             f"bracket (their quality is the certified lower bound, below the true value); "
-            f"return_info=True gives the brackets{hint}",
+            f"return_info=True gives the brackets{hint}; refine_bracket closes those of a few grasps "
+            "without the kernels' capacities",
             RuntimeWarning,
             stacklevel=3,
         )
