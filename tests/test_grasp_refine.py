@@ -140,3 +140,30 @@ def test_bad_input_is_refused():
         refine_bracket(BOX_P, BOX_N, max_points=0)
     with pytest.raises(ParameterError, match="cone"):
         refine_bracket(BOX_P, BOX_N, cone=2)
+
+
+def test_known_ends_on_the_wrong_side_are_not_used():
+    """A kernel's end that lies beyond this computation's other end (an inverted float32 bracket, or
+    NaN) cannot be certified: it is dropped, not passed on as converged."""
+    own = refine_bracket(BOX_P, BOX_N, mu=MU, rho=BOX_RHO)
+    for lower, upper in (([0.15], None), ([np.nan], [np.nan]), (None, [0.1])):
+        out = refine_bracket(BOX_P, BOX_N, mu=MU, rho=BOX_RHO, lower=lower, upper=upper)
+        assert out.lower[0] == own.lower[0] and out.upper[0] == own.upper[0] and out.converged[0]
+
+
+def test_points_the_polytope_has_are_not_added_again():
+    """Two contacts 1e-9 apart with nearly the same normal: Qhull needs its joggle, and the nearest
+    facets' support points are vertices the polytope has. For 4-edge cones the 12 edge points are all
+    there is: the polytope keeps them and no copy."""
+    a, eps = 0.03, 1e-9
+    p = np.array([[[a, 0, 0], [-a, 0, 0], [-a, eps, 0]]])
+    n = np.array([[[1.0, 0, 0], [-1, 0, 0], [-1, eps, eps]]])
+    out = refine_bracket(p, n, mu=MU, rho=0.02, cone=4)
+    assert out.n_points[0] == 12
+    assert 0 <= out.lower[0] <= out.upper[0]
+
+
+def test_the_work_limit_stops_a_grasp_with_its_bracket_open():
+    out = refine_bracket(BOX_P, BOX_N, mu=MU, rho=BOX_RHO, max_work=1)  # one Qhull round
+    assert out.n_points[0] == 24 and not out.converged[0]
+    assert 0 < out.lower[0] < out.upper[0]

@@ -661,3 +661,26 @@ def test_plan_closes_the_bracket_the_kernel_leaves_open_on_a_well_balanced_grasp
     still_open = {**out, "mesh": "disc.ply", "quality_gstar_converged": False}
     rows = dict(_summary_rows(still_open, {}))
     assert "certified lower bound" in rows["d(G*)"] and f"{upper:.4f}" in rows["d(G*)"]
+
+
+def test_a_refined_g0_that_beats_the_moves_grasp_is_kept(small_mesh, small_tree):
+    """Where the refined brackets put G0 above the grasp the local moves ended on (their kernel lower
+    bounds ranked it higher), G* is G0, with G0's bracket, and the plan says so. An evaluator whose
+    refined G0 bracket lies a little higher stands in for an open kernel bracket."""
+
+    class G0RefinedHigher(QualityEvaluator):
+        def bracket(self, points, normals, *, refine_open=False):
+            lower, upper, converged = super().bracket(points, normals, refine_open=refine_open)
+            lower, upper = lower.copy(), upper.copy()
+            lower[0] = upper[0] = max(lower) * 1.01
+            return lower, upper, converged
+
+    base = plan(small_mesh, fingers=3, tree=small_tree, hand="none")
+    assert base.optimisation["moves"] > 0 and base.optimisation["g0_kept_after_refinement"] is False
+    res = plan(small_mesh, fingers=3, tree=small_tree, hand="none",
+               evaluator=G0RefinedHigher(mu=0.5, rho=small_mesh.rho))  # fmt: skip
+    assert res.optimisation["g0_kept_after_refinement"] is True
+    assert list(res.contact_vertex) == list(res.g0_vertex) == list(base.g0_vertex)
+    raised = max(base.quality_gstar, base.quality_g0) * 1.01
+    assert res.quality_gstar == res.quality_g0 == pytest.approx(raised)
+    assert res.bracket_gstar == res.bracket_g0

@@ -17,8 +17,9 @@ The bracket is certified as the kernels' is:
   boundary surrounds the origin, so every ray from it meets one of them at least that far out, and the
   point met lies in W.
 
-A grasp is refined only as far as ``max_points`` support points (or a hull of ``MAX_FACETS`` facets);
-one that still has an open bracket stays ``converged = False``. The work is one Qhull call per round
+A grasp is refined only as far as ``max_points`` support points, or ``max_work`` facets summed over
+the rounds (the work, about 5 to 20 us a facet on one core); one that still has an open bracket stays
+``converged = False``. The work is one Qhull call per round
 per grasp (``queries`` support points a round), on the CPU; it is meant for the few grasps a plan
 reports, not for batches.
 """
@@ -30,7 +31,6 @@ from typing import NamedTuple
 import numpy as np
 
 _EPS = float(np.finfo(np.float64).eps)
-MAX_FACETS = 500_000  # a hull this large stops the refinement (its bracket stays as it is)
 
 
 class RefinedBracket(NamedTuple):
@@ -98,7 +98,7 @@ def _hull(points: np.ndarray):
 
 
 def _refine_one(centres: np.ndarray, axes: np.ndarray, mu: float, k: int | None, tol: float,
-                max_points: int, queries: int) -> tuple[float, float, bool, int]:  # fmt: skip
+                max_points: int, queries: int, max_work: int) -> tuple[float, float, bool, int]:  # fmt: skip
     """``(lower, upper, converged, n_points)`` of one grasp's disks ``centres [m, 6]``, ``axes [m, 6,
     2]`` (see :func:`refine_bracket`)."""
     sigma = np.linalg.norm(axes, axis=(1, 2))  # >= the largest singular value of each disk's axes
@@ -119,19 +119,22 @@ def _refine_one(centres: np.ndarray, axes: np.ndarray, mu: float, k: int | None,
     pts = pool
     upper = np.inf
     lower = 0.0
-    n_built = 0
+    n_built = work = 0
     while True:
         hull = _hull(pts)
         if hull is None:  # keep the bracket of the last polytope Qhull built
-            return max(lower, 0.0), upper, False, n_built
+            return lower, upper, False, n_built
         n_built = pts.shape[0]
+        work += hull.simplices.shape[0]
         normal = hull.equations[:, :6]
         normal = normal / np.linalg.norm(normal, axis=1, keepdims=True)
-        offset = np.einsum("fc,fc->f", normal, pts[hull.simplices[:, 0]])
-        # What each facet certifies: the least n.v over its own vertices (the points themselves).
+        # What each facet certifies: the least n.v over its own vertices (the points themselves). It
+        # counts only where the origin is inside every facet's plane as Qhull computed it (joggled or
+        # not) and at the points themselves: then the facets surround the origin.
         certificate = np.einsum("fc,fvc->fv", normal, pts[hull.simplices]).min(axis=1)
-        lower = max(lower, float(certificate.min()) - allowance)
-        order = np.argsort(offset, kind="stable")
+        if certificate.min() > 0 and (-hull.equations[:, 6]).min() > 0:
+            lower = max(lower, float(certificate.min()) - allowance)
+        order = np.argsort(certificate, kind="stable")
         chosen: list[int] = []
         for f in order[: 64 * queries]:  # the nearest facets with distinct planes
             if all(float(normal[f] @ normal[g]) < 1 - 1e-9 for g in chosen):
@@ -141,14 +144,19 @@ def _refine_one(centres: np.ndarray, axes: np.ndarray, mu: float, k: int | None,
         values, support_points = _support(centres, axes, mu, edges, normal[chosen])
         upper = min(upper, float(values.min()) + allowance)
         if upper <= 0:  # certified: not force closure
-            return 0.0, upper, True, pts.shape[0]
-        if upper - max(lower, 0.0) <= tol * upper + 4 * allowance:
-            return max(lower, 0.0), upper, True, pts.shape[0]
-        outside = values - offset[chosen] > 16 * allowance
-        if not outside.any() or pts.shape[0] >= max_points or len(offset) >= MAX_FACETS:
-            return max(lower, 0.0), upper, False, pts.shape[0]
-        new = support_points[outside][: max_points - pts.shape[0]]
-        pts = np.concatenate([pts, new])
+            return 0.0, upper, True, n_built
+        if upper - lower <= tol * upper + 4 * allowance:
+            return lower, upper, True, n_built
+        # New points only: a support point the polytope already has (a vertex, found again where the
+        # planes are joggled or where several facets share it) would only grow the hull's input.
+        new = np.zeros((0, 6))
+        for point in support_points:
+            known = np.concatenate([pts, new])
+            if np.min(np.max(np.abs(known - point), axis=1)) > 16 * allowance:
+                new = np.concatenate([new, point[None]])
+        if new.shape[0] == 0 or pts.shape[0] >= max_points or work >= max_work:
+            return lower, upper, False, n_built
+        pts = np.concatenate([pts, new[: max_points - pts.shape[0]]])
 
 
 def refine_bracket(
@@ -161,6 +169,7 @@ def refine_bracket(
     tol: float = 1e-4,
     max_points: int = 320,
     queries: int = 8,
+    max_work: int = 600_000,
     lower: np.ndarray | None = None,
     upper: np.ndarray | None = None,
 ) -> RefinedBracket:
@@ -176,8 +185,11 @@ def refine_bracket(
         max_points: the most points the inner polytope may have (the 8 per disk it starts from
             included); the cost of a Qhull round grows steeply with them.
         queries: support queries a round (along the normals of that many nearest distinct facets).
-        lower, upper: ``[B]`` brackets already known (e.g. the kernels'); the result is never wider
-            than them.
+        max_work: the most facets, summed over a grasp's Qhull rounds, before it stops (deterministic,
+            unlike a time limit: 600,000 is about 5 s on one core of this project's 2-core CI VM).
+        lower, upper: ``[B]`` brackets already known (e.g. the kernels'), NaN where none; the result
+            is never wider than them, except that a known end on the wrong side of the other end this
+            computes is not used (it cannot be certified).
 
     Returns:
         :class:`RefinedBracket` of ``[B]`` arrays. A grasp whose bracket stays open after
@@ -187,7 +199,7 @@ def refine_bracket(
     from patchtree_jax.grasp.quality import _validate
 
     p, n, mu_b, rho_b, cone, tol, _, _ = _validate(points, normals, mu, rho, cone, tol, None, None)
-    for name, value in (("max_points", max_points), ("queries", queries)):
+    for name, value in (("max_points", max_points), ("queries", queries), ("max_work", max_work)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
             raise ParameterError(f"{name} must be a positive integer, got {value!r}")
     k = None if cone == "exact" else int(cone)
@@ -195,11 +207,13 @@ def refine_bracket(
     out = np.zeros((p.shape[0], 4))
     for b in range(p.shape[0]):  # a few grasps: one Qhull sequence each
         centres, axes = wrench_disks_f64(p[b], n[b], float(rho_b[b]))
-        out[b] = _refine_one(centres, axes, float(mu_b[b]), k, tol, int(max_points), int(queries))
+        out[b] = _refine_one(centres, axes, float(mu_b[b]), k, tol, int(max_points), int(queries),
+                             int(max_work))  # fmt: skip
     lo, hi, converged, n_points = out[:, 0], out[:, 1], out[:, 2].astype(bool), out[:, 3].astype(np.int64)
-    if lower is not None:
-        lo = np.maximum(lo, np.asarray(lower, dtype=np.float64))
-    if upper is not None:
-        hi = np.minimum(hi, np.asarray(upper, dtype=np.float64))
-    converged = converged | ((hi <= 0) | (hi - lo <= tol * hi))
+    known_lo = np.full(p.shape[0], np.nan) if lower is None else np.asarray(lower, np.float64).reshape(-1)
+    known_hi = np.full(p.shape[0], np.nan) if upper is None else np.asarray(upper, np.float64).reshape(-1)
+    # A known end is used only on its side of this computation's other end (NaN: none).
+    lo = np.where(known_lo <= hi, np.fmax(lo, known_lo), lo)
+    hi = np.where(known_hi >= lo, np.fmin(hi, known_hi), hi)
+    converged = converged | (hi <= 0) | (hi - lo <= tol * hi)
     return RefinedBracket(np.where(hi <= 0, 0.0, lo), hi, converged, n_points)

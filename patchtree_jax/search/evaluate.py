@@ -124,8 +124,9 @@ class QualityEvaluator:
         grasp that is not force closure) and whether it closed to the kernel's tolerance.
 
         ``refine_open``: brackets the kernel left open are closed further in float64 without its
-        capacities (``grasp.refine.refine_bracket``: a Qhull polytope per grasp, up to a second or two
-        each), for the few grasps a plan reports."""
+        capacities (``grasp.refine.refine_bracket``: a Qhull polytope per grasp, 0.1 to 1 s on the
+        odd meshes' G*, at most its ``max_work`` of facets: a few seconds), for the few grasps a plan
+        reports."""
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
         info = self._info(points, normals)
@@ -136,8 +137,10 @@ class QualityEvaluator:
         if rows.size:
             from patchtree_jax.grasp.refine import refine_bracket
 
+            sound = lower[rows] <= upper[rows]  # an inverted kernel bracket (float32) is not passed on
             out = refine_bracket(points[rows], normals[rows], mu=self.mu, rho=self.rho, cone=self.cone,
-                                 lower=lower[rows], upper=upper[rows])  # fmt: skip
+                                 lower=np.where(sound, lower[rows], np.nan),
+                                 upper=np.where(sound, upper[rows], np.nan))  # fmt: skip
             lower[rows], upper[rows], converged[rows] = out.lower, out.upper, out.converged
         return lower, upper, converged
 

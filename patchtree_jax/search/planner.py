@@ -267,7 +267,10 @@ class PlanResult:
             flat around its minimum, can outgrow its 64 support points and its facet capacity), closed
             further in float64 without capacities (``grasp.refine.refine_bracket``, up to 320 points).
             ``converged`` False where it is still wider than the tolerance; ``None`` with a custom
-            evaluator or no grasp. If G0's refined lower end beats G*'s, G* is G0.
+            evaluator or no grasp. If G0's refined lower end beats G*'s, G* is G0
+            (``optimisation["g0_kept_after_refinement"]``).
+        optimisation: the local moves' ``rounds``, ``moves`` and kernel ``evaluations``, and
+            ``g0_kept_after_refinement``.
         contact_vertex ``[m]``, contact_point ``[m, 3]`` (m), contact_normal ``[m, 3]`` (unit outward),
         contact_leaf ``[m]``: G*; g0_vertex ``[m]``: G0 (innermost vertices of its e-regions).
         hand: HandSolution of G* (hand="shadow"), else None.
@@ -774,7 +777,8 @@ def plan(
         g0_hand = hand_solution
         gstar, qstar = opt.vertices, opt.quality
         hand_solution = opt.hand
-        optimisation = {"rounds": opt.rounds, "moves": opt.moves, "evaluations": opt.evaluations}
+        optimisation = {"rounds": opt.rounds, "moves": opt.moves, "evaluations": opt.evaluations,
+                        "g0_kept_after_refinement": False}  # fmt: skip
         if hasattr(evaluator.inner, "bracket"):  # the brackets of the two grasps reported
             rows = np.stack([g0, gstar])
             # Where the kernel's bracket stayed open (its capacities, on well-balanced grasps), it is
@@ -784,12 +788,13 @@ def plan(
             if q0 > qstar:  # the refined G0 beats the grasp the local moves ranked above it
                 log.info("%s: G0's refined bracket is above G*'s: G* is G0", mesh_label(mesh))
                 gstar, qstar, hand_solution = g0, q0, g0_hand
+                optimisation["g0_kept_after_refinement"] = True
                 lower, upper, converged = lower[[0, 0]], upper[[0, 0]], converged[[0, 0]]
             bracket_g0, bracket_gstar = ((float(u), bool(c)) for u, c in zip(upper, converged, strict=True))
     else:
         g0 = gstar = np.zeros(0, dtype=np.int64)
         q0 = qstar = 0.0
-        optimisation = {"rounds": 0, "moves": 0, "evaluations": 0}
+        optimisation = {"rounds": 0, "moves": 0, "evaluations": 0, "g0_kept_after_refinement": False}
     timings["optimise"] = time.perf_counter() - t0 - hand_time[0]
     timings["hand"] += hand_time[0]
     timings["total"] = time.perf_counter() - t_start
