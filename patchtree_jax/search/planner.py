@@ -265,7 +265,7 @@ class PlanResult:
         bracket_g0, bracket_gstar: ``(upper, converged)`` of those brackets, ``lower <= d <= upper``.
             The quality kernel's; where it left one open (well-balanced grasps, whose h(u) is nearly
             flat around its minimum, can outgrow its 64 support points and its facet capacity), closed
-            further in float64 without capacities (``grasp.refine.refine_bracket``, up to 320 points).
+            further in float64 without capacities (``grasp.refine.refine_bracket``, a few seconds at most).
             ``converged`` False where it is still wider than the tolerance; ``None`` with a custom
             evaluator or no grasp. If G0's refined lower end beats G*'s, G* is G0
             (``optimisation["g0_kept_after_refinement"]``).
