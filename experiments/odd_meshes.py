@@ -161,6 +161,13 @@ def qhull_bracket(points: np.ndarray, normals: np.ndarray, mu: float, rho: float
     )
 
 
+def finish(lines: list[str], failures: int, out: str | None) -> int:
+    """Writes the table ``lines`` to ``out`` (if given); the exit status: 1 if anything failed."""
+    if out:
+        Path(out).write_text("\n".join(lines) + "\n")
+    return 1 if failures else 0
+
+
 class _Notes(logging.Handler):
     def __init__(self) -> None:
         super().__init__(logging.WARNING)
@@ -231,9 +238,7 @@ def main(argv: list[str] | None = None) -> int:
             for note in dict.fromkeys(notes.lines):
                 emit(f"{'':<34}- {note[:160]}")
     emit(f"# {failures} failure(s)")
-    if args.out:
-        Path(args.out).write_text("\n".join(lines) + "\n")
-    return 1 if failures else 0
+    return finish(lines, failures, args.out)
 
 
 if __name__ == "__main__":

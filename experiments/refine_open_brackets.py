@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from odd_meshes import REFUSED, qhull_bracket, write_meshes  # noqa: E402
+from odd_meshes import REFUSED, finish, qhull_bracket, write_meshes  # noqa: E402
 
 from patchtree_jax import plan  # noqa: E402
 from patchtree_jax.grasp import grasp_quality, refine_bracket  # noqa: E402
@@ -69,9 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{out.lower[0]:>13.6f} {out.upper[0]:>9.6f} {bool(out.converged[0])!s:>5} "
                      f"{int(out.n_points[0]):>6} {seconds:>6.2f} {'yes' if inside else 'NO':>8}")  # fmt: skip
     emit(f"# {failures} failure(s)")
-    if args.out:
-        Path(args.out).write_text("\n".join(lines) + "\n")
-    return 1 if failures else 0
+    return finish(lines, failures, args.out)
 
 
 if __name__ == "__main__":
