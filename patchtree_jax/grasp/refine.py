@@ -18,10 +18,9 @@ The bracket is certified as the kernels' is:
   point met lies in W.
 
 A grasp is refined only as far as ``max_points`` support points, or ``max_work`` facets summed over
-the rounds (the work, about 5 to 20 us a facet on one core); one that still has an open bracket stays
-``converged = False``. The work is one Qhull call per round
-per grasp (``queries`` support points a round), on the CPU; it is meant for the few grasps a plan
-reports, not for batches.
+the rounds (the work: 11 to 15 us a facet on this project's 2-core VM); one that still has an open
+bracket stays ``converged = False``. The work is one Qhull call per round per grasp (``queries``
+support points a round), on the CPU; it is meant for the few grasps a plan reports, not for batches.
 """
 
 from __future__ import annotations
@@ -29,6 +28,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+
+from patchtree_jax.grasp.wrench import wrench_disks_f64
 
 _EPS = float(np.finfo(np.float64).eps)
 
@@ -42,23 +43,6 @@ class RefinedBracket(NamedTuple):
     upper: np.ndarray
     converged: np.ndarray
     n_points: np.ndarray
-
-
-def wrench_disks_f64(points: np.ndarray, normals: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
-    """Float64 NumPy twin of ``wrench.contact_wrench_disks``: centres ``c [..., m, 6]`` and axes
-    ``A [..., m, 6, 2]`` of contacts ``points, normals [..., m, 3]`` (metres; normals unit outward,
-    rescaled here) with torque scale ``rho`` (metres), by the DESIGN.md tangent-frame rule."""
-    p = np.asarray(points, dtype=np.float64)
-    n = np.asarray(normals, dtype=np.float64)
-    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
-    a = np.where((np.abs(n[..., :1]) >= 0.9), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
-    s = np.cross(n, a)
-    s /= np.linalg.norm(s, axis=-1, keepdims=True)
-    t = np.cross(n, s)
-    c = np.concatenate([n, np.cross(p, n) / rho], axis=-1)
-    a_s = np.concatenate([s, np.cross(p, s) / rho], axis=-1)
-    a_t = np.concatenate([t, np.cross(p, t) / rho], axis=-1)
-    return c, np.stack([a_s, a_t], axis=-1)
 
 
 def _support(centres: np.ndarray, axes: np.ndarray, mu: float, edges: np.ndarray | None,
@@ -134,13 +118,10 @@ def _refine_one(centres: np.ndarray, axes: np.ndarray, mu: float, k: int | None,
         certificate = np.einsum("fc,fvc->fv", normal, pts[hull.simplices]).min(axis=1)
         if certificate.min() > 0 and (-hull.equations[:, 6]).min() > 0:
             lower = max(lower, float(certificate.min()) - allowance)
-        order = np.argsort(certificate, kind="stable")
-        chosen: list[int] = []
-        for f in order[: 64 * queries]:  # the nearest facets with distinct planes
-            if all(float(normal[f] @ normal[g]) < 1 - 1e-9 for g in chosen):
-                chosen.append(int(f))
-                if len(chosen) == queries:
-                    break
+        # The nearest facets with distinct planes (Qt gives a merged facet's pieces one plane).
+        nearest = np.argsort(certificate, kind="stable")[: 64 * queries]
+        same = np.triu(normal[nearest] @ normal[nearest].T >= 1 - 1e-9, k=1).any(axis=0)
+        chosen = nearest[~same][:queries]
         values, support_points = _support(centres, axes, mu, edges, normal[chosen])
         upper = min(upper, float(values.min()) + allowance)
         if upper <= 0:  # certified: not force closure
@@ -149,11 +130,10 @@ def _refine_one(centres: np.ndarray, axes: np.ndarray, mu: float, k: int | None,
             return lower, upper, True, n_built
         # New points only: a support point the polytope already has (a vertex, found again where the
         # planes are joggled or where several facets share it) would only grow the hull's input.
-        new = np.zeros((0, 6))
-        for point in support_points:
-            known = np.concatenate([pts, new])
-            if np.min(np.max(np.abs(known - point), axis=1)) > 16 * allowance:
-                new = np.concatenate([new, point[None]])
+        near = 16 * allowance
+        fresh = np.abs(support_points[:, None] - pts[None]).max(axis=2).min(axis=1) > near  # [q]
+        twin = np.abs(support_points[:, None] - support_points[None]).max(axis=2) <= near  # [q, q]
+        new = support_points[fresh & ~np.triu(twin & fresh[:, None], k=1).any(axis=0)]
         if new.shape[0] == 0 or pts.shape[0] >= max_points or work >= max_work:
             return lower, upper, False, n_built
         pts = np.concatenate([pts, new[: max_points - pts.shape[0]]])
@@ -186,14 +166,14 @@ def refine_bracket(
             included); the cost of a Qhull round grows steeply with them.
         queries: support queries a round (along the normals of that many nearest distinct facets).
         max_work: the most facets, summed over a grasp's Qhull rounds, before it stops (deterministic,
-            unlike a time limit: 600,000 is about 5 s on one core of this project's 2-core CI VM).
+            unlike a time limit: grasps that reach 600,000 took 6.7 to 8.9 s on this project's 2-core VM).
         lower, upper: ``[B]`` brackets already known (e.g. the kernels'), NaN where none; the result
             is never wider than them, except that a known end on the wrong side of the other end this
             computes is not used (it cannot be certified).
 
     Returns:
-        :class:`RefinedBracket` of ``[B]`` arrays. A grasp whose bracket stays open after
-        ``max_points`` points keeps ``converged`` False.
+        :class:`RefinedBracket` of ``[B]`` arrays. A grasp whose bracket stays open at ``max_points``
+        points or ``max_work`` keeps ``converged`` False.
     """
     from patchtree_jax.errors import ParameterError
     from patchtree_jax.grasp.quality import _validate

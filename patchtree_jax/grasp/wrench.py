@@ -8,12 +8,14 @@ disk ``W_i = {c_i + A_i (f_s, f_t)^T : f_s^2 + f_t^2 <= mu^2}`` with centre ``c_
 the 6x2 matrix ``A_i = [(s; p x s / rho), (t; p x t / rho)]``.  The linearised cone of ``k`` edges uses
 the edge points ``c_i + mu (cos th_j A_i[:, 0] + sin th_j A_i[:, 1])``, ``th_j = 2 pi j / k``.
 
-All functions are pure ``jax.numpy`` over trailing axes and work under ``jit``/``vmap``.
+All functions are pure ``jax.numpy`` over trailing axes and work under ``jit``/``vmap``, but
+``wrench_disks_f64``, the NumPy float64 twin of ``contact_wrench_disks`` for host-side float64 work.
 """
 
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 
 def unit_normals(normals: jnp.ndarray) -> jnp.ndarray:
@@ -86,3 +88,20 @@ def grasp_matrix(points: jnp.ndarray, normals: jnp.ndarray, rho: jnp.ndarray | f
     g = jnp.concatenate([c[..., None], a], axis=-1)  # [..., m, 6, 3]
     g = jnp.moveaxis(g, -3, -2)  # [..., 6, m, 3]
     return g.reshape(*g.shape[:-2], -1)
+
+
+def wrench_disks_f64(points: np.ndarray, normals: np.ndarray, rho: float) -> tuple[np.ndarray, np.ndarray]:
+    """Float64 NumPy twin of :func:`contact_wrench_disks`: centres ``c [..., m, 6]`` and axes
+    ``A [..., m, 6, 2]`` of contacts ``points, normals [..., m, 3]`` (metres; normals unit outward,
+    rescaled here) with torque scale ``rho`` (metres), by the DESIGN.md tangent-frame rule."""
+    p = np.asarray(points, dtype=np.float64)
+    n = np.asarray(normals, dtype=np.float64)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    a = np.where((np.abs(n[..., :1]) >= 0.9), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+    s = np.cross(n, a)
+    s /= np.linalg.norm(s, axis=-1, keepdims=True)
+    t = np.cross(n, s)
+    c = np.concatenate([n, np.cross(p, n) / rho], axis=-1)
+    a_s = np.concatenate([s, np.cross(p, s) / rho], axis=-1)
+    a_t = np.concatenate([t, np.cross(p, t) / rho], axis=-1)
+    return c, np.stack([a_s, a_t], axis=-1)

@@ -124,8 +124,8 @@ class QualityEvaluator:
         grasp that is not force closure) and whether it closed to the kernel's tolerance.
 
         ``refine_open``: brackets the kernel left open are closed further in float64 without its
-        capacities (``grasp.refine.refine_bracket``: a Qhull polytope per grasp, 0.1 to 1 s on the
-        odd meshes' G*, at most its ``max_work`` of facets: a few seconds), for the few grasps a plan
+        capacities (``grasp.refine.refine_bracket``: a Qhull polytope per grasp, 0.10 to 1.14 s on
+        the odd meshes' G*, at most its ``max_work`` of facets: a few seconds), for the few grasps a plan
         reports."""
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
@@ -220,7 +220,7 @@ def support_upper_bound(
     inv = inv.reshape(rows.shape)
     p = np.asarray(points, dtype=np.float64)[uniq]
     n = np.asarray(normals, dtype=np.float64)[uniq]
-    from patchtree_jax.grasp.refine import wrench_disks_f64
+    from patchtree_jax.grasp.wrench import wrench_disks_f64
 
     c, axes = wrench_disks_f64(p, n, rho)  # normals rescaled to unit length there
     a0, a1 = axes[..., 0], axes[..., 1]
