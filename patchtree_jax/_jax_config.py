@@ -1,10 +1,11 @@
-"""JAX settings the command line applies: a persistent compilation cache.
+"""JAX settings the command line applies: a persistent compilation cache, and the traced programs.
 
 The kernels (hull-based quality, batched IK, MJX rollouts) take seconds to tens of seconds to
 compile on a CPU; every ``patchtree`` run would pay that again. The cache keeps compiled programs on
 disk between runs, keyed by JAX on the program and the backend, so it is always safe to reuse.
 ``PATCHTREE_JAX_CACHE`` names the folder (default ``~/.cache/patchtree-jax/jax``); ``off`` disables it.
-A cache already configured through JAX's own ``JAX_COMPILATION_CACHE_DIR`` is left alone.
+A cache already configured through JAX's own ``JAX_COMPILATION_CACHE_DIR`` is left alone. The
+traced programs (``_programs``, which spare a warm run the tracing) go to its ``programs`` subfolder.
 """
 
 from __future__ import annotations
@@ -32,4 +33,7 @@ def enable_persistent_cache(min_compile_seconds: float = 0.0) -> str | None:
 
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_seconds)
+    from patchtree_jax import _programs
+
+    _programs.set_folder(folder / "programs")
     return str(folder)

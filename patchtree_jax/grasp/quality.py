@@ -32,11 +32,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from patchtree_jax._programs import stored_jit
 from patchtree_jax.errors import ParameterError
 from patchtree_jax.grasp.hull import (
     MAX_VERTICES,
     Capacities,
     HullResult,
+    HullState,
+    _Problem,
+    _State,
     hull_advance_batch,
     hull_init,
     hull_promote,
@@ -99,22 +103,34 @@ def _bucket(n: int, multiple: int, minimum: int = _MIN_BUCKET) -> int:
     return int(math.ceil(size / multiple) * multiple)
 
 
+_NODES = (HullState, _State, _Problem, HullResult)  # the NamedTuples the kernels take and return
+
+
 @functools.lru_cache(maxsize=64)
 def _kernels(cone: str | int, caps: Capacities, sign_only: bool):
-    """Jitted batched init / advance / result / promote-to-``caps`` for one configuration (cached)."""
+    """Jitted batched init / advance / result / promote-to-``caps`` for one configuration (cached; their
+    traced programs are kept between command-line runs, ``_programs``)."""
     init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
     adv = functools.partial(hull_advance_batch, cone=cone, caps=caps, sign_only=sign_only)
     res = jax.vmap(hull_result)
     promote = jax.vmap(functools.partial(hull_promote, facets=caps.facets))
+    tag = f"{cone}/{tuple(caps)}/{sign_only}"
     # The advanced state replaces its input (the host code never reuses it): donate it, so that XLA
     # updates the polytopes in place instead of copying them in at every call.
-    return jax.jit(init), jax.jit(adv, donate_argnums=0), jax.jit(res), jax.jit(promote)
+    return (
+        stored_jit(init, name=f"quality.init/{tag}", namedtuples=_NODES),
+        stored_jit(adv, name=f"quality.advance/{tag}", donate_argnums=0, namedtuples=_NODES),
+        stored_jit(res, name=f"quality.result/{tag}", namedtuples=_NODES),
+        stored_jit(promote, name=f"quality.promote/{tag}", namedtuples=_NODES),
+    )
 
 
-@jax.jit
-def _take(state, idx):
+def _take_lanes(state, idx):
     """Lanes ``idx`` of a batched state (a pytree gather)."""
     return jax.tree.map(lambda x: x[idx], state)
+
+
+_take = stored_jit(_take_lanes, name="quality.take", namedtuples=_NODES)
 
 
 def _concat(states: list):

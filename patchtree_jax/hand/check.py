@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 import trimesh
 
+from patchtree_jax._programs import content_digest, stored_jit
 from patchtree_jax.errors import HandError, ParameterError
 from patchtree_jax.hand.assignment import finger_assignments
 from patchtree_jax.hand.ik_jax import IKOptions, solve_batch, solver_arrays, start_postures
@@ -148,9 +149,19 @@ def _quat_from_mat(mat: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=1)
-def _body_fk():
+def _body_fk_program():
     tree = solver_arrays().tree
-    return jax.jit(lambda q: forward_kinematics(tree, q))
+    return stored_jit(functools.partial(forward_kinematics, tree), name=f"hand.fk/{content_digest(tree)}")
+
+
+def _body_fk(qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World body frames ``xpos [K, nb, 3]``, ``xmat [K, nb, 3, 3]`` (float64) of joint angles ``qpos
+    [K, nq]``, computed in float32 on batches padded to a power of two (at least 16): few compilations."""
+    k = qpos.shape[0]
+    size = max(16, 1 << max(0, int(np.ceil(np.log2(max(k, 1))))))
+    padded = np.concatenate([qpos, np.repeat(qpos[:1], size - k, axis=0)]) if 0 < k < size else qpos
+    xpos, xmat = _body_fk_program()(np.asarray(padded, np.float32))
+    return np.asarray(xpos, np.float64)[:k], np.asarray(xmat, np.float64)[:k]
 
 
 def _as_trimesh(mesh) -> trimesh.Trimesh:
@@ -170,7 +181,7 @@ def solution_penetration(
     ``rot [K, 3, 3]``, ``pos [K, 3]``; ``radius`` bounds the object about its origin. Returns ``[K]``."""
     model = load_shadow_hand()
     samples = hand_surface_samples(model)
-    xpos, xmat = (np.asarray(x, dtype=np.float64) for x in _body_fk()(np.asarray(qpos, np.float32)))
+    xpos, xmat = _body_fk(np.asarray(qpos))
     geoms = np.unique(samples.geom)
     gbody = model.geom_bodyid[geoms]
     gcentre = xpos[:, gbody] + np.einsum("kgij,gj->kgi", xmat[:, gbody], model.geom_pos[geoms])

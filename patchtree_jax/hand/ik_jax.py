@@ -30,6 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 from tqdm import tqdm
 
+from patchtree_jax._programs import content_digest, stored_jit
 from patchtree_jax.hand.kinematics import KinematicTree, kinematic_tree, pad_frames_and_jacobians
 from patchtree_jax.hand.model import hand_info, load_shadow_hand
 
@@ -294,7 +295,14 @@ def contact_errors(arrs: SolverArrays, q, rot, t, pts, nrm, fingers):
     return dist, jnp.arccos(cosang)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1))
+@functools.lru_cache(maxsize=8)
+def _solve_batch_program(arrs: SolverArrays, opts: IKOptions):
+    """``_solve_batch`` with the model and settings fixed, jitted (traced programs kept between runs)."""
+    return stored_jit(
+        functools.partial(_solve_batch, arrs, opts), name=f"ik.solve_batch/{content_digest(arrs, opts)}"
+    )
+
+
 def _solve_batch(arrs: SolverArrays, opts: IKOptions, pts, nrm, assignments, q_starts, sdf):
     """Candidates ``[C, m, 3]`` x assignments ``[A, m]`` x starts ``[S, nq]`` -> ``[C, A, S, ...]``."""
 
@@ -374,12 +382,13 @@ def solve_batch(
     grid, origin, spacing = sdf if sdf is not None else empty_sdf()
     sdf_j = (jnp.asarray(grid, dtype), jnp.asarray(origin, dtype), jnp.asarray(spacing, dtype))
     s_j = jnp.asarray(q_starts, dtype)
+    solve = _solve_batch_program(arrs, opts)
     for lo in tqdm(range(0, b, chunk), desc="hand IK", unit="chunk", disable=not progress):
         hi = min(lo + chunk, b)
         pad = chunk - (hi - lo)
         p = np.concatenate([points[lo:hi], np.repeat(points[hi - 1 : hi], pad, axis=0)], axis=0)
         n = np.concatenate([normals[lo:hi], np.repeat(normals[hi - 1 : hi], pad, axis=0)], axis=0)
-        res = _solve_batch(arrs, opts, jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j, sdf_j)
+        res = solve(jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j, sdf_j)
         outs.append([np.asarray(x, dtype=np.float64)[: hi - lo] for x in res])
     cat = [np.concatenate([o[k] for o in outs], axis=0) for k in range(6)]
     return BatchSolution(qpos=cat[0], rot=cat[1], pos=cat[2], cost=cat[3], dist=cat[4], angle=cat[5])

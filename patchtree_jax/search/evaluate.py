@@ -15,6 +15,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from patchtree_jax._programs import stored_jit
+
 
 @dataclass
 class QualityEvaluator:
@@ -153,7 +155,6 @@ def _refine_kernel(steps: int):
 
     HIGHEST = jax.lax.Precision.HIGHEST  # full float32 on GPUs (TF32 would make the bound uncertified)
 
-    @jax.jit
     def refine(c, a0, a1, u, mu):
         def body(k, carry):
             u, best = carry
@@ -180,7 +181,7 @@ def _refine_kernel(steps: int):
         h = jnp.einsum("bmk,bk->bm", c, u, precision=HIGHEST) + mu * jnp.sqrt(x0 * x0 + x1 * x1)
         return jnp.minimum(best, jnp.max(h, axis=1))
 
-    return refine
+    return stored_jit(refine, name=f"evaluate.refine/{steps}")
 
 
 def support_upper_bound(

@@ -27,6 +27,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from patchtree_jax._programs import stored_jit
+
 #: Relative tolerance on the sign of ``(v_i x v_j) . v_k`` for unit vectors ("on the plane").
 SIGN_TOLERANCE = 1e-9
 #: The same for the float32 JAX kernel of the paper's test.
@@ -89,12 +91,10 @@ def _unit_and_mask(vectors: np.ndarray, mask: np.ndarray | None) -> tuple[np.nda
 @lru_cache(maxsize=32)
 def _half_space_kernel(k: int):
     """Jitted footnote-9 test for ``[B, k, 3]`` unit float32 vectors with a ``[B, k]`` mask."""
-    import jax
     import jax.numpy as jnp
 
     pi, pj = _pairs(k)
 
-    @jax.jit
     def kernel(u, ok, tol):
         a, b = u[:, pi], u[:, pj]
         c0 = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
@@ -112,7 +112,7 @@ def _half_space_kernel(k: int):
         one_side = jnp.all(d >= -band, axis=2) | jnp.all(d <= band, axis=2)
         return jnp.any(one_side & pair_ok, axis=1) | ~jnp.any(pair_ok, axis=1)
 
-    return kernel
+    return stored_jit(kernel, name=f"rejection.half_space/{k}")
 
 
 def _bucket(b: int, k: int) -> int:
@@ -129,10 +129,8 @@ def _bucket(b: int, k: int) -> int:
 @lru_cache(maxsize=32)
 def _separating_guess_kernel(k: int):
     """Jitted sufficient test: does the mean direction or one of the vectors separate strictly?"""
-    import jax
     import jax.numpy as jnp
 
-    @jax.jit
     def kernel(u, ok, tol):
         mean = jnp.sum(u, axis=1, keepdims=True)
         cand = jnp.concatenate([mean, u], axis=1)  # [B, K+1, 3]
@@ -145,7 +143,7 @@ def _separating_guess_kernel(k: int):
         strict = (d > 4 * tol * cn[:, :, None]) | ~ok[:, None, :]
         return jnp.any(jnp.all(strict, axis=2) & (cn > 0), axis=1) & jnp.any(ok, axis=1)
 
-    return kernel
+    return stored_jit(kernel, name=f"rejection.separating_guess/{k}")
 
 
 def _run_bucketed(kernel, u32: np.ndarray, ok: np.ndarray, tol: float) -> np.ndarray:

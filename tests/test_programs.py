@@ -1,0 +1,132 @@
+"""Traced programs kept between runs (``_programs``): the same results as ``jax.jit``, reused by a later
+process, and never a stale or broken file taken for a program."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from patchtree_jax import _programs
+from patchtree_jax.grasp import grasp_quality
+
+# A child process: grasp_quality with its programs kept in sys.argv[1]; prints the results as JSON.
+_CHILD = """
+import json, sys
+import numpy as np
+from patchtree_jax import _programs
+from patchtree_jax.grasp import grasp_quality
+_programs.set_folder(sys.argv[1])
+p, n = (np.asarray(a) for a in json.loads(sys.argv[2]))
+fc, q = grasp_quality(p, n, mu=0.5, rho=0.04, cone="exact")
+print(json.dumps({"fc": np.asarray(fc).tolist(), "q": np.asarray(q, np.float32).view(np.uint32).tolist()}))
+"""
+
+
+def _grasps(batch: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(3)
+    axes = np.array([0.05, 0.04, 0.03])
+    d = rng.normal(size=(batch, 3, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    p = d * axes
+    n = p / axes**2
+    return p, n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+
+def _run_child(folder: Path, p: np.ndarray, n: np.ndarray) -> dict:
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}
+    args = [sys.executable, "-c", _CHILD, str(folder), json.dumps([p.tolist(), n.tolist()])]
+    done = subprocess.run(args, capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_kept_programs_give_jit_results_and_are_reused(tmp_path):
+    """Two fresh processes keep their quality kernels in one folder: the first stores them, the second
+    loads every one (no file is added or rewritten), and both give the bits of plain ``jax.jit`` in this
+    process (where no folder is set)."""
+    p, n = _grasps()
+    folder = tmp_path / "programs"
+    first = _run_child(folder, p, n)
+    files = {f.name: f.stat().st_mtime_ns for f in folder.iterdir()}
+    assert files and all(name.endswith(".jaxexport") for name in files)
+    second = _run_child(folder, p, n)
+    assert {f.name: f.stat().st_mtime_ns for f in folder.iterdir()} == files
+    assert _programs.folder() is None
+    fc, q = grasp_quality(p, n, mu=0.5, rho=0.04, cone="exact")
+    plain = np.asarray(q, np.float32).view(np.uint32).tolist()
+    assert first["q"] == plain and second["q"] == plain
+    assert first["fc"] == second["fc"] == np.asarray(fc).tolist()
+    assert 0 < sum(first["fc"]) < len(first["fc"])  # both verdicts occur
+
+
+class _Pair(NamedTuple):
+    a: jnp.ndarray
+    b: jnp.ndarray
+
+
+def _affine(pair: _Pair, scale):
+    return _Pair(pair.a * scale + pair.b, pair.b - pair.a)
+
+
+@pytest.fixture
+def program_folder(tmp_path):
+    _programs.set_folder(tmp_path)
+    yield tmp_path
+    _programs.set_folder(None)
+
+
+def test_broken_or_foreign_files_are_traced_again(program_folder):
+    """A truncated file under a program's key, or another program's file put there, is not run: the
+    function is traced again and the file replaced by one that loads."""
+    pair = _Pair(jnp.arange(4.0), jnp.ones(4))
+    want = _Pair(np.arange(4.0) * 3 + 1, 1 - np.arange(4.0))
+    out = _programs.stored_jit(_affine, name="test.affine", namedtuples=(_Pair,))(pair, 3.0)
+    np.testing.assert_array_equal(out.a, want.a)
+    (path,) = program_folder.iterdir()
+    good = path.read_bytes()
+    path.write_bytes(good[: len(good) // 2])
+    out = _programs.stored_jit(_affine, name="test.affine", namedtuples=(_Pair,))(pair, 3.0)
+    np.testing.assert_array_equal(out.b, want.b)
+    assert path.read_bytes() == good
+    # Another function's program under this key (as a name reused for other code would leave it).
+    other = _programs.stored_jit(lambda x: x + 1, name="test.other")
+    other(jnp.arange(4.0))
+    (other_path,) = set(program_folder.iterdir()) - {path}
+    path.write_bytes(other_path.read_bytes())
+    out = _programs.stored_jit(_affine, name="test.affine", namedtuples=(_Pair,))(pair, 3.0)
+    np.testing.assert_array_equal(out.a, want.a)
+    np.testing.assert_array_equal(out.b, want.b)
+
+
+def test_keys_follow_names_shapes_and_the_package(program_folder, monkeypatch):
+    """Another name, another shape, or another package digest (an edit or a JAX upgrade) is another
+    program; without a folder nothing is written."""
+    f = _programs.stored_jit(lambda x: 2 * x, name="test.double")
+    f(jnp.ones(3))
+    f(jnp.ones(3))
+    assert len(list(program_folder.iterdir())) == 1
+    f(jnp.ones(5))
+    _programs.stored_jit(lambda x: 2 * x, name="test.double.other")(jnp.ones(3))
+    assert len(list(program_folder.iterdir())) == 3
+    monkeypatch.setattr(_programs, "package_digest", lambda: "edited")
+    _programs.stored_jit(lambda x: 2 * x, name="test.double")(jnp.ones(3))
+    assert len(list(program_folder.iterdir())) == 4
+    _programs.set_folder(None)
+    np.testing.assert_array_equal(_programs.stored_jit(lambda x: 2 * x, name="test.none")(jnp.ones(2)), 2.0)
+    assert len(list(program_folder.iterdir())) == 4
+
+
+def test_content_digest_is_by_value():
+    digest = _programs.content_digest
+    a = {"x": np.arange(3.0), "y": (1, "s")}
+    assert digest(a) == digest({"y": (1, "s"), "x": np.arange(3.0)})
+    assert digest(a) != digest({"x": np.arange(3.0) + 1e-12, "y": (1, "s")})
+    assert digest(np.arange(3.0)) != digest(np.arange(3.0, dtype=np.float32))
