@@ -2,7 +2,7 @@
 
 Public API (imported lazily so that ``import patchtree_jax`` stays fast):
 ``load_mesh``, ``ObjectMesh``, ``build_tree``, ``PatchTree``, ``grasp_quality``,
-``plan``, ``PlanResult`` and the exception types in ``patchtree_jax.errors``.
+``plan``, ``PlanResult``, ``enable_cache`` and the exception types in ``patchtree_jax.errors``.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ _LAZY = {
     "grasp_quality": "patchtree_jax.grasp",
     "plan": "patchtree_jax.search",
     "PlanResult": "patchtree_jax.search",
+    "enable_cache": "patchtree_jax._jax_config",
 }
 
 __all__ = [

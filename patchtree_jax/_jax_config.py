@@ -14,17 +14,25 @@ import os
 from pathlib import Path
 
 
-def enable_persistent_cache(min_compile_seconds: float = 0.0) -> str | None:
-    """Point JAX's persistent compilation cache at the project's folder; returns the folder or None.
+def enable_persistent_cache(
+    min_compile_seconds: float = 0.0, folder: str | os.PathLike | None = None
+) -> str | None:
+    """Point JAX's persistent compilation cache at the project's folder, and keep the traced programs in
+    its ``programs`` subfolder (``_programs``); returns the folder or None.
 
-    Every program is kept (``min_compile_seconds`` 0; JAX's default keeps only those that took over a
-    second): a plan compiles dozens of small ones (the compaction gathers, dtype conversions, result
-    packing; a quarter second each on a CPU), and with them cached a warm ``patchtree plan`` ran 1.6 to
-    1.75x faster on a 2-core CPU (BENCHMARKS.md, twenty-seventh session), for 30 to 40 % more disk."""
-    setting = os.environ.get("PATCHTREE_JAX_CACHE", "")
-    if setting.lower() in {"off", "0", "none"} or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
-        return None
-    folder = Path(setting) if setting else Path.home() / ".cache" / "patchtree-jax" / "jax"
+    ``folder``: where (default ``PATCHTREE_JAX_CACHE``, else ``~/.cache/patchtree-jax/jax``; without
+    ``folder``, ``PATCHTREE_JAX_CACHE=off`` or JAX's own ``JAX_COMPILATION_CACHE_DIR`` leave everything as
+    it is). Every program is kept (``min_compile_seconds`` 0; JAX's default keeps only those that took
+    over a second): a plan compiles dozens of small ones (the compaction gathers, dtype conversions,
+    result packing; a quarter second each on a CPU), and with them cached a warm ``patchtree plan`` ran
+    1.6 to 1.75x faster on a 2-core CPU (BENCHMARKS.md, twenty-seventh session), for 30 to 40 % more
+    disk."""
+    if folder is None:
+        setting = os.environ.get("PATCHTREE_JAX_CACHE", "")
+        if setting.lower() in {"off", "0", "none"} or os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+            return None
+        folder = Path(setting) if setting else Path.home() / ".cache" / "patchtree-jax" / "jax"
+    folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -37,3 +45,12 @@ def enable_persistent_cache(min_compile_seconds: float = 0.0) -> str | None:
 
     _programs.set_folder(folder / "programs")
     return str(folder)
+
+
+def enable_cache(folder: str | os.PathLike | None = None) -> str | None:
+    """Keep compiled and traced programs on disk between runs, as the ``patchtree`` command does, so that
+    a script's next run skips most of the JIT compilation and tracing. ``folder``: where (default
+    ``PATCHTREE_JAX_CACHE``, else ``~/.cache/patchtree-jax/jax``; with no ``folder``,
+    ``PATCHTREE_JAX_CACHE=off`` or a ``JAX_COMPILATION_CACHE_DIR`` of your own leave JAX as it is).
+    Call it before the first computation. Returns the folder in use, or None."""
+    return enable_persistent_cache(0.0, folder)

@@ -17,13 +17,14 @@ import pytest
 from patchtree_jax import _programs
 from patchtree_jax.grasp import grasp_quality
 
-# A child process: grasp_quality with its programs kept in sys.argv[1]; prints the results as JSON.
+# A child process: grasp_quality with its programs kept under sys.argv[1] (the public switch, as the
+# command line sets it); prints the results as JSON.
 _CHILD = """
 import json, sys
 import numpy as np
-from patchtree_jax import _programs
+import patchtree_jax as pt
 from patchtree_jax.grasp import grasp_quality
-_programs.set_folder(sys.argv[1])
+assert pt.enable_cache(sys.argv[1]) == sys.argv[1]
 p, n = (np.asarray(a) for a in json.loads(sys.argv[2]))
 fc, q = grasp_quality(p, n, mu=0.5, rho=0.04, cone="exact")
 print(json.dumps({"fc": np.asarray(fc).tolist(), "q": np.asarray(q, np.float32).view(np.uint32).tolist()}))
@@ -49,15 +50,15 @@ def _run_child(folder: Path, p: np.ndarray, n: np.ndarray) -> dict:
 
 
 def test_kept_programs_give_jit_results_and_are_reused(tmp_path):
-    """Two fresh processes keep their quality kernels in one folder: the first stores them, the second
-    loads every one (no file is added or rewritten), and both give the bits of plain ``jax.jit`` in this
-    process (where no folder is set)."""
+    """Two fresh processes keep their quality kernels in one folder (``enable_cache``): the first stores
+    them, the second loads every one (no file is added or rewritten), and both give the bits of plain
+    ``jax.jit`` in this process (where no folder is set)."""
     p, n = _grasps()
+    first = _run_child(tmp_path, p, n)
     folder = tmp_path / "programs"
-    first = _run_child(folder, p, n)
     files = {f.name: f.stat().st_mtime_ns for f in folder.iterdir()}
     assert files and all(name.endswith(".jaxexport") for name in files)
-    second = _run_child(folder, p, n)
+    second = _run_child(tmp_path, p, n)
     assert {f.name: f.stat().st_mtime_ns for f in folder.iterdir()} == files
     assert _programs.folder() is None
     fc, q = grasp_quality(p, n, mu=0.5, rho=0.04, cone="exact")
