@@ -10,12 +10,14 @@ BENCHMARKS.md, twenty-ninth session). ``stored_jit`` keeps each traced program a
 
 A program is stored under a key made of its name (which must name everything the function closes
 over: static settings, model constants), the avals and tree structure of its arguments, the platform,
-the x64 flag, the JAX version and a digest of every file of this package, so that an edit, an upgrade
-or another machine never reuses a stale program. The program run is the same in both cases: the
-first run calls the ``Exported`` it has just stored, not the traced function.
+the x64 flag, the JAX, jaxlib and NumPy versions and a digest of every file of this package, so that
+an edit, an upgrade or another machine never reuses a stale program. The program run is the same in
+both cases: the first run calls the ``Exported`` it has just stored, not the traced function (that
+costs the first run a second lowering, of the stored module: it took 1.18x a plain cold run's time in
+BENCHMARKS.md's measurement).
 
-Without a folder (``set_folder(None)``, the default: the library, tests; ``PATCHTREE_JAX_CACHE=off``)
-``stored_jit`` is ``jax.jit``.
+Without a folder (``set_folder(None)``, the default for the library and the tests; ``enable_cache`` or
+the command line set one) ``stored_jit`` is ``jax.jit``.
 """
 
 from __future__ import annotations
@@ -48,11 +50,13 @@ def folder() -> Path | None:
 
 @functools.lru_cache(maxsize=1)
 def package_digest() -> str:
-    """SHA-256 over the JAX version and the relative path and bytes of every file of this package."""
+    """SHA-256 over the JAX, jaxlib and NumPy versions (NumPy computes constants a trace bakes in) and the
+    relative path and bytes of every file of this package."""
     import jax
+    import jaxlib
 
     root = Path(__file__).resolve().parent
-    h = hashlib.sha256(f"jax {jax.__version__}".encode())
+    h = hashlib.sha256(f"jax {jax.__version__} jaxlib {jaxlib.__version__} numpy {np.__version__}".encode())
     for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
         h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()
