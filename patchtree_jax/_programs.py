@@ -14,7 +14,10 @@ the x64 flag, the JAX, jaxlib and NumPy versions and a digest of every file of t
 an edit, an upgrade or another machine never reuses a stale program. The program run is the same in
 both cases: the first run calls the ``Exported`` it has just stored, not the traced function (that
 costs the first run a second lowering, of the stored module: it took 1.18x a plain cold run's time in
-BENCHMARKS.md's measurement).
+BENCHMARKS.md's measurement; the stored program's outputs are never weakly typed). The key also holds
+the JAX settings a trace bakes in (matmul precision, promotion rules, the PRNG). Calls that a stored
+one-device program would not take run as plain ``jax.jit``: inside ``jit``, ``vmap`` or ``grad``, with
+sharded arrays or arrays on another backend than the default, and under ``jax.disable_jit()``.
 
 Without a folder (``set_folder(None)``, the default for the library and the tests; ``enable_cache`` or
 the command line set one) ``stored_jit`` is ``jax.jit``.
@@ -111,13 +114,32 @@ def _supported() -> bool:
     return hasattr(jax, "typeof") and hasattr(jax.export, "register_namedtuple_serialization")
 
 
-def _platform(leaves) -> str:
+#: JAX settings a trace bakes into a program besides x64 (part of every key).
+_TRACE_SETTINGS = (
+    "jax_enable_x64",
+    "jax_default_matmul_precision",
+    "jax_numpy_rank_promotion",
+    "jax_numpy_dtype_promotion",
+    "jax_default_prng_impl",
+    "jax_threefry_partitionable",
+)
+
+
+def _single_device_platform(leaves) -> str | None:
+    """The default backend's platform where every array leaf is a concrete array on one device of it
+    (what a stored one-device program for that backend takes), else None: tracers (a call inside
+    ``jit``, ``vmap`` or ``grad``), sharded arrays, arrays on another backend."""
     import jax
 
+    default = jax.default_backend()
     for leaf in leaves:
+        if isinstance(leaf, jax.core.Tracer):
+            return None
         if isinstance(leaf, jax.Array):
-            return next(iter(leaf.devices())).platform
-    return jax.default_backend()
+            devices = leaf.sharding.device_set
+            if len(devices) != 1 or next(iter(devices)).platform != default:
+                return None
+    return default
 
 
 class StoredJit:
@@ -146,11 +168,14 @@ class StoredJit:
         import jax
 
         leaves, tree = jax.tree.flatten(args)
+        platform = _single_device_platform(leaves)
+        if platform is None or jax.config.jax_disable_jit:
+            return self._jitted(*args)
         signature = (
             tree,
             tuple((t.shape, t.dtype, t.weak_type) for t in map(jax.typeof, leaves)),
-            _platform(leaves),
-            bool(jax.config.jax_enable_x64),
+            platform,
+            tuple(str(getattr(jax.config, name, None)) for name in _TRACE_SETTINGS),
             _FOLDER,
         )
         program = self._loaded.get(signature)
@@ -199,19 +224,25 @@ class StoredJit:
 
 
 def _write_atomically(path: Path, data: bytes | bytearray) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder (readers never see half a
-    file); an unwritable folder leaves nothing behind."""
+    """Write ``data`` to ``path`` (readable by all, as files the umask allows) through a temporary file
+    in the same folder, so that readers never see half a file; an unwritable folder, or an interrupt,
+    leaves nothing behind."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=_SUFFIX)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".part")
     except OSError:
         return
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes it private; a shared cache folder needs it read
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
-    except OSError:
+    except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
+        if not isinstance(err, OSError):
+            raise
 
 
 def stored_jit(

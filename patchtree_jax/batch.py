@@ -311,8 +311,12 @@ def timeout_record(key: str, path: str | None, time_limit: float, seconds: float
     return record
 
 
+_PROGRAMS_SETTING = "patchtree_programs_folder"  # not a JAX option: the stored programs' folder (_programs)
+
+
 def _jax_cache_settings() -> dict[str, Any]:
-    """This process's persistent-compilation-cache settings, for spawned workers to reuse.
+    """This process's persistent-compilation-cache settings and stored-programs folder, for spawned
+    workers to reuse.
 
     Workers are fresh interpreters: settings made with ``jax.config.update`` (the CLI's cache, see
     ``patchtree_jax._jax_config``) are not inherited, unlike environment variables.
@@ -323,9 +327,13 @@ def _jax_cache_settings() -> dict[str, Any]:
     folder = jax.config.jax_compilation_cache_dir
     if not folder:
         return {}
+    from patchtree_jax import _programs
+
+    programs = _programs.folder()
     return {
         "jax_compilation_cache_dir": folder,
         "jax_persistent_cache_min_compile_time_secs": jax.config.jax_persistent_cache_min_compile_time_secs,
+        **({_PROGRAMS_SETTING: str(programs)} if programs is not None else {}),
     }
 
 
@@ -347,8 +355,13 @@ def _worker_main(conn: Any, process_fn: ProcessFn, jax_settings: dict[str, Any])
         if jax_settings:
             import jax
 
+            from patchtree_jax import _programs
+
             for name, value in jax_settings.items():
-                jax.config.update(name, value)
+                if name == _PROGRAMS_SETTING:
+                    _programs.set_folder(value)
+                else:
+                    jax.config.update(name, value)
         if process_fn is process_object:  # imported before "ready", so not charged to an object
             import patchtree_jax.mesh  # noqa: F401
             import patchtree_jax.search  # noqa: F401

@@ -29,6 +29,17 @@ def hang_if_slow(path: str, key: str, options: Any) -> dict[str, Any]:
     return {"object": key, "path": path, "status": "ok", "pid": os.getpid()}
 
 
+def report_caches(path: str, key: str, options: Any) -> dict[str, Any]:
+    """The worker's compilation-cache folder and stored-programs folder, as its record."""
+    from patchtree_jax import _programs
+
+    jax = sys.modules.get("jax")
+    cache = jax.config.jax_compilation_cache_dir if jax is not None else None
+    programs = _programs.folder()
+    return {"object": key, "path": path, "status": "ok", "jax_cache": cache,
+            "programs": None if programs is None else str(programs)}  # fmt: skip
+
+
 if __name__ == "__main__":  # not in the spawned workers, which import this file as __mp_main__
     signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal, even if started ignoring it
     from batch_stand_ins import hang_if_slow as stand_in  # by module name, for the workers to import

@@ -19,7 +19,7 @@ from patchtree_jax.errors import ParameterError
 from patchtree_jax.mesh import asset_path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from batch_stand_ins import hang_if_slow  # noqa: E402  (workers import it by this name)
+from batch_stand_ins import hang_if_slow, report_caches  # noqa: E402  (workers import them by this name)
 from conftest import requires_cxx  # noqa: E402
 
 # A coarse tree (at most 30 leaves) keeps each plan to a few hundred kernel evaluations.
@@ -514,3 +514,29 @@ def test_lines_from_before_recorded_options_resume_only_with_the_old_behaviour(s
     kept = BatchOptions(exclude_creases=False, crease_margin=0.0, gauss_frame="file")
     resumed = run_batch(slow_folder, out, kept, workers=1, time_limit=1.0, process_fn=hang_if_slow)
     assert resumed.skipped == 1
+
+
+def test_workers_get_the_compilation_cache_and_the_stored_programs(tmp_path: Path) -> None:
+    """Spawned workers inherit no ``jax.config`` setting: the batch hands them the CLI's compilation
+    cache and stored-programs folder (``enable_cache``), so they do not trace every program again."""
+    import jax
+
+    from patchtree_jax import _programs
+
+    data = tmp_path / "objects"
+    data.mkdir()
+    for name in ("a", "b"):
+        (data / f"{name}.ply").write_text("not read\n")
+    before = (jax.config.jax_compilation_cache_dir, _programs.folder())
+    try:
+        jax.config.update("jax_compilation_cache_dir", str(tmp_path / "jax"))
+        _programs.set_folder(tmp_path / "jax" / "programs")
+        run_batch(data, tmp_path / "out.jsonl", workers=2, process_fn=report_caches)
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before[0])
+        _programs.set_folder(before[1])
+    records = _lines(tmp_path / "out.jsonl")
+    assert len(records) == 2
+    assert {(r["jax_cache"], r["programs"]) for r in records} == {
+        (str(tmp_path / "jax"), str(tmp_path / "jax" / "programs"))
+    }

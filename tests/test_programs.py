@@ -131,3 +131,46 @@ def test_content_digest_is_by_value():
     assert digest(a) == digest({"y": (1, "s"), "x": np.arange(3.0)})
     assert digest(a) != digest({"x": np.arange(3.0) + 1e-12, "y": (1, "s")})
     assert digest(np.arange(3.0)) != digest(np.arange(3.0, dtype=np.float32))
+
+
+def test_what_a_stored_program_would_not_take_runs_as_jit(program_folder):
+    """Inside ``jit``/``vmap``/``grad`` and under ``disable_jit`` a stored function is ``jax.jit``: it
+    gives jit's results and stores nothing (a stored one-device program takes concrete arrays only)."""
+    import jax
+
+    calls = []
+
+    def cube(x):
+        calls.append(1)
+        return x**3
+
+    f = _programs.stored_jit(cube, name="test.cube")
+    x = jnp.arange(1.0, 4.0)
+    np.testing.assert_allclose(jax.jit(lambda v: f(v) + 1)(x), x**3 + 1)
+    np.testing.assert_allclose(jax.vmap(f)(x), x**3)
+    np.testing.assert_allclose(jax.grad(lambda v: f(v).sum())(x), 3 * x**2)
+    assert not list(program_folder.iterdir())
+    with jax.disable_jit():
+        before = len(calls)
+        np.testing.assert_allclose(f(x), x**3)
+        assert len(calls) == before + 1  # the Python body ran
+    assert not list(program_folder.iterdir())
+
+
+def test_trace_settings_are_part_of_the_key_and_files_are_readable(program_folder):
+    """A matmul precision set differently is another program (it is baked in when traced), and the
+    files are created with the umask's permissions, not private to their owner (a shared cache)."""
+    import os
+
+    import jax
+
+    f = _programs.stored_jit(lambda a, b: a @ b, name="test.matmul")
+    a = jnp.ones((4, 4))
+    f(a, a)
+    with jax.default_matmul_precision("highest"):
+        f(a, a)
+    files = list(program_folder.iterdir())
+    assert len(files) == 2
+    umask = os.umask(0)
+    os.umask(umask)
+    assert {p.stat().st_mode & 0o777 for p in files} == {0o666 & ~umask}
