@@ -83,3 +83,26 @@ def test_jax_agrees_with_mujoco_reference(problem):
             assert sol.dist[i, 0].max(-1).min() < 1e-3
         else:
             assert min(r.dist.max() for r in cpu) > 0.02
+
+
+def test_screened_solve_over_all_assignments_still_reaches_the_targets(problem):
+    """With every sensible assignment (30 x 4 starts = 120 problems a candidate), only the 16 of least cost
+    after 20 steps go on (the default screening): the reachable targets (MuJoCo C forward kinematics of
+    random postures) are still reached within 1 mm and 5 degrees by some assignment, the far ones are
+    not, and the screened problems' solutions are kept (finite, within the joint limits)."""
+    from patchtree_jax.hand.assignment import finger_assignments
+    from patchtree_jax.hand.ik_jax import IKOptions
+
+    pts, nrm, starts, _ = problem
+    table = finger_assignments(3)
+    opts = IKOptions()
+    assert 0 < opts.screen_iterations < opts.iterations and opts.screen_keep < table.shape[0] * len(starts)
+    sol = solve_batch(pts, nrm, table, starts, chunk=len(pts), options=opts)
+    dist = sol.dist.reshape(len(pts), -1, 3).max(-1)
+    angle = np.degrees(sol.angle.reshape(len(pts), -1, 3)).max(-1)
+    reached = (dist <= 1e-3) & (angle <= 5.0)
+    assert reached[:N_REACHABLE].any(axis=1).all()
+    assert dist[N_REACHABLE:].min() > 0.02
+    arrs = solver_arrays()
+    assert np.isfinite(sol.qpos).all() and np.isfinite(sol.cost).all()
+    assert np.all(sol.qpos >= arrs.lower - 1e-6) and np.all(sol.qpos <= arrs.upper + 1e-6)

@@ -17,7 +17,9 @@ scales the damping by ``diag J^T J`` instead), joints on a bound whose step poin
 (active set) and the others projected onto their limits, rotation updated on the manifold
 ``R <- Exp(d_w) R``. A step is kept only if the cost drops; the damping then follows the gain ratio
 (Fletcher: ``/3`` above 0.75, ``*2`` below 0.25); a rejected step multiplies it by 4. All problems
-of a batch run in lockstep under ``vmap``; candidates x assignments x starts form one batch.
+of a batch run in lockstep under ``vmap``; candidates x assignments x starts form one batch. Most of
+a candidate's problems (wrong finger assignments, poor starts) are hopeless after a third of the steps:
+by default only its 16 best problems then go on (``IKOptions.screen_iterations``).
 """
 
 from __future__ import annotations
@@ -41,7 +43,14 @@ KABSCH_DEPTH_M = 0.02  # depth of the extra inward/outward points used to align 
 
 @dataclass(frozen=True)
 class IKOptions:
-    """Solver settings (hashable: part of the jit cache key)."""
+    """Solver settings (hashable: part of the jit cache key).
+
+    ``screen_iterations`` / ``screen_keep``: after that many steps, only each candidate's
+    ``screen_keep`` problems (of its assignments x starts) of least cost take the rest of the
+    ``iterations``; the others stop where they are. On the planner's candidates of four objects (280
+    grasps: the potato, a mug, a can and a bottle) 20 and 16 gave the same feasibility verdict for every
+    grasp as the full run, at 2.4x its speed on a CPU; 15 lost one (BENCHMARKS.md, thirtieth session).
+    ``screen_iterations=0`` runs every problem to the end."""
 
     iterations: int = 60
     normal_weight: float = NORMAL_WEIGHT_M
@@ -51,6 +60,8 @@ class IKOptions:
     lam_max: float = 1e3
     damping: str = "levenberg"
     penetration_weight: float = 1.0
+    screen_iterations: int = 20
+    screen_keep: int = 16
 
 
 def skew(v: jnp.ndarray) -> jnp.ndarray:
@@ -225,24 +236,25 @@ def _initial_pose(arrs: SolverArrays, q0, pts, nrm, fingers):
     return kabsch(src, dst)
 
 
-def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, rot0=None, t0=None):
-    """Solve one problem with LM; returns (q [nq], R [3,3], t [3], cost).
-
-    Args:
-        pts, nrm: ``[m, 3]`` object-frame contacts (m) and unit outward normals.
-        fingers: ``[m]`` int finger index per contact (FINGERS order).
-        q0: ``[nq]`` start joint angles (rad); clipped to the limits.
-        sdf: ``(values [G, G, G], origin [3], spacing)`` of the object (``empty_sdf()``: no penalty).
-        rot0, t0: start object pose; by default the Kabsch alignment at ``q0``.
-    """
+def lm_start(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, rot0=None, t0=None):
+    """The LM state of one problem before its first step: ``(q [nq], R [3, 3], t [3], residual [r],
+    Jacobian [r, nq + 6], cost, damping)``; ``q0`` clipped to the limits, the pose by default the Kabsch
+    alignment at ``q0`` (arguments as ``solve_one``)."""
     lower = jnp.asarray(arrs.lower, q0.dtype)
     upper = jnp.asarray(arrs.upper, q0.dtype)
     q0 = jnp.clip(q0, lower, upper)
     if rot0 is None:
         rot0, t0 = _initial_pose(arrs, q0, pts, nrm, fingers)
-    nq = q0.shape[0]
     res0, jac0 = _residual_and_jacobian(arrs, opts, q0, rot0, t0, q0, pts, nrm, fingers, sdf)
-    state = (q0, rot0, t0, res0, jac0, jnp.sum(res0 * res0), jnp.asarray(opts.lam0, q0.dtype))
+    return (q0, rot0, t0, res0, jac0, jnp.sum(res0 * res0), jnp.asarray(opts.lam0, q0.dtype))
+
+
+def lm_steps(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q_ref, sdf, state, n_steps: int):
+    """``n_steps`` LM steps of one problem from ``state`` (``lm_start``'s tuple); ``q_ref [nq]``: the
+    clipped start the optional pull ``w_q (q - q_ref)`` refers to. Returns the state after them."""
+    lower = jnp.asarray(arrs.lower, q_ref.dtype)
+    upper = jnp.asarray(arrs.upper, q_ref.dtype)
+    nq = q_ref.shape[0]
 
     def step(_, s):
         q, rot, t, res, jac, cost, lam = s
@@ -263,7 +275,7 @@ def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, r
         t_new = t + d[nq : nq + 3]
         rot_new = so3_exp(d[nq + 3 :]) @ rot
         res_new, jac_new = _residual_and_jacobian(
-            arrs, opts, q_new, rot_new, t_new, q0, pts, nrm, fingers, sdf
+            arrs, opts, q_new, rot_new, t_new, q_ref, pts, nrm, fingers, sdf
         )
         cost_new = jnp.sum(res_new * res_new)
         ok = jnp.isfinite(cost_new) & (cost_new < cost)
@@ -282,7 +294,22 @@ def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, r
             lam,
         )
 
-    q, rot, t, _, _, cost, _ = jax.lax.fori_loop(0, opts.iterations, step, state)
+    return jax.lax.fori_loop(0, n_steps, step, state)
+
+
+def solve_one(arrs: SolverArrays, opts: IKOptions, pts, nrm, fingers, q0, sdf, rot0=None, t0=None):
+    """Solve one problem with ``opts.iterations`` LM steps; returns (q [nq], R [3,3], t [3], cost).
+
+    Args:
+        pts, nrm: ``[m, 3]`` object-frame contacts (m) and unit outward normals.
+        fingers: ``[m]`` int finger index per contact (FINGERS order).
+        q0: ``[nq]`` start joint angles (rad); clipped to the limits.
+        sdf: ``(values [G, G, G], origin [3], spacing)`` of the object (``empty_sdf()``: no penalty).
+        rot0, t0: start object pose; by default the Kabsch alignment at ``q0``.
+    """
+    state = lm_start(arrs, opts, pts, nrm, fingers, q0, sdf, rot0, t0)
+    q_ref = state[0]
+    q, rot, t, _, _, cost, _ = lm_steps(arrs, opts, pts, nrm, fingers, q_ref, sdf, state, opts.iterations)
     return q, rot, t, cost
 
 
@@ -304,17 +331,48 @@ def _solve_batch_program(arrs: SolverArrays, opts: IKOptions):
 
 
 def _solve_batch(arrs: SolverArrays, opts: IKOptions, pts, nrm, assignments, q_starts, sdf):
-    """Candidates ``[C, m, 3]`` x assignments ``[A, m]`` x starts ``[S, nq]`` -> ``[C, A, S, ...]``."""
+    """Candidates ``[C, m, 3]`` x assignments ``[A, m]`` x starts ``[S, nq]`` -> ``[C, A, S, ...]``.
 
-    def one(p, n, f, q0):
-        q, rot, t, cost = solve_one(arrs, opts, p, n, f, q0, sdf)
-        dist, ang = contact_errors(arrs, q, rot, t, p, n, f)
-        return q, rot, t, cost, dist, ang
+    With screening (``0 < opts.screen_iterations < opts.iterations`` and ``opts.screen_keep < A S``)
+    every problem takes ``screen_iterations`` steps, and only each candidate's ``screen_keep`` problems
+    of least cost take the remaining steps; the others return their state after the screening steps."""
+    n_a, n_s = assignments.shape[0], q_starts.shape[0]
+    screen = 0 < opts.screen_iterations < opts.iterations and opts.screen_keep < n_a * n_s
+    first = opts.screen_iterations if screen else opts.iterations
 
-    over_starts = jax.vmap(one, in_axes=(None, None, None, 0))
+    def start_and_step(p, n, f, q0):
+        state = lm_start(arrs, opts, p, n, f, q0, sdf)
+        return lm_steps(arrs, opts, p, n, f, state[0], sdf, state, first)
+
+    over_starts = jax.vmap(start_and_step, in_axes=(None, None, None, 0))
     over_assign = jax.vmap(over_starts, in_axes=(None, None, 0, None))
-    over_cands = jax.vmap(over_assign, in_axes=(0, 0, None, None))
-    return over_cands(pts, nrm, assignments, q_starts)
+    states = jax.vmap(over_assign, in_axes=(0, 0, None, None))(pts, nrm, assignments, q_starts)
+    n_c = pts.shape[0]
+    if screen:
+        flat = jax.tree.map(lambda x: x.reshape(n_c, n_a * n_s, *x.shape[3:]), states)
+        cost = jnp.where(jnp.isfinite(flat[5]), flat[5], jnp.inf)
+        _, keep = jax.lax.top_k(-cost, opts.screen_keep)  # [C, K]: least cost first
+        rows = jnp.arange(n_c)[:, None]
+        kept = jax.tree.map(lambda x: x[rows, keep], flat)
+        lower, upper = (jnp.asarray(x, q_starts.dtype) for x in (arrs.lower, arrs.upper))
+        q_ref = jnp.clip(q_starts, lower, upper)  # lm_start's clipped starts
+
+        def go_on(p, n, f, qr, state):
+            return lm_steps(arrs, opts, p, n, f, qr, sdf, state, opts.iterations - first)
+
+        over_kept = jax.vmap(go_on, in_axes=(None, None, 0, 0, 0))
+        done = jax.vmap(over_kept)(pts, nrm, assignments[keep // n_s], q_ref[keep % n_s], kept)
+        flat = jax.tree.map(lambda full, part: full.at[rows, keep].set(part), flat, done)
+        states = jax.tree.map(lambda x: x.reshape(n_c, n_a, n_s, *x.shape[2:]), flat)
+    q, rot, t, cost = states[0], states[1], states[2], states[5]
+
+    def errors(p, n, f, q_, rot_, t_):
+        return contact_errors(arrs, q_, rot_, t_, p, n, f)
+
+    e_starts = jax.vmap(errors, in_axes=(None, None, None, 0, 0, 0))
+    e_assign = jax.vmap(e_starts, in_axes=(None, None, 0, 0, 0, 0))
+    dist, ang = jax.vmap(e_assign, in_axes=(0, 0, None, 0, 0, 0))(pts, nrm, assignments, q, rot, t)
+    return q, rot, t, cost, dist, ang
 
 
 @dataclass(frozen=True, eq=False)
