@@ -106,3 +106,14 @@ def test_screened_solve_over_all_assignments_still_reaches_the_targets(problem):
     arrs = solver_arrays()
     assert np.isfinite(sol.qpos).all() and np.isfinite(sol.cost).all()
     assert np.all(sol.qpos >= arrs.lower - 1e-6) and np.all(sol.qpos <= arrs.upper + 1e-6)
+    # Each candidate's kept problems end where all 60 steps take them, the others where 20 do.
+    full = solve_batch(pts, nrm, table, starts, chunk=len(pts), options=IKOptions(screen_iterations=0))
+    short = IKOptions(iterations=opts.screen_iterations, screen_iterations=0)
+    early = solve_batch(pts, nrm, table, starts, chunk=len(pts), options=short)
+    flat = lambda s: s.qpos.reshape(len(pts), -1, s.qpos.shape[-1])  # noqa: E731
+    kept = np.argsort(early.cost.reshape(len(pts), -1), axis=1, kind="stable")[:, : opts.screen_keep]
+    went_on = np.zeros(kept.shape[0:1] + (table.shape[0] * len(starts),), bool)
+    np.put_along_axis(went_on, kept, True, axis=1)
+    np.testing.assert_allclose(flat(sol)[went_on], flat(full)[went_on], atol=1e-5)
+    np.testing.assert_allclose(flat(sol)[~went_on], flat(early)[~went_on], atol=1e-5)
+    assert not np.allclose(flat(full)[went_on], flat(early)[went_on], atol=1e-5)

@@ -49,7 +49,7 @@ class IKOptions:
     ``screen_keep`` problems (of its assignments x starts) of least cost take the rest of the
     ``iterations``; the others stop where they are. On the planner's candidates of four objects (280
     grasps: the potato, a mug, a can and a bottle) 20 and 16 gave the same feasibility verdict for every
-    grasp as the full run, at 2.4x its speed on a CPU; 15 lost one (BENCHMARKS.md, thirtieth session).
+    grasp as the full run, at 1.5 to 2.4x its speed on a CPU; 15 lost one (BENCHMARKS.md, thirtieth session).
     ``screen_iterations=0`` runs every problem to the end."""
 
     iterations: int = 60
