@@ -224,6 +224,7 @@ def test_cli_batch_json_and_bad_folder(folder: Path, tmp_path: Path) -> None:
     assert len(missing.stderr.strip().splitlines()) == 1 and "nope" in missing.stderr
 
 
+@pytest.mark.slow  # a local Ray instance: 90 s of a cold CI run (pytest -m slow)
 @pytest.mark.xdist_group("ray")  # one local Ray instance at a time
 def test_batch_on_a_local_ray_instance(folder: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray", reason="the optional 'ray' extra is not installed")
@@ -397,6 +398,7 @@ def test_cli_time_limit_on_real_meshes(folder: Path, tmp_path: Path) -> None:
     assert len(bad.stderr.strip().splitlines()) == 1 and "--time-limit" in bad.stderr
 
 
+@pytest.mark.slow  # a local Ray instance (pytest -m slow)
 @pytest.mark.xdist_group("ray")  # one local Ray instance at a time
 def test_ray_time_limit_cancels_the_task(slow_folder: Path, tmp_path: Path) -> None:
     pytest.importorskip("ray", reason="the optional 'ray' extra is not installed")

@@ -85,6 +85,7 @@ def test_jax_agrees_with_mujoco_reference(problem):
             assert min(r.dist.max() for r in cpu) > 0.02
 
 
+@pytest.mark.slow  # three IK programs of their own: 90 s of a cold CI run (pytest -m slow)
 def test_screened_solve_over_all_assignments_still_reaches_the_targets(problem):
     """With every sensible assignment (30 x 4 starts = 120 problems a candidate), only the 16 of least cost
     after 20 steps go on (the default screening): the reachable targets (MuJoCo C forward kinematics of
