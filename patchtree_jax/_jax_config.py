@@ -6,12 +6,19 @@ disk between runs, keyed by JAX on the program and the backend, so it is always 
 ``PATCHTREE_JAX_CACHE`` names the folder (default ``~/.cache/patchtree-jax/jax``); ``off`` disables it.
 A cache already configured through JAX's own ``JAX_COMPILATION_CACHE_DIR`` is left alone. The
 traced programs (``_programs``, which spare a warm run the tracing) go to its ``programs`` subfolder.
+
+Every package edit or upgrade changes the programs' keys, so old entries are never read again. The
+folder is therefore kept under ``PATCHTREE_JAX_CACHE_MAX_MB`` (default 1024; ``0`` or ``off``: no
+limit): when it holds more, the files least recently written or loaded are deleted until it holds three
+quarters of that (``prune_cache``). One full ``patchtree report`` leaves about 10 MB.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
+
+DEFAULT_CACHE_MAX_MB = 1024.0
 
 
 def enable_persistent_cache(
@@ -39,6 +46,10 @@ def enable_persistent_cache(
         return None  # a read-only home: run without the cache
     import jax
 
+    try:
+        prune_cache(folder, cache_limit_bytes())
+    except OSError:
+        pass  # a folder another process is pruning, or a read-only one: run as it is
     jax.config.update("jax_compilation_cache_dir", str(folder))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", min_compile_seconds)
     from patchtree_jax import _programs
@@ -54,3 +65,52 @@ def enable_cache(folder: str | os.PathLike | None = None) -> str | None:
     ``PATCHTREE_JAX_CACHE=off`` or a ``JAX_COMPILATION_CACHE_DIR`` of your own leave JAX as it is).
     Call it before the first computation. Returns the folder in use, or None."""
     return enable_persistent_cache(0.0, folder)
+
+
+def cache_limit_bytes() -> int | None:
+    """The cache folder's size limit in bytes from ``PATCHTREE_JAX_CACHE_MAX_MB`` (default 1024 MB), or
+    None for no limit (``0``, ``off``, ``none``); an unreadable value is refused."""
+    from patchtree_jax.errors import ParameterError
+
+    setting = os.environ.get("PATCHTREE_JAX_CACHE_MAX_MB", "").strip()
+    if setting.lower() in {"off", "none", "0"}:
+        return None
+    try:
+        megabytes = float(setting) if setting else DEFAULT_CACHE_MAX_MB
+    except ValueError:
+        raise ParameterError(f"PATCHTREE_JAX_CACHE_MAX_MB={setting!r}: not a number of megabytes") from None
+    if not megabytes >= 0 or megabytes == float("inf"):
+        raise ParameterError(f"PATCHTREE_JAX_CACHE_MAX_MB={setting!r}: not a size (a number >= 0)")
+    return None if megabytes == 0 else int(megabytes * 2**20)
+
+
+def prune_cache(folder: str | os.PathLike, max_bytes: int | None, keep_fraction: float = 0.75) -> int:
+    """When the files under ``folder`` (recursively) take more than ``max_bytes``, delete the least
+    recently modified first (a stored program's time is renewed each time it is loaded; a compiled one's
+    is when JAX wrote it) until they take at most ``keep_fraction * max_bytes``. Returns the bytes
+    deleted (0 when under the limit, or ``max_bytes`` None). A file that vanishes meanwhile (another
+    process pruning) is skipped."""
+    if max_bytes is None:
+        return 0
+    entries = []
+    for path in Path(folder).rglob("*"):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        if path.is_file():
+            entries.append((st.st_mtime, st.st_size, path))
+    total = sum(size for _, size, _ in entries)
+    if total <= max_bytes:
+        return 0
+    target = keep_fraction * max_bytes
+    removed = 0
+    for _, size, path in sorted(entries, key=lambda e: (e[0], str(e[2]))):
+        if total - removed <= target:
+            break
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+        removed += size
+    return removed

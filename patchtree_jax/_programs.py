@@ -205,6 +205,10 @@ class StoredJit:
             exported = jax.export.deserialize(bytearray(path.read_bytes()))
         except Exception:  # absent, truncated or foreign: traced again and replaced
             return None
+        try:
+            os.utime(path)  # recently used: the cache's size limit deletes the least recent first
+        except OSError:
+            pass  # a read-only folder
         return jax.jit(exported.call, donate_argnums=self.donate_argnums)
 
     def _store(self, path: Path, args) -> Callable:

@@ -181,8 +181,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"patchtree {args.command}: note: {gl_note()}", file=sys.stderr)
     from patchtree_jax._jax_config import enable_persistent_cache
 
-    enable_persistent_cache()
     try:
+        enable_persistent_cache()  # before the command: a bad PATCHTREE_JAX_CACHE_MAX_MB is one line
         # Library chatter (e.g. mujoco.mjx's notices about optional backends) goes to stderr, so
         # that stdout holds only the result (one JSON object with --json); --quiet drops it.
         with contextlib.ExitStack() as stack:

@@ -174,3 +174,59 @@ def test_trace_settings_are_part_of_the_key_and_files_are_readable(program_folde
     umask = os.umask(0)
     os.umask(umask)
     assert {p.stat().st_mode & 0o777 for p in files} == {0o666 & ~umask}
+
+
+def test_a_loaded_program_counts_as_recently_used(program_folder):
+    """Loading a stored program renews its file's time, so the cache's size limit (``prune_cache``, least
+    recent first) keeps the programs still in use."""
+    f = _programs.stored_jit(lambda x: 3 * x, name="test.triple")
+    f(jnp.ones(3))
+    (path,) = program_folder.iterdir()
+    os.utime(path, (1e9, 1e9))  # written in 2001
+    g = _programs.stored_jit(lambda x: 3 * x, name="test.triple")  # a new object: loads the file
+    np.testing.assert_array_equal(g(jnp.ones(3)), 3.0)
+    assert path.stat().st_mtime > 1.7e9
+
+
+def test_the_cache_is_pruned_least_recent_first_down_to_three_quarters(tmp_path, monkeypatch):
+    from patchtree_jax._jax_config import cache_limit_bytes, enable_persistent_cache, prune_cache
+    from patchtree_jax.errors import ParameterError
+
+    (tmp_path / "programs").mkdir()
+    files = [tmp_path / f"entry{i}-cache" for i in range(6)] + [
+        tmp_path / "programs" / f"p{i}" for i in range(4)
+    ]
+    for age, path in enumerate(files):  # 10 files of 100 kB, files[0] the newest
+        path.write_bytes(b"x" * 100_000)
+        os.utime(path, (2e9 - 1000 * age, 2e9 - 1000 * age))
+    assert prune_cache(tmp_path, 1_000_000) == 0 and prune_cache(tmp_path, None) == 0  # at the limit
+    assert prune_cache(tmp_path, 800_000) == 400_000  # down to 600 kB: the four oldest go
+    assert [p.exists() for p in files] == [True] * 6 + [False] * 4
+    monkeypatch.setenv("PATCHTREE_JAX_CACHE_MAX_MB", "0.3")  # 314,573 bytes: keep 235,929
+    monkeypatch.delenv("JAX_COMPILATION_CACHE_DIR", raising=False)
+    monkeypatch.setattr("jax.config.update", lambda *a: None)  # leave this process's JAX as it is
+    try:
+        assert enable_persistent_cache(folder=tmp_path) == str(tmp_path)
+    finally:
+        _programs.set_folder(None)
+    assert [p.exists() for p in files] == [True] * 2 + [False] * 8
+    for value, want in [("", 1024 * 2**20), ("off", None), ("0", None), ("2.5", int(2.5 * 2**20))]:
+        monkeypatch.setenv("PATCHTREE_JAX_CACHE_MAX_MB", value)
+        assert cache_limit_bytes() == want
+    for bad in ["lots", "-1", "nan", "inf"]:
+        monkeypatch.setenv("PATCHTREE_JAX_CACHE_MAX_MB", bad)
+        with pytest.raises(ParameterError, match="PATCHTREE_JAX_CACHE_MAX_MB"):
+            cache_limit_bytes()
+
+
+def test_cli_refuses_a_bad_cache_limit_in_one_line(tmp_path):
+    env = {**os.environ, "PATCHTREE_JAX_CACHE_MAX_MB": "lots", "PATCHTREE_JAX_CACHE": str(tmp_path)}
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    done = subprocess.run(
+        [sys.executable, "-m", "patchtree_jax.cli", "inspect", "pebble"], capture_output=True, text=True,
+        env=env, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr.strip().splitlines() == [
+        "patchtree inspect: error: PATCHTREE_JAX_CACHE_MAX_MB='lots': not a number of megabytes"
+    ]
