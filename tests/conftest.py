@@ -18,7 +18,9 @@ choose_offscreen_gl(prefer=("osmesa", "egl"))
 os.environ.setdefault(
     "JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parents[1] / ".pytest_cache" / "jax")
 )
-os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+# Every program, however quick to compile: the kernels' small programs (result packing, lane gathers,
+# dtype conversions) take 0.1 to 0.3 s each on a CPU, and subprocesses and the other worker reuse them.
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 from patchtree_jax.grasp.native import compiler_available  # noqa: E402  (after JAX_PLATFORMS is set)
 

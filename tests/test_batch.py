@@ -24,6 +24,10 @@ from conftest import requires_cxx  # noqa: E402
 
 # A coarse tree (at most 30 leaves) keeps each plan to a few hundred kernel evaluations.
 FAST = BatchOptions(fingers=3, leaf_budget=30)
+#: The tests that plan pebble.ply with FAST run one after another on one pytest-xdist worker: the later
+#: ones' batch workers load the first one's compiled programs from the shared compilation cache, instead
+#: of two workers compiling the same programs at once (85 s each, cold, on a 2-core CPU).
+plans_pebble = pytest.mark.xdist_group("plans-pebble")
 
 
 @pytest.fixture
@@ -62,6 +66,7 @@ def _gone(pid: int, wait_s: float = 0.0) -> bool:
         time.sleep(0.1)
 
 
+@plans_pebble
 def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "results.jsonl"
     summary = run_batch(folder, out, FAST, workers=1)
@@ -83,6 +88,7 @@ def test_batch_records_each_object_and_resumes(folder: Path, tmp_path: Path) -> 
 
 
 @requires_cxx
+@plans_pebble
 def test_batch_kernel_option_reaches_the_planner(folder: Path, tmp_path: Path) -> None:
     """``kernel="c"`` plans with the fused C++ kernel (recorded in params) and finds the XLA kernel's
     grasp: the same contacts, the quality within the kernels' float32 tolerance."""
@@ -104,6 +110,7 @@ def test_batch_kernel_option_reaches_the_planner(folder: Path, tmp_path: Path) -
     assert c_plan["quality_gstar"] == pytest.approx(jax_plan["quality_gstar"], rel=1e-3)
 
 
+@plans_pebble
 def test_torn_last_line_is_dropped_and_redone(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "results.jsonl"
     out.write_text('{"object": "broken.obj", "status": "error", "error": "x"}\n{"object": "pebble.ply", "sta')
@@ -195,6 +202,7 @@ def test_last_line_of_an_object_decides_what_retry_failed_reruns(slow_folder: Pa
     assert [r["object"] for r in _lines(out)][-1] == "c_fast.ply" and _lines(out)[-1]["status"] == "ok"
 
 
+@plans_pebble
 def test_cli_batch_json_and_bad_folder(folder: Path, tmp_path: Path) -> None:
     out = tmp_path / "cli.jsonl"
     cmd = [

@@ -181,11 +181,12 @@ out = {}
 for name, (p, n) in {"m3": (p1, n1), "m4": (p2, n2)}.items():
     info = grasp_quality(p, n, mu=0.5, rho=T.RHO, cone=8, tol=1e-10, return_info=True)
     ref = np.array([T.reference_quality(p[i], n[i], 0.5, T.RHO, 8) for i in range(len(p))])
-    ex = grasp_quality(p[:64], n[:64], mu=0.5, rho=T.RHO, cone="exact", return_info=True)
     out[name] = dict(dtype=str(info.quality.dtype), err=float(np.max(np.abs(info.quality - ref))),
                      n_fc=int(np.sum(ref > 1e-4)), fc_ok=bool(np.all(info.force_closure == (ref > 1e-9))),
-                     conv=bool(np.all(info.converged)), exact_dtype=str(ex.quality.dtype),
-                     exact_conv=float(np.mean(ex.converged)))
+                     conv=bool(np.all(info.converged)))
+# exact cones in float64: one configuration (each costs this process some 25 s of compilation)
+ex = grasp_quality(p2[:64], n2[:64], mu=0.5, rho=T.RHO, cone="exact", return_info=True)
+out["exact"] = dict(dtype=str(ex.quality.dtype), conv=float(np.mean(ex.converged)))
 print(json.dumps(out))
 """
 
@@ -198,12 +199,13 @@ def test_cone8_matches_qhull_float64():
     )
     assert res.returncode == 0, res.stderr[-3000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
+    exact = out.pop("exact")
+    assert exact["dtype"] == "float64" and exact["conv"] > 0.9
     for r in out.values():
-        assert r["dtype"] == "float64" and r["exact_dtype"] == "float64"
+        assert r["dtype"] == "float64"
         assert r["err"] < 1e-6
         assert r["n_fc"] > 50
         assert r["fc_ok"] and r["conv"]
-        assert r["exact_conv"] > 0.9
 
 
 @pytest.mark.parametrize("k", [8, 16, 32])
