@@ -51,15 +51,18 @@ def _run_child(folder: Path, p: np.ndarray, n: np.ndarray) -> dict:
 
 def test_kept_programs_give_jit_results_and_are_reused(tmp_path):
     """Two fresh processes keep their quality kernels in one folder (``enable_cache``): the first stores
-    them, the second loads every one (no file is added or rewritten), and both give the bits of plain
+    them, the second loads every one (no file is added or rewritten, each one's time renewed), and both give the bits of plain
     ``jax.jit`` in this process (where no folder is set)."""
     p, n = _grasps()
     first = _run_child(tmp_path, p, n)
     folder = tmp_path / "programs"
-    files = {f.name: f.stat().st_mtime_ns for f in folder.iterdir()}
+    # A rewrite replaces the file (a new inode, _write_atomically); a load only renews its time.
+    files = {f.name: (f.stat().st_ino, f.read_bytes()) for f in folder.iterdir()}
     assert files and all(name.endswith(".jaxexport") for name in files)
+    times = {f.name: f.stat().st_mtime_ns for f in folder.iterdir()}
     second = _run_child(tmp_path, p, n)
-    assert {f.name: f.stat().st_mtime_ns for f in folder.iterdir()} == files
+    assert {f.name: (f.stat().st_ino, f.read_bytes()) for f in folder.iterdir()} == files
+    assert all(f.stat().st_mtime_ns > times[f.name] for f in folder.iterdir())  # every one was loaded
     assert _programs.folder() is None
     fc, q = grasp_quality(p, n, mu=0.5, rho=0.04, cone="exact")
     plain = np.asarray(q, np.float32).view(np.uint32).tolist()
