@@ -1,7 +1,10 @@
 """The planner's hand candidates of one object, for ik_screening_replay.py: runs plan(MESH, hand="shadow")
 with check_grasps wrapped so that it records every candidate it is given (points, normals, verdict).
 
-    python experiments/ik_screening_collect.py MESH OUT.pkl
+    python experiments/ik_screening_collect.py MESH OUT.pkl [SCALE]
+
+SCALE: the factor applied to the file's coordinates (plan's ``scale``; bunny.obj and duck.obj of
+../shared/meshes are stored in the wrong units).
 """
 
 import pickle
@@ -29,7 +32,7 @@ def recording(mesh, points, normals, **kw):
 
 
 hand.check_grasps = recording  # the planner imports it from patchtree_jax.hand when it runs
-pt.plan(sys.argv[1], hand="shadow")
+pt.plan(sys.argv[1], hand="shadow", scale=float(sys.argv[3]) if len(sys.argv) > 3 else None)
 feasible = np.concatenate(verdicts)
 record = dict(mesh=meshes[0], points=np.concatenate(points_seen), normals=np.concatenate(normals_seen))
 with open(sys.argv[2], "wb") as fh:
