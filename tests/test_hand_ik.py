@@ -88,7 +88,7 @@ def test_jax_agrees_with_mujoco_reference(problem):
 @pytest.mark.slow  # three IK programs of their own: 90 s of a cold CI run (pytest -m slow)
 def test_screened_solve_over_all_assignments_still_reaches_the_targets(problem):
     """With every sensible assignment (30 x 4 starts = 120 problems a candidate), only the 16 of least cost
-    after 20 steps go on (the default screening): the reachable targets (MuJoCo C forward kinematics of
+    after 25 steps go on (the default screening): the reachable targets (MuJoCo C forward kinematics of
     random postures) are still reached within 1 mm and 5 degrees by some assignment, the far ones are
     not, and the screened problems' solutions are kept (finite, within the joint limits)."""
     from patchtree_jax.hand.assignment import finger_assignments

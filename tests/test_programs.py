@@ -51,8 +51,8 @@ def _run_child(folder: Path, p: np.ndarray, n: np.ndarray) -> dict:
 
 def test_kept_programs_give_jit_results_and_are_reused(tmp_path):
     """Two fresh processes keep their quality kernels in one folder (``enable_cache``): the first stores
-    them, the second loads every one (no file is added or rewritten, each one's time renewed), and both give the bits of plain
-    ``jax.jit`` in this process (where no folder is set)."""
+    them, the second loads every one (no file is added or rewritten, each one's time renewed), and both
+    give the bits of plain ``jax.jit`` in this process (where no folder is set)."""
     p, n = _grasps()
     first = _run_child(tmp_path, p, n)
     folder = tmp_path / "programs"

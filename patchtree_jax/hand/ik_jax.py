@@ -18,7 +18,7 @@ scales the damping by ``diag J^T J`` instead), joints on a bound whose step poin
 ``R <- Exp(d_w) R``. A step is kept only if the cost drops; the damping then follows the gain ratio
 (Fletcher: ``/3`` above 0.75, ``*2`` below 0.25); a rejected step multiplies it by 4. All problems
 of a batch run in lockstep under ``vmap``; candidates x assignments x starts form one batch. Most of
-a candidate's problems (wrong finger assignments, poor starts) are hopeless after a third of the steps:
+a candidate's problems (wrong finger assignments, poor starts) are hopeless after 25 of the 60 steps:
 by default only its 16 best problems then go on (``IKOptions.screen_iterations``).
 """
 
@@ -47,10 +47,12 @@ class IKOptions:
 
     ``screen_iterations`` / ``screen_keep``: after that many steps, only each candidate's
     ``screen_keep`` problems (of its assignments x starts) of least cost take the rest of the
-    ``iterations``; the others stop where they are. On the planner's candidates of four objects (280
-    grasps: the potato, a mug, a can and a bottle) 20 and 16 gave the same feasibility verdict for every
-    grasp as the full run, at 1.5 to 2.4x its speed on a CPU; 15 lost one (BENCHMARKS.md, thirtieth session).
-    ``screen_iterations=0`` runs every problem to the end."""
+    ``iterations``; the others stop where they are. On the planner's candidates of seven objects (360
+    grasps: the potato, and the mug, can, bottle, milk carton, bunny and duck of ../shared/meshes) 25 and
+    16 gave the same feasibility verdict for every grasp as the full run, at 1.8x its speed on a CPU; 20
+    lost two of the duck's 17 feasible grasps (not its first), and 15 one mug grasp, its first feasible
+    (BENCHMARKS.md, thirtieth and thirty-first sessions). ``screen_iterations=0`` runs every problem to
+    the end."""
 
     iterations: int = 60
     normal_weight: float = NORMAL_WEIGHT_M
@@ -60,7 +62,7 @@ class IKOptions:
     lam_max: float = 1e3
     damping: str = "levenberg"
     penetration_weight: float = 1.0
-    screen_iterations: int = 20
+    screen_iterations: int = 25
     screen_keep: int = 16
 
 
