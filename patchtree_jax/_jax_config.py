@@ -16,6 +16,7 @@ quarters of that (``prune_cache``). One full ``patchtree report`` leaves about 1
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 DEFAULT_CACHE_MAX_MB = 1024.0
@@ -88,8 +89,8 @@ def prune_cache(folder: str | os.PathLike, max_bytes: int | None, keep_fraction:
     """When the files under ``folder`` (recursively) take more than ``max_bytes``, delete the least
     recently modified first (a stored program's time is renewed each time it is loaded; a compiled one's
     is when JAX wrote it) until they take at most ``keep_fraction * max_bytes``. Returns the bytes
-    deleted (0 when under the limit, or ``max_bytes`` None). A file that vanishes meanwhile (another
-    process pruning) is skipped."""
+    gone (0 when under the limit, or ``max_bytes`` None); a file that vanished meanwhile (another process
+    pruning) counts as gone."""
     if max_bytes is None:
         return 0
     entries = []
@@ -98,7 +99,7 @@ def prune_cache(folder: str | os.PathLike, max_bytes: int | None, keep_fraction:
             st = path.stat()
         except OSError:
             continue
-        if path.is_file():
+        if stat.S_ISREG(st.st_mode):
             entries.append((st.st_mtime, st.st_size, path))
     total = sum(size for _, size, _ in entries)
     if total <= max_bytes:

@@ -107,7 +107,7 @@ def test_screened_solve_over_all_assignments_still_reaches_the_targets(problem):
     arrs = solver_arrays()
     assert np.isfinite(sol.qpos).all() and np.isfinite(sol.cost).all()
     assert np.all(sol.qpos >= arrs.lower - 1e-6) and np.all(sol.qpos <= arrs.upper + 1e-6)
-    # Each candidate's kept problems end where all 60 steps take them, the others where 20 do.
+    # Each candidate's kept problems end where all 60 steps take them, the others where the screen's do.
     full = solve_batch(pts, nrm, table, starts, chunk=len(pts), options=IKOptions(screen_iterations=0))
     short = IKOptions(iterations=opts.screen_iterations, screen_iterations=0)
     early = solve_batch(pts, nrm, table, starts, chunk=len(pts), options=short)
