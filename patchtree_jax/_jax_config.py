@@ -16,10 +16,17 @@ quarters of that (``prune_cache``). One full ``patchtree report`` leaves about 1
 from __future__ import annotations
 
 import os
-import stat
 from pathlib import Path
 
-DEFAULT_CACHE_MAX_MB = 1024.0
+from patchtree_jax._cache import DEFAULT_CACHE_MAX_MB, cache_limit_bytes, prune_cache
+
+__all__ = [
+    "DEFAULT_CACHE_MAX_MB",
+    "cache_limit_bytes",
+    "enable_cache",
+    "enable_persistent_cache",
+    "prune_cache",
+]
 
 
 def enable_persistent_cache(
@@ -66,52 +73,3 @@ def enable_cache(folder: str | os.PathLike | None = None) -> str | None:
     ``PATCHTREE_JAX_CACHE=off`` or a ``JAX_COMPILATION_CACHE_DIR`` of your own leave JAX as it is).
     Call it before the first computation. Returns the folder in use, or None."""
     return enable_persistent_cache(0.0, folder)
-
-
-def cache_limit_bytes() -> int | None:
-    """The cache folder's size limit in bytes from ``PATCHTREE_JAX_CACHE_MAX_MB`` (default 1024 MB), or
-    None for no limit (``0``, ``off``, ``none``); an unreadable value is refused."""
-    from patchtree_jax.errors import ParameterError
-
-    setting = os.environ.get("PATCHTREE_JAX_CACHE_MAX_MB", "").strip()
-    if setting.lower() in {"off", "none", "0"}:
-        return None
-    try:
-        megabytes = float(setting) if setting else DEFAULT_CACHE_MAX_MB
-    except ValueError:
-        raise ParameterError(f"PATCHTREE_JAX_CACHE_MAX_MB={setting!r}: not a number of megabytes") from None
-    if not megabytes >= 0 or megabytes == float("inf"):
-        raise ParameterError(f"PATCHTREE_JAX_CACHE_MAX_MB={setting!r}: not a size (a number >= 0)")
-    return None if megabytes == 0 else int(megabytes * 2**20)
-
-
-def prune_cache(folder: str | os.PathLike, max_bytes: int | None, keep_fraction: float = 0.75) -> int:
-    """When the files under ``folder`` (recursively) take more than ``max_bytes``, delete the least
-    recently modified first (a stored program's time is renewed each time it is loaded; a compiled one's
-    is when JAX wrote it) until they take at most ``keep_fraction * max_bytes``. Returns the bytes
-    gone (0 when under the limit, or ``max_bytes`` None); a file that vanished meanwhile (another process
-    pruning) counts as gone."""
-    if max_bytes is None:
-        return 0
-    entries = []
-    for path in Path(folder).rglob("*"):
-        try:
-            st = path.stat()
-        except OSError:
-            continue
-        if stat.S_ISREG(st.st_mode):
-            entries.append((st.st_mtime, st.st_size, path))
-    total = sum(size for _, size, _ in entries)
-    if total <= max_bytes:
-        return 0
-    target = keep_fraction * max_bytes
-    removed = 0
-    for _, size, path in sorted(entries, key=lambda e: (e[0], str(e[2]))):
-        if total - removed <= target:
-            break
-        try:
-            path.unlink()
-        except FileNotFoundError:
-            pass
-        removed += size
-    return removed

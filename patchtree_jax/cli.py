@@ -179,10 +179,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.command_parsers[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     if gl_note() and not args.quiet:  # a MUJOCO_GL whose library does not load: said once, on stderr
         print(f"patchtree {args.command}: note: {gl_note()}", file=sys.stderr)
+    from patchtree_jax._cache import cache_limit_bytes, prune_package_caches
     from patchtree_jax._jax_config import enable_persistent_cache
 
     try:
-        enable_persistent_cache()  # before the command: a bad PATCHTREE_JAX_CACHE_MAX_MB is one line
+        prune_package_caches(cache_limit_bytes())  # a bad PATCHTREE_JAX_CACHE_MAX_MB is one line
+        enable_persistent_cache()  # before the command
         # Library chatter (e.g. mujoco.mjx's notices about optional backends) goes to stderr, so
         # that stdout holds only the result (one JSON object with --json); --quiet drops it.
         with contextlib.ExitStack() as stack:

@@ -6,6 +6,7 @@ same source (``backend="cuda"`` runs only where CuPy and a GPU exist; see experi
 
 from __future__ import annotations
 
+import os
 import platform
 
 import numpy as np
@@ -252,7 +253,7 @@ def test_compiler_failure_is_one_clear_error(monkeypatch, tmp_path):
         p, n = _grasps(60, 4, 3)
         with pytest.raises(ParameterError, match=r"epa_kernel\.cu: the C\+\+ compiler .*fakecxx failed"):
             grasp_quality(p, n, backend="c")
-        assert not list((tmp_path / "cache").glob("*.so"))
+        assert not list((tmp_path / "cache").rglob("*.so"))
     finally:
         native._host_library.cache_clear()
 
@@ -718,3 +719,38 @@ def test_verdict_only_pass_redoes_no_more_grasps_in_float64_than_the_full_pass()
     assert verdict["redone_float64"].sum() <= full["redone_float64"].sum() + 2
     sure = full["converged"] & ~full["redone_float64"] & ~verdict["redone_float64"]
     np.testing.assert_array_equal(verdict["force_closure"][sure], full["force_closure"][sure])
+
+
+def test_the_host_build_lives_under_the_package_cache_and_a_load_renews_it(monkeypatch, tmp_path):
+    """The C++ build goes to ``$PATCHTREE_CACHE/native``; loading it again renews its file time (so the
+    size limit keeps builds in use), and ``prune_package_caches`` removes the least recent files of the
+    package's folders first, as the command line does before every command."""
+    from patchtree_jax._cache import prune_package_caches
+    from patchtree_jax.grasp import native
+
+    monkeypatch.setenv("PATCHTREE_CACHE", str(tmp_path))
+    native._host_library.cache_clear()
+    try:
+        p, n = _grasps(11, 20, 3)
+        grasp_quality(p, n, backend="c", cone=8)
+        (lib,) = (tmp_path / "native").glob("epa-*.so")
+        os.utime(lib, (1e9, 1e9))  # as if built in 2001
+        native._host_library.cache_clear()
+        grasp_quality(p, n, backend="c", cone=8)  # loads the same build
+        assert lib.stat().st_mtime > 1.7e9
+    finally:
+        native._host_library.cache_clear()
+    size = lib.stat().st_size
+    old_build = tmp_path / "native" / "epa-old.so"
+    old_build.write_bytes(b"x" * size)
+    os.utime(old_build, (1.5e9, 1.5e9))
+    (tmp_path / "coacd").mkdir()
+    shapes = [tmp_path / "coacd" / f"{i}.npz" for i in range(3)]
+    for age, path in enumerate(shapes):
+        path.write_bytes(b"y" * size)
+        os.utime(path, (1.6e9 - age, 1.6e9 - age))
+    assert prune_package_caches(None) == 0
+    # A limit of 1.5 builds: native keeps its newest file only, coacd its newest one.
+    assert prune_package_caches(int(1.5 * size) + 1) == 3 * size
+    assert lib.exists() and not old_build.exists()
+    assert [path.exists() for path in shapes] == [True, False, False]

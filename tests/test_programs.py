@@ -233,3 +233,23 @@ def test_cli_refuses_a_bad_cache_limit_in_one_line(tmp_path):
     assert done.stderr.strip().splitlines() == [
         "patchtree inspect: error: PATCHTREE_JAX_CACHE_MAX_MB='lots': not a number of megabytes"
     ]
+
+
+def test_cli_prunes_the_package_caches_before_the_command(tmp_path):
+    """Every command first keeps the C++ builds' and decompositions' folders under the size limit (here a
+    command that then fails on its input: the pruning comes before it)."""
+    cache = tmp_path / "cache"
+    (cache / "native").mkdir(parents=True)
+    old, new = cache / "native" / "epa-old.so", cache / "native" / "epa-new.so"
+    for path, when in ((old, 1.5e9), (new, 1.6e9)):
+        path.write_bytes(b"x" * 1000)
+        os.utime(path, (when, when))
+    env = {**os.environ, "PATCHTREE_CACHE": str(cache), "PATCHTREE_JAX_CACHE": str(tmp_path / "jax")}
+    env["PATCHTREE_JAX_CACHE_MAX_MB"] = "0.0015"  # 1,572 bytes: keep 1,179
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    done = subprocess.run(
+        [sys.executable, "-m", "patchtree_jax.cli", "inspect", str(tmp_path / "absent.ply")],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert done.returncode != 0 and "absent.ply" in done.stderr
+    assert new.exists() and not old.exists()

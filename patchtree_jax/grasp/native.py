@@ -24,7 +24,8 @@ facet slots its own polytope has used.
   process where JAX has preallocated most of the GPU, set ``XLA_PYTHON_CLIENT_PREALLOCATE=false``.
 * ``"c"``: compiled at first use by the system C++ compiler (``$CXX``, else ``c++``/``g++``/``clang++``),
   OpenMP threads over grasps when the compiler has OpenMP.  The shared library is cached under
-  ``$PATCHTREE_CACHE`` (default ``~/.cache/patchtree_jax``), keyed by a hash of source and flags.
+  ``$PATCHTREE_CACHE/native`` (default ``~/.cache/patchtree-jax/native``), keyed by a hash of source
+  and flags; a load renews its file time, so the cache's size limit (``_cache``) keeps builds in use.
 
 Both return host arrays: the fields of ``hull.HullResult``, and the work done per
 grasp (``work_facets_scanned``: facet slots tested for visibility; ``work_facets_made``;
@@ -146,7 +147,9 @@ def _edge_angles(cone: str | int, dtype: np.dtype) -> np.ndarray:
 
 
 def _cache_dir() -> Path:
-    return Path(os.environ.get("PATCHTREE_CACHE", Path.home() / ".cache" / "patchtree_jax"))
+    from patchtree_jax._cache import cache_root
+
+    return cache_root() / "native"
 
 
 def _find_compiler() -> str | None:
@@ -213,6 +216,10 @@ def _host_library(defines: tuple[str, ...]) -> ctypes.CDLL:
             os.replace(tmp, lib)  # atomic: a concurrent build leaves one whole library
         dll = ctypes.CDLL(str(lib))
         dll.epa_quality_host.restype = None
+        try:
+            os.utime(lib)  # recently used: the last to go when the cache is pruned
+        except OSError:
+            pass
         return dll
     raise AssertionError("unreachable")
 

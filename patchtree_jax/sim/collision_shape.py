@@ -6,7 +6,7 @@ time with ``maxhullvert`` (at most 64 vertices, MJX's limit for mesh geoms).
 
 Decompositions are slow (seconds to minutes), so they are cached on disk, keyed by a SHA-256 of the
 vertex and face arrays and the decomposition parameters: ``$PATCHTREE_CACHE/coacd/<key>.npz``
-(``PATCHTREE_CACHE`` defaults to ``~/.cache/patchtree_jax``).
+(``PATCHTREE_CACHE`` defaults to ``~/.cache/patchtree-jax``; ``_cache`` keeps it under a size limit).
 """
 
 from __future__ import annotations
@@ -30,8 +30,9 @@ CONVEX_VOLUME_RATIO = 0.97
 
 def cache_dir() -> Path:
     """Folder of the on-disk decomposition cache (created on demand)."""
-    root = Path(os.environ.get("PATCHTREE_CACHE", Path.home() / ".cache" / "patchtree_jax"))
-    return root / "coacd"
+    from patchtree_jax._cache import cache_root
+
+    return cache_root() / "coacd"
 
 
 def mesh_volume(vertices: np.ndarray, faces: np.ndarray) -> float:
