@@ -307,22 +307,32 @@ def test_degenerate_inputs():
     np.testing.assert_allclose(q1, q2, rtol=1e-4, atol=1e-6)
 
 
-def test_capacity_promotion_continues_the_same_run(monkeypatch):
+@pytest.mark.parametrize(
+    "mixed, first, second",
+    [(0, (16, 8, 16), (64, 16, 32)), (700, (48, 16, 32), (128, 32, 64))],
+)
+def test_capacity_promotion_continues_the_same_run(monkeypatch, mixed, first, second):
     """A grasp whose polytope outgrows a small first tier moves to the next with its polytope; the bracket
-    and the number of support queries must equal a run that had the large capacities from the start."""
+    and the number of support queries must equal a run that had the large capacities from the start.
+    With ``mixed`` random grasps before 300 spread ones the batch (1,024 lanes) is compacted, and lanes
+    are parked at a compaction and again at the end: a tier continues them from two parked pieces."""
     import patchtree_jax.grasp.quality as gq
     from patchtree_jax.grasp.hull import Capacities
 
     rng = np.random.default_rng(11)
-    p, n = ellipsoid_grasps(rng, 96, 3, spread=True)
+    p1, n1 = ellipsoid_grasps(rng, mixed, 3)
+    p2, n2 = ellipsoid_grasps(rng, 300 if mixed else 96, 3, spread=True)
+    p, n = np.concatenate([p1, p2]), np.concatenate([n1, n2])
     big = Capacities(1024, 128, 256)
     monkeypatch.setattr(gq, "capacity_tiers", lambda m, cone: (big,))
     one = gq.evaluate(p, n, mu=0.5, rho=RHO)
-    monkeypatch.setattr(
-        gq, "capacity_tiers", lambda m, cone: (Capacities(16, 8, 16), Capacities(64, 16, 32), big)
-    )
+    monkeypatch.setattr(gq, "capacity_tiers", lambda m, cone: (Capacities(*first), Capacities(*second), big))
+    pieces = []
+    concat = gq._concat
+    monkeypatch.setattr(gq, "_concat", lambda states: (pieces.append(len(states)), concat(states))[1])
     staged = gq.evaluate(p, n, mu=0.5, rho=RHO)
-    assert np.mean(staged["n_facets"] > 16) > 0.5  # most grasps were promoted at least once
+    assert np.mean(staged["n_facets"] > first[0]) > (0.4 if mixed else 0.5)  # promoted at least once
+    assert max(pieces) >= (2 if mixed else 1)
     for field in ("force_closure", "quality", "lower", "upper", "converged", "iterations", "n_facets"):
         np.testing.assert_array_equal(staged[field], one[field], err_msg=field)
 

@@ -152,7 +152,7 @@ class _Job:
     state: object
     lanes: np.ndarray
     target: int
-    parked: list  # batched states of lanes to continue at the next tier
+    parked: list  # (batched state, lanes in use) of lanes to continue at the next tier, padded
     parked_lanes: list  # their output rows
 
 
@@ -177,9 +177,9 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
     queues: list[list[_Job]] = []
     for d, dev in enumerate(devices):
         sl = slice(d * piece, (d + 1) * piece)
-        args = [jax.device_put(jnp.asarray(a[sl], dtype), dev) for a in (points, normals, mu, rho)]
+        args = [jax.device_put(np.asarray(a[sl], dtype), dev) for a in (points, normals, mu, rho)]
         init = _kernels(cone, tiers[0], sign_only)[0]
-        state = init(*args, jax.device_put(jnp.asarray(tol, dtype), dev))
+        state = init(*args, jax.device_put(np.asarray(tol, dtype), dev))
         queues.append([_Job(0, state, np.arange(d * piece, (d + 1) * piece), 0, [], [])])
 
     def write(job: _Job, rows: np.ndarray) -> None:
@@ -188,8 +188,10 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
             out[f][job.lanes[rows]] = getattr(r, f)[rows]
 
     def park(job: _Job, rows: np.ndarray, device) -> None:
+        # A bucket of lanes (the rows, then copies of the first): the gather's programs come in few sizes.
         if rows.size:
-            job.parked.append(_take(job.state, jax.device_put(jnp.asarray(rows, jnp.int32), device)))
+            idx = np.asarray(rows[_padded(rows.size)], np.int32)
+            job.parked.append((_take(job.state, jax.device_put(idx, device)), rows.size))
             job.parked_lanes.append(job.lanes[rows])
 
     while any(queues):
@@ -199,7 +201,7 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 # Small buckets are never compacted: run them to the end in one call (no host syncs).
                 step = _STEP if len(job.lanes) >= _MIN_COMPACT else max_iter
                 job.target = min(job.target + step, max_iter)
-                job.state = _kernels(cone, tiers[job.tier], sign_only)[1](job.state, jnp.int32(job.target))
+                job.state = _kernels(cone, tiers[job.tier], sign_only)[1](job.state, np.int32(job.target))
         for d, q in enumerate(queues):
             if not q:
                 continue
@@ -212,14 +214,18 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 q.pop(0)
                 if job.parked:
                     lanes = np.concatenate(job.parked_lanes)
-                    parked = _concat(job.parked)
+                    parked = _concat([state for state, _ in job.parked])
+                    # Where each parked lane sits in `parked` (every piece ends in padding).
+                    used = [n for _, n in job.parked]
+                    starts = np.cumsum([0] + [_padded(n).size for n in used])[:-1]
+                    at = np.concatenate([s + np.arange(n) for s, n in zip(starts, used, strict=True)])
                     # A tier's per-lane memory grows with its capacities: at most piece / 4^tier lanes
                     # per job (the rest follow as further jobs of the same tier).
                     most = max(_MIN_PROMOTED, piece >> (2 * (job.tier + 1)))
                     for s0 in range(0, lanes.size, most):
                         part = np.arange(s0, min(lanes.size, s0 + most))
                         idx = part[_padded(part.size)]
-                        state = _take(parked, jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
+                        state = _take(parked, jax.device_put(np.asarray(at[idx], np.int32), devices[d]))
                         state = _kernels(cone, tiers[job.tier + 1], sign_only)[3](state)
                         start = int(np.asarray(state.poly.iterations).min())
                         q.append(_Job(job.tier + 1, state, lanes[idx], start, [], []))
@@ -231,7 +237,7 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 park(job, np.flatnonzero(grow), devices[d])
                 keep = np.flatnonzero(~done)
                 idx = np.concatenate([keep, np.full(new_size - keep.size, keep[0])])
-                job.state = _take(job.state, jax.device_put(jnp.asarray(idx, jnp.int32), devices[d]))
+                job.state = _take(job.state, jax.device_put(np.asarray(idx, np.int32), devices[d]))
                 job.lanes = job.lanes[idx]
     return out
 

@@ -438,17 +438,18 @@ def solve_batch(
     # Pad small batches up to a power of two (at least 4): few distinct shapes, few compilations.
     chunk = max(1, min(chunk, max(4, 1 << int(np.ceil(np.log2(max(b, 1)))))))
     outs = []
-    a_j = jnp.asarray(assignments, jnp.int32)
+    # Host arrays in the kernel's dtypes (a conversion on the device would be a program of its own).
+    a_j = np.asarray(assignments, np.int32)
     grid, origin, spacing = sdf if sdf is not None else empty_sdf()
-    sdf_j = (jnp.asarray(grid, dtype), jnp.asarray(origin, dtype), jnp.asarray(spacing, dtype))
-    s_j = jnp.asarray(q_starts, dtype)
+    sdf_j = (np.asarray(grid, dtype), np.asarray(origin, dtype), np.asarray(spacing, dtype))
+    s_j = np.asarray(q_starts, dtype)
     solve = _solve_batch_program(arrs, opts)
     for lo in tqdm(range(0, b, chunk), desc="hand IK", unit="chunk", disable=not progress):
         hi = min(lo + chunk, b)
         pad = chunk - (hi - lo)
         p = np.concatenate([points[lo:hi], np.repeat(points[hi - 1 : hi], pad, axis=0)], axis=0)
         n = np.concatenate([normals[lo:hi], np.repeat(normals[hi - 1 : hi], pad, axis=0)], axis=0)
-        res = solve(jnp.asarray(p, dtype), jnp.asarray(n, dtype), a_j, s_j, sdf_j)
+        res = solve(np.asarray(p, dtype), np.asarray(n, dtype), a_j, s_j, sdf_j)
         outs.append([np.asarray(x, dtype=np.float64)[: hi - lo] for x in res])
     cat = [np.concatenate([o[k] for o in outs], axis=0) for k in range(6)]
     return BatchSolution(qpos=cat[0], rot=cat[1], pos=cat[2], cost=cat[3], dist=cat[4], angle=cat[5])

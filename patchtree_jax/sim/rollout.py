@@ -260,7 +260,7 @@ class _MjxRunner:
         except NotImplementedError as exc:
             raise SimulationError(f"the scene uses a feature MJX does not support: {exc}") from exc
         self.body_mass = jax.device_put(
-            jnp.asarray(scene.body_mass, dtype=jnp.zeros(()).dtype), self.replicated
+            np.asarray(scene.body_mass, dtype=jnp.zeros(()).dtype), self.replicated
         )
 
     def _shard(self, array):
@@ -273,11 +273,9 @@ class _MjxRunner:
         index = np.minimum(np.arange(padded), batch - 1)
         self.batch = batch
         dtype = jnp.zeros(()).dtype  # float32, or float64 under jax_enable_x64
-        params = {
-            k: self._shard(jnp.asarray(v[index], dtype=dtype)) for k, v in disturbance.as_dict().items()
-        }
-        ctrl_j = self._shard(jnp.asarray(ctrl[index], dtype=dtype))
-        qpos_j = self._shard(jnp.asarray(qpos[index], dtype=dtype))
+        params = {k: self._shard(np.asarray(v[index], dtype=dtype)) for k, v in disturbance.as_dict().items()}
+        ctrl_j = self._shard(np.asarray(ctrl[index], dtype=dtype))
+        qpos_j = self._shard(np.asarray(qpos[index], dtype=dtype))
 
         def make(q, u):
             d = mjx.make_data(self.mx)
