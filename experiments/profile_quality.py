@@ -26,7 +26,7 @@ from bench_quality import MU, RHO, make_grasps  # noqa: E402
 from patchtree_jax.grasp import quality  # noqa: E402
 
 _ORIGINAL = quality._kernels
-_NAMES = ("init", "advance", "result", "promote")
+_NAMES = ("init", "advance", "promote")  # advance: the state and its result
 
 
 def _timed_kernels(records: dict):

@@ -108,19 +108,23 @@ _NODES = (HullState, _State, _Problem, HullResult)  # the NamedTuples the kernel
 
 @functools.lru_cache(maxsize=64)
 def _kernels(cone: str | int, caps: Capacities, sign_only: bool):
-    """Jitted batched init / advance / result / promote-to-``caps`` for one configuration (cached; their
-    traced programs are kept between command-line runs, ``_programs``)."""
+    """Jitted batched init / advance / promote-to-``caps`` for one configuration (cached; their traced
+    programs are kept between command-line runs, ``_programs``).  The advance returns the state and its
+    ``HullResult``: the result is a few reductions over the facets, and one program fewer per batch size
+    and tier is one fewer to compile, or to load in every later run."""
     init = jax.vmap(functools.partial(hull_init, cone=cone, caps=caps), in_axes=(0, 0, 0, 0, None))
-    adv = functools.partial(hull_advance_batch, cone=cone, caps=caps, sign_only=sign_only)
-    res = jax.vmap(hull_result)
+
+    def advance(state, target):
+        state = hull_advance_batch(state, target, cone=cone, caps=caps, sign_only=sign_only)
+        return state, jax.vmap(hull_result)(state)
+
     promote = jax.vmap(functools.partial(hull_promote, facets=caps.facets))
     tag = f"{cone}/{tuple(caps)}/{sign_only}"
     # The advanced state replaces its input (the host code never reuses it): donate it, so that XLA
     # updates the polytopes in place instead of copying them in at every call.
     return (
         stored_jit(init, name=f"quality.init/{tag}", namedtuples=_NODES),
-        stored_jit(adv, name=f"quality.advance/{tag}", donate_argnums=0, namedtuples=_NODES),
-        stored_jit(res, name=f"quality.result/{tag}", namedtuples=_NODES),
+        stored_jit(advance, name=f"quality.advance/{tag}", donate_argnums=0, namedtuples=_NODES),
         stored_jit(promote, name=f"quality.promote/{tag}", namedtuples=_NODES),
     )
 
@@ -154,6 +158,7 @@ class _Job:
     target: int
     parked: list  # (batched state, lanes in use) of lanes to continue at the next tier, padded
     parked_lanes: list  # their output rows
+    result: object = None  # the HullResult of the last advance of ``state``
 
 
 def _padded(n: int) -> np.ndarray:
@@ -182,8 +187,8 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
         state = init(*args, jax.device_put(np.asarray(tol, dtype), dev))
         queues.append([_Job(0, state, np.arange(d * piece, (d + 1) * piece), 0, [], [])])
 
-    def write(job: _Job, rows: np.ndarray) -> None:
-        r = jax.tree.map(np.asarray, _kernels(cone, tiers[job.tier], sign_only)[2](job.state))
+    def write(job: _Job, rows: np.ndarray) -> None:  # after an advance: job.result is the state's
+        r = jax.tree.map(np.asarray, job.result)
         for f in HullResult._fields:
             out[f][job.lanes[rows]] = getattr(r, f)[rows]
 
@@ -201,7 +206,8 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 # Small buckets are never compacted: run them to the end in one call (no host syncs).
                 step = _STEP if len(job.lanes) >= _MIN_COMPACT else max_iter
                 job.target = min(job.target + step, max_iter)
-                job.state = _kernels(cone, tiers[job.tier], sign_only)[1](job.state, np.int32(job.target))
+                advance = _kernels(cone, tiers[job.tier], sign_only)[1]
+                job.state, job.result = advance(job.state, np.int32(job.target))
         for d, q in enumerate(queues):
             if not q:
                 continue
@@ -226,7 +232,7 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                         part = np.arange(s0, min(lanes.size, s0 + most))
                         idx = part[_padded(part.size)]
                         state = _take(parked, jax.device_put(np.asarray(at[idx], np.int32), devices[d]))
-                        state = _kernels(cone, tiers[job.tier + 1], sign_only)[3](state)
+                        state = _kernels(cone, tiers[job.tier + 1], sign_only)[2](state)
                         start = int(np.asarray(state.poly.iterations).min())
                         q.append(_Job(job.tier + 1, state, lanes[idx], start, [], []))
                 continue
