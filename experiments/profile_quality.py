@@ -1,9 +1,10 @@
 """Where the quality kernel's time goes: seconds per capacity tier and per compiled step, for one batch.
 
-Wraps the jitted init / advance / result / promote programs of ``patchtree_jax.grasp.quality`` so that
-each call is timed to completion (``block_until_ready``), runs one warm-up and one timed evaluation of a
-batch, and prints per (tier, program) the calls, lanes summed over calls, and seconds.  The timing adds
-a host sync after every call, so the total is an upper bound on the plain run's time (printed beside).
+Wraps the jitted init / advance (with its result) / promote programs of ``patchtree_jax.grasp.quality``
+so that each call is timed to completion (``block_until_ready``), runs one warm-up and one timed
+evaluation of a batch, and prints per (tier, program) the calls, lanes summed over calls, and seconds.
+The timing adds a host sync after every call, so the total is an upper bound on the plain run's time
+(printed beside).
 Optionally sweeps the host-side knobs (chunk, support queries between compaction checks).
 
     python experiments/profile_quality.py [--batch 100000] [--m 3] [--cone exact] [--sweep]
