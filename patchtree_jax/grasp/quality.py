@@ -156,8 +156,8 @@ class _Job:
     state: object
     lanes: np.ndarray
     target: int
-    parked: list  # (batched state, lanes in use) of lanes to continue at the next tier, padded
-    parked_lanes: list  # their output rows
+    parked: list  # batched states of lanes to continue at the next tier, each padded to a bucket
+    parked_lanes: list  # their output rows (as many as the lanes in use of each state)
     result: object = None  # the HullResult of the last advance of ``state``
 
 
@@ -196,7 +196,7 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
         # A bucket of lanes (the rows, then copies of the first): the gather's programs come in few sizes.
         if rows.size:
             idx = np.asarray(rows[_padded(rows.size)], np.int32)
-            job.parked.append((_take(job.state, jax.device_put(idx, device)), rows.size))
+            job.parked.append(_take(job.state, jax.device_put(idx, device)))
             job.parked_lanes.append(job.lanes[rows])
 
     while any(queues):
@@ -220,9 +220,9 @@ def _run_bucket(points, normals, mu, rho, tol, max_iter, cone, tiers, sign_only,
                 q.pop(0)
                 if job.parked:
                     lanes = np.concatenate(job.parked_lanes)
-                    parked = _concat([state for state, _ in job.parked])
+                    parked = _concat(job.parked)
                     # Where each parked lane sits in `parked` (every piece ends in padding).
-                    used = [n for _, n in job.parked]
+                    used = [rows.size for rows in job.parked_lanes]
                     starts = np.cumsum([0] + [_padded(n).size for n in used])[:-1]
                     at = np.concatenate([s + np.arange(n) for s, n in zip(starts, used, strict=True)])
                     # A tier's per-lane memory grows with its capacities: at most piece / 4^tier lanes

@@ -47,12 +47,12 @@ class IKOptions:
 
     ``screen_iterations`` / ``screen_keep``: after that many steps, only each candidate's
     ``screen_keep`` problems (of its assignments x starts) of least cost take the rest of the
-    ``iterations``; the others stop where they are. On the planner's candidates of seven objects (360
-    grasps: the potato, and the mug, can, bottle, milk carton, bunny and duck of ../shared/meshes) 25 and
-    16 gave the same feasibility verdict for every grasp as the full run, at 1.8x its speed on a CPU; 20
-    lost two of the duck's 17 feasible grasps (not its first), and 15 one mug grasp, its first feasible
-    (BENCHMARKS.md, thirtieth and thirty-first sessions). ``screen_iterations=0`` runs every problem to
-    the end."""
+    ``iterations``; the others stop where they are. On the planner's candidates of twelve objects (509
+    grasps: six bundled ones, and the mug, can, bottle, milk carton, bunny and duck of ../shared/meshes)
+    25 and 16 gave the same feasibility verdict for every grasp as the full run, at 1.8 to 2.1x its
+    speed on a CPU; 20 lost three of the 76 feasible grasps (none an object's first), and 15 one mug
+    grasp, its first feasible (BENCHMARKS.md, thirtieth to thirty-second sessions).
+    ``screen_iterations=0`` runs every problem to the end."""
 
     iterations: int = 60
     normal_weight: float = NORMAL_WEIGHT_M
